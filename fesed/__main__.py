@@ -1,0 +1,5 @@
+import sys
+
+from fesed.cli import main
+
+sys.exit(main())

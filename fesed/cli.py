@@ -1,0 +1,62 @@
+"""Command line: ``python -m fesed run CASE.toml [--set key=value ...] [--max-steps N] [--out DIR]``.
+
+Works the same under ``mpirun -n 2``. A bad case ends every rank with one clear message
+(printed once, by rank 0) and exit status 2, before anything is written.
+"""
+
+import argparse
+import sys
+
+EXIT_BAD_INPUT = 2
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="fesed", description="coupled fluid-particle sedimentation")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a case file")
+    r.add_argument("case", help="path to a case TOML file")
+    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case key, e.g. --set effects.drag.law=di_felice (repeatable)")
+    r.add_argument("--max-steps", type=int, default=None, help="stop after N steps")
+    r.add_argument("--out", default=None, help="results folder (default results/<case name>)")
+    sub.add_parser("list", help="list the registered effects and drag laws")
+    return p
+
+
+def _list():
+    from fesed.effects import effect_names, effect_spec
+    from fesed.physics.drag import DRAG_LAWS
+
+    print("effects:")
+    for name in effect_names():
+        print(f"  {name:16s} {effect_spec(name).summary}")
+    print("drag laws:")
+    for law in DRAG_LAWS.values():
+        print(f"  {law.name:20s} {law.title}; valid {law.validity}")
+    return 0
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    if args.command == "list":
+        return _list()
+
+    from fesed.config import CaseError
+    from fesed.parallel import load_case_collective, world
+
+    comm = world()
+    if args.max_steps is not None and args.max_steps < 0:
+        if comm.Get_rank() == 0:
+            print(f"fesed: --max-steps = {args.max_steps} is not allowed: must be >= 0", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        case = load_case_collective(args.case, args.overrides, comm)
+    except CaseError as err:
+        if comm.Get_rank() == 0:
+            print(f"fesed: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    from fesed.run import run_case
+
+    run_case(case, comm, out=args.out, max_steps=args.max_steps)
+    return 0

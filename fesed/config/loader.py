@@ -1,0 +1,174 @@
+"""Reading a case: TOML file -> overrides -> frozen :class:`Case`, fully validated.
+
+Everything here is pure (no MPI, no output), so every rank that loads the same file reaches
+the same verdict; :func:`fesed.parallel.load_case_collective` makes that agreement explicit.
+"""
+
+import dataclasses
+import math
+import pathlib
+import tomllib
+
+from fesed import materials
+from fesed.config.convert import build_dataclass
+from fesed.config.errors import MISSING, CaseError
+from fesed.config.schema import Block, Case, RandomPacking, Single
+
+
+def parse_overrides(pairs):
+    """``["fluid.name=air", "numerics.dt=1e-5"]`` -> ``{("fluid", "name"): "air", ...}``.
+
+    A value is read as a TOML value (numbers, booleans, lists, inline tables); anything
+    that is not valid TOML is taken as a string.
+    """
+    out = {}
+    for pair in pairs:
+        if "=" not in pair:
+            raise CaseError("--set", pair, MISSING, "overrides are written KEY=VALUE, e.g. fluid.name=air",
+                            reason="malformed override")
+        key, text = (s.strip() for s in pair.split("=", 1))
+        parts = tuple(key.split("."))
+        if not key or any(not p for p in parts):
+            raise CaseError("--set", key, text, "the key is a dotted path such as numerics.dt",
+                            reason="malformed override")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        out[parts] = value
+    return out
+
+
+def _apply_overrides(raw, overrides, file):
+    for parts, value in overrides.items():
+        table = raw
+        for i, p in enumerate(parts[:-1]):
+            nxt = table.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise CaseError(file, ".".join(parts[: i + 1]), nxt, "is not a table, so it has no sub-keys",
+                                reason="bad override")
+            table = nxt
+        table[parts[-1]] = value
+
+
+def _complete_fluid(raw, file):
+    """Fill a named fluid's density and viscosity from seed Table 3 (explicit keys win)."""
+    fluid = raw.setdefault("fluid", {})
+    if not isinstance(fluid, dict):
+        return
+    name = fluid.get("name", "custom" if ("density" in fluid or "viscosity" in fluid) else "water")
+    if isinstance(name, str) and name in materials.FLUIDS:
+        rho, mu = materials.FLUIDS[name]
+        fluid.setdefault("density", rho)
+        fluid.setdefault("viscosity", mu)
+    elif name == "custom":
+        for k in ("density", "viscosity"):
+            if k not in fluid:
+                raise CaseError(file, f"fluid.{k}", MISSING,
+                                "a custom fluid needs both density and viscosity "
+                                f"(or a named fluid: {', '.join(materials.FLUIDS)})", reason="missing key")
+    fluid.setdefault("name", name)
+
+
+def parse_case(text, file="<case>", overrides=None, name=None):
+    """Build a validated :class:`Case` from TOML ``text``."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise CaseError(file, "", MISSING, "the file must be valid TOML", reason=f"malformed TOML: {err}") from None
+    _apply_overrides(raw, overrides or {}, file)
+    raw.setdefault("name", name or pathlib.Path(file).stem)
+    _complete_fluid(raw, file)
+    case = build_dataclass(Case, raw, "", file)
+    case = dataclasses.replace(case, source=str(file))
+    validate(case)
+    return case
+
+
+def load_case(path, overrides=None):
+    """Read and validate the case file at ``path`` (``overrides`` from :func:`parse_overrides`)."""
+    path = pathlib.Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise CaseError(path, "", MISSING, "the case file must exist", reason="no such file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise CaseError(path, "", MISSING, "the case file must be a readable UTF-8 text file",
+                        reason=str(err)) from None
+    return parse_case(text, file=str(path), overrides=overrides)
+
+
+# ---------------------------------------------------------------------------------------------
+# Rules that relate several keys.
+
+#: Largest solid fraction of the region random particles are placed in before they pour.
+RANDOM_FILL_MAX_SOLID_FRACTION = 0.35
+
+
+def validate(case):
+    """Cross-key rules; each raises a :class:`CaseError` naming the key it is about."""
+    file = case.source
+    size, periodic = case.domain.size, case.domain.periodic
+    d = case.particles.diameter
+    r = 0.5 * d
+    axes = "xyz"
+
+    for i in range(3):
+        if d >= size[i]:
+            raise CaseError(file, "particles.diameter", d, f"must be smaller than the box (L{axes[i]} = {size[i]:g} m)")
+
+    arr = case.particles.arrangement
+    key = "particles.arrangement"
+    if isinstance(arr, Single):
+        for i in range(3):
+            lo, hi = (0.0, size[i]) if periodic[i] else (r, size[i] - r)
+            x = arr.position[i]
+            inside = lo <= x < hi if periodic[i] else lo <= x <= hi
+            if not inside:
+                span = f"[0, {size[i]:g}) (periodic)" if periodic[i] else f"[{lo:g}, {hi:g}] (particle inside the walls)"
+                raise CaseError(file, f"{key}.position[{i}]", x, f"must lie in {span} m",
+                                reason="particle outside the domain")
+    elif isinstance(arr, Block):
+        for i in range(3):
+            c, e = arr.center[i], arr.extent[i]
+            if periodic[i]:
+                if not (0.0 <= c < size[i]) or e > size[i] * (1 + 1e-12):
+                    raise CaseError(file, f"{key}.extent[{i}]" if e > size[i] else f"{key}.center[{i}]",
+                                    e if e > size[i] else c,
+                                    f"along periodic {axes[i]} the centre must lie in [0, {size[i]:g}) m "
+                                    f"and the extent be at most the period {size[i]:g} m",
+                                    reason="block outside the domain")
+            elif c - 0.5 * e < 0.0 or c + 0.5 * e > size[i] * (1 + 1e-12):
+                raise CaseError(file, f"{key}.extent[{i}]", e,
+                                f"the block [{c - 0.5 * e:g}, {c + 0.5 * e:g}] m must lie inside [0, {size[i]:g}] m",
+                                reason="block outside the domain")
+            if e < d:
+                raise CaseError(file, f"{key}.extent[{i}]", e, f"must be at least one diameter ({d:g} m)")
+    elif isinstance(arr, RandomPacking):
+        vol = 1.0
+        for i in range(3):
+            lo, hi = arr.region_min[i], arr.region_max[i]
+            wlo, whi = (0.0, size[i]) if periodic[i] else (r, size[i] - r)
+            if not (wlo <= lo < hi <= whi):
+                raise CaseError(file, f"{key}.region_max[{i}]", hi,
+                                f"the fill region must satisfy {wlo:g} <= region_min < region_max <= {whi:g} m",
+                                reason="particles outside the domain")
+            vol *= hi - lo
+        fraction = arr.count * math.pi / 6.0 * d**3 / vol
+        if fraction > RANDOM_FILL_MAX_SOLID_FRACTION:
+            raise CaseError(file, f"{key}.count", arr.count,
+                            f"the fill region holds at most solid fraction {RANDOM_FILL_MAX_SOLID_FRACTION} "
+                            f"(this count gives {fraction:.3f}); enlarge the region or lower the count")
+
+    num = case.numerics
+    if num.dt is not None and num.dt > num.t_end:
+        raise CaseError(file, "numerics.dt", num.dt, f"must not exceed numerics.t_end = {num.t_end:g} s")
+    if num.dt_dem is not None and num.dt is not None and num.dt_dem > num.dt:
+        raise CaseError(file, "numerics.dt_dem", num.dt_dem, f"must not exceed the fluid step numerics.dt = {num.dt:g} s")
+    for i in range(3):
+        if num.cell_size > 0.5 * size[i]:
+            raise CaseError(file, "numerics.cell_size", num.cell_size,
+                            f"must be at most half the box (L{axes[i]}/2 = {0.5 * size[i]:g} m)")
+    if num.kernel_width > 0.5 * min(size):
+        raise CaseError(file, "numerics.kernel_width", num.kernel_width,
+                        f"must be at most half the smallest box side ({0.5 * min(size):g} m)")

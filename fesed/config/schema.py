@@ -1,0 +1,179 @@
+"""The case: one scene as frozen dataclasses.
+
+A case file is TOML with the sections below; every key has a default here except those
+marked required. Lengths m, times s, densities kg/m^3, viscosities Pa s. See
+``cases/*.toml`` for complete examples.
+"""
+
+import dataclasses
+import math
+
+from fesed import materials
+from fesed.config.convert import build_dataclass
+from fesed.config.errors import MISSING, CaseError
+from fesed.config.spec import AT_LEAST_ONE, NON_NEGATIVE, POSITIVE, Interval, OneOf, param
+
+WALLS = ("no-slip", "free-slip")
+METHODS = ("dem-cfd", "sph-dem")
+#: Densest simple-cubic lattice (spheres touching): eps = 1 - pi/6.
+LATTICE_MIN_POROSITY = 1.0 - math.pi / 6.0
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Domain:
+    """The box [0, Lx] x [0, Ly] x [0, Lz]; walls bound every non-periodic axis."""
+
+    size: tuple[float, float, float] = param(materials.COLUMN_SIZE, unit="m", rule=POSITIVE,
+                                             doc="box size (Lx, Ly, Lz)")
+    periodic: tuple[bool, bool, bool] = param((True, True, False), doc="periodic axes (x, y, z)")
+    bottom: str = param("no-slip", rule=OneOf(WALLS), doc="wall at z = 0")
+    top: str = param("no-slip", rule=OneOf(WALLS), doc="wall at z = Lz")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Fluid:
+    """A named fluid of seed Table 3, or ``custom`` with its density and viscosity."""
+
+    name: str = param("water", rule=OneOf(tuple(materials.FLUIDS) + ("custom",)), doc="fluid name")
+    density: float | None = param(None, unit="kg/m^3", rule=POSITIVE, doc="fluid density")
+    viscosity: float | None = param(None, unit="Pa s", rule=POSITIVE, doc="dynamic viscosity")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Single:
+    """One particle at ``position`` with initial ``velocity``."""
+
+    type: str = param("single", rule=OneOf(("single",)))
+    position: tuple[float, float, float] = param(unit="m", doc="particle centre")
+    velocity: tuple[float, float, float] = param((0.0, 0.0, 0.0), unit="m/s", doc="initial velocity")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Block:
+    """A regular lattice of porosity ``porosity`` filling a box (seed section 3).
+
+    Spacing :math:`\\Delta r = (V/(1-\\varepsilon))^{1/3}`; the block box is centred at
+    ``center`` with size ``extent``; an extent equal to a periodic period spans it.
+    """
+
+    type: str = param("block", rule=OneOf(("block",)))
+    porosity: float = param(unit="-", rule=Interval(LATTICE_MIN_POROSITY, 1.0),
+                            doc="block porosity; a simple cubic lattice cannot be denser than 1 - pi/6")
+    center: tuple[float, float, float] = param(unit="m", doc="centre of the block box")
+    extent: tuple[float, float, float] = param(unit="m", rule=POSITIVE, doc="size of the block box")
+    rigid: bool = param(True, doc="move as one rigid body under the block-average force")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RandomPacking:
+    """``count`` particles placed at random in a region, then poured under gravity."""
+
+    type: str = param("random", rule=OneOf(("random",)))
+    count: int = param(unit="-", rule=AT_LEAST_ONE, doc="number of particles")
+    region_min: tuple[float, float, float] = param(unit="m", doc="lower corner of the fill region")
+    region_max: tuple[float, float, float] = param(unit="m", doc="upper corner of the fill region")
+    seed: int = param(0, rule=Interval(0, math.inf, lo_closed=True), doc="random seed")
+
+
+ARRANGEMENTS = {"single": Single, "block": Block, "random": RandomPacking}
+
+
+def _arrangement(raw, key, file):
+    if not isinstance(raw, dict):
+        raise CaseError(file, key, raw, "must be a table with type = " + " | ".join(ARRANGEMENTS),
+                        reason="wrong type")
+    kind = raw.get("type", MISSING)
+    if kind not in ARRANGEMENTS:
+        raise CaseError(file, f"{key}.type", kind, "must be one of " + ", ".join(map(repr, ARRANGEMENTS)))
+    return build_dataclass(ARRANGEMENTS[kind], raw, key, file)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Particles:
+    """Monodisperse spheres (seed Table 2 by default) in one arrangement."""
+
+    diameter: float = param(materials.PARTICLE_DIAMETER, unit="m", rule=POSITIVE, doc="diameter")
+    density: float = param(materials.PARTICLE_DENSITY, unit="kg/m^3", rule=POSITIVE, doc="density")
+    arrangement: Single | Block | RandomPacking = param(convert=_arrangement,
+                                                        doc="single | block | random")
+
+
+def _effects(raw, key, file):
+    from fesed.effects import effect_names, effect_spec
+
+    if not isinstance(raw, dict):
+        raise CaseError(file, key, raw, "must be a table of effect = { parameters }", reason="wrong type")
+    out = []
+    for name, table in raw.items():
+        if name not in effect_names():
+            raise CaseError(file, f"{key}.{name}", table, "valid effects are " + ", ".join(effect_names()),
+                            reason="unknown effect")
+        out.append((name, build_dataclass(effect_spec(name).params, table, f"{key}.{name}", file)))
+    names = [n for n, _ in out]
+    for name in names:
+        spec = effect_spec(name)
+        for req in spec.requires:
+            if req not in names:
+                raise CaseError(file, f"{key}.{name}", raw[name], f"effect '{name}' requires effect '{req}'")
+        for exc in spec.excludes:
+            if exc in names:
+                raise CaseError(file, f"{key}.{name}", raw[name], f"effect '{name}' excludes effect '{exc}'")
+    return tuple(out)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Numerics:
+    """Method, time stepping and resolution."""
+
+    method: str = param("dem-cfd", rule=OneOf(METHODS), doc="fluid method")
+    t_end: float = param(unit="s", rule=POSITIVE, doc="simulated time")
+    dt: float | None = param(None, unit="s", rule=POSITIVE,
+                             doc="fluid time step; default tau_p/10 as in the seed")
+    dem_substeps: int = param(10, rule=AT_LEAST_ONE, doc="DEM steps per fluid step")
+    dt_dem: float | None = param(None, unit="s", rule=POSITIVE,
+                                 doc="DEM time step; default dt/dem_substeps")
+    cell_size: float = param(5.0e-4, unit="m", rule=POSITIVE, doc="fluid mesh cell size")
+    kernel_width: float = param(2.0e-4, unit="m", rule=POSITIVE, doc="coupling kernel width")
+    petsc: dict[str, str] = param(factory=dict, doc="extra PETSc options")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Output:
+    """What a run writes, and how often it reports."""
+
+    directory: str = param("", doc="results folder; default results/<case name>")
+    sample_interval: float | None = param(None, unit="s", rule=POSITIVE,
+                                          doc="simulated time between time-series rows; default every step")
+    xdmf: bool = param(True, doc="write XDMF fields")
+    progress_interval: float = param(10.0, unit="s", rule=NON_NEGATIVE,
+                                     doc="wall time between progress lines (0: none)")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Case:
+    """One scene."""
+
+    name: str = param(doc="case name (results folder)")
+    description: str = param("", doc="free text")
+    domain: Domain = param(factory=Domain)
+    fluid: Fluid = param(factory=Fluid)
+    particles: Particles = param(doc="the particles")
+    effects: tuple = param(convert=_effects, doc="effect = { parameters } for each effect")
+    numerics: Numerics = param(doc="method, time steps and resolution")
+    output: Output = param(factory=Output)
+    source: str = dataclasses.field(default="<case>", compare=False, metadata={"internal": True})
+
+    def has(self, effect):
+        """Whether the scene calls for ``effect``."""
+        return any(name == effect for name, _ in self.effects)
+
+    def effect(self, effect):
+        """The parameters of ``effect`` (KeyError when it is not named)."""
+        for name, params in self.effects:
+            if name == effect:
+                return params
+        raise KeyError(effect)
+
+    @property
+    def effect_names(self):
+        return tuple(name for name, _ in self.effects)

@@ -1,0 +1,103 @@
+"""The effects a scene may call for, as a registry of names.
+
+A case lists its physics in ``[effects]``, each as ``name = { parameters }``. Only the
+named effects are built, and only what is built is computed: a scene without ``drag`` never
+evaluates a drag law. Each registered effect declares its parameter dataclass (validated
+like the rest of the case), what it requires and what it excludes, and a builder that makes
+its implementation; the implementation's code is imported only when it is built.
+
+Valid names are listed in every error about an unknown one.
+"""
+
+import dataclasses
+import importlib
+
+from fesed.config.spec import POSITIVE, OneOf, param
+from fesed.materials import STANDARD_GRAVITY
+from fesed.physics.drag import DRAG_LAWS
+
+
+@dataclasses.dataclass(frozen=True)
+class EffectSpec:
+    """One registered effect."""
+
+    name: str
+    params: type
+    summary: str
+    implementation: str  # "module:callable", called as callable(params, case)
+    requires: tuple = ()
+    excludes: tuple = ()
+
+    def build(self, params, case):
+        module, attr = self.implementation.split(":")
+        return getattr(importlib.import_module(module), attr)(params, case)
+
+
+_REGISTRY = {}
+
+
+def register(spec):
+    """Add an effect to the registry (later issues register theirs beside their code)."""
+    if spec.name in _REGISTRY:
+        raise ValueError(f"effect {spec.name!r} registered twice")
+    _REGISTRY[spec.name] = spec
+    return spec
+
+
+def effect_names():
+    """All registered effect names, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def effect_spec(name):
+    """The spec of ``name``; a KeyError lists the valid names."""
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise KeyError(f"unknown effect {name!r}; valid effects: {', '.join(_REGISTRY)}") from None
+
+
+def build_effects(case):
+    """Build the implementations of exactly the effects the case names, by name."""
+    return {name: effect_spec(name).build(params, case) for name, params in case.effects}
+
+
+def describe_effects(case):
+    """One line per enabled effect, with its parameters, for logs and summaries."""
+    lines = []
+    for name, params in case.effects:
+        args = ", ".join(f"{k}={v!r}" for k, v in dataclasses.asdict(params).items())
+        lines.append(f"{name}({args}): {effect_spec(name).summary}")
+    return lines
+
+
+# ---------------------------------------------------------------------------------------------
+# Parameters of the built-in effects
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class GravityParams:
+    g: float = param(STANDARD_GRAVITY, unit="m/s^2", rule=POSITIVE,
+                     doc="gravitational acceleration, acting along -z")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class NoParams:
+    pass
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DragParams:
+    law: str = param("stokes", rule=OneOf(tuple(DRAG_LAWS)), doc="drag law (fesed.physics.drag)")
+
+
+register(EffectSpec(
+    "gravity", GravityParams, "weight m g on every particle, along -z",
+    "fesed.physics.body_forces:Gravity"))
+register(EffectSpec(
+    "buoyancy", NoParams,
+    "Archimedes force -rho_f V g of a quiescent fluid (one-way scenes)",
+    "fesed.physics.body_forces:Buoyancy", requires=("gravity",)))
+register(EffectSpec(
+    "drag", DragParams, "fluid drag gamma (v_f - v_p) with the named law",
+    "fesed.physics.body_forces:Drag"))

@@ -1,0 +1,43 @@
+"""MPI helpers: the only place (besides particle migration) that talks to mpi4py.
+
+Rule followed throughout fesed: every rank reaches every collective. Input is validated on
+every rank and the verdict is agreed *before* any other collective, so a bad case makes all
+ranks stop with the same message instead of leaving one waiting.
+"""
+
+from fesed.config import CaseError, load_case, parse_overrides
+
+
+def world():
+    """``MPI.COMM_WORLD`` (importing mpi4py initialises MPI)."""
+    from mpi4py import MPI
+
+    return MPI.COMM_WORLD
+
+
+def load_case_collective(path, set_pairs=(), comm=None):
+    """Load and validate a case on every rank; all ranks raise the same :class:`CaseError`.
+
+    Each rank reads the file itself (pure, deterministic); one ``allgather`` then makes the
+    verdict collective, so a failure seen by any rank (e.g. a file visible to one node
+    only) stops every rank.
+    """
+    comm = comm or world()
+    case, message = None, None
+    try:
+        case = load_case(path, parse_overrides(set_pairs))
+    except CaseError as err:
+        message = str(err)
+    messages = comm.allgather(message)
+    first = next((m for m in messages if m is not None), None)
+    if first is not None:
+        raise CaseError.from_message(first)
+    return case
+
+
+def all_agree(flag, comm=None):
+    """True on every rank when ``flag`` is true on every rank (a collective verdict)."""
+    comm = comm or world()
+    from mpi4py import MPI
+
+    return bool(comm.allreduce(1 if flag else 0, op=MPI.MIN))

@@ -1,0 +1,1 @@
+"""Physics kernels: drag laws, body forces, dimensionless numbers. No MPI in here."""

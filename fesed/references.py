@@ -1,0 +1,55 @@
+"""The analytic reference a case is measured against, chosen from its scene and effects.
+
+Only named effects enter: without ``buoyancy`` the net weight is the full weight, without
+``drag`` there is no terminal velocity.
+"""
+
+import numpy as np
+
+from fesed import analytic
+from fesed.config.schema import Block, Single
+
+
+def settling_reference(case):
+    """Reference numbers for a settling scene, or None if the scene has no analytic one.
+
+    Returns a dict with the drag law, the terminal velocity [m/s] (single particle: force
+    balance of the law; block: seed eq 20 generalised to the law), relaxation time [s],
+    Reynolds and Archimedes numbers.
+    """
+    if not (case.has("gravity") and case.has("drag")):
+        return None
+    p, f = case.particles, case.fluid
+    g = case.effect("gravity").g
+    rho = f.density if case.has("buoyancy") else 0.0
+    law = case.effect("drag").law
+    arr = p.arrangement
+    if isinstance(arr, Single):
+        vt = analytic.terminal_velocity(law, p.diameter, p.density, rho, f.viscosity, g)
+        kind = "single sphere, force balance of the drag law"
+        if law == "stokes":
+            kind = "single sphere, seed eq 18 (Stokes)"
+    elif isinstance(arr, Block):
+        vt = analytic.block_terminal_velocity(arr.porosity, p.diameter, p.density, rho, f.viscosity, g, law)
+        kind = "constant-porosity block, seed eq 20 generalised to the drag law"
+    else:
+        return None
+    return {
+        "kind": kind,
+        "drag_law": law,
+        "terminal_velocity": vt,
+        "relaxation_time": analytic.relaxation_time(p.diameter, p.density, f.viscosity),
+        "reynolds": analytic.reynolds_number(vt, p.diameter, f.density, f.viscosity),
+        "archimedes": analytic.archimedes_number(p.diameter, p.density, f.density, f.viscosity, g),
+    }
+
+
+def settling_history(case, t):
+    """Reference downward speed v(t) [m/s] of a single particle released from rest."""
+    p, f = case.particles, case.fluid
+    g = case.effect("gravity").g
+    rho = f.density if case.has("buoyancy") else 0.0
+    law = case.effect("drag").law
+    if law == "stokes":
+        return analytic.stokes_settling_velocity(t, p.diameter, p.density, rho, f.viscosity, g)
+    return analytic.settling_velocity_history(law, np.asarray(t), p.diameter, p.density, rho, f.viscosity, g)

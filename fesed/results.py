@@ -1,0 +1,105 @@
+"""Results folders: ``summary.json``, a CSV time series, and rank-0 progress lines.
+
+Only rank 0 writes. The CSV is flushed row by row, so a killed run leaves a valid file up to
+its last completed row. Everything here is plain files a script can read.
+"""
+
+import csv
+import json
+import math
+import pathlib
+import platform
+import sys
+import time
+
+
+def versions():
+    """Versions of fesed and the numerical stack it ran with."""
+    out = {"python": platform.python_version()}
+    for mod in ("fesed", "numpy", "scipy", "numba", "mpi4py", "petsc4py", "dolfinx"):
+        m = sys.modules.get(mod)
+        if m is None:
+            try:
+                m = __import__(mod)
+            except ImportError:
+                continue
+        out[mod] = getattr(m, "__version__", "unknown")
+    return out
+
+
+class ResultsFolder:
+    """A run's output folder; a no-op on ranks other than 0."""
+
+    def __init__(self, directory, rank=0):
+        self.path = pathlib.Path(directory)
+        self.rank = rank
+        if rank == 0:
+            self.path.mkdir(parents=True, exist_ok=True)
+
+    def write_json(self, name, data):
+        if self.rank != 0:
+            return
+        tmp = self.path / (name + ".tmp")
+        tmp.write_text(json.dumps(_jsonable(data), indent=2, sort_keys=False) + "\n")
+        tmp.replace(self.path / name)
+
+    def timeseries(self, name, columns):
+        return TimeSeries(self.path / name, columns, active=self.rank == 0)
+
+
+class TimeSeries:
+    """A CSV file with a header of ``columns`` (units in brackets), flushed every row."""
+
+    def __init__(self, path, columns, active=True):
+        self.path = path
+        self.columns = list(columns)
+        self.active = active
+        if active:
+            self._file = open(path, "w", newline="")
+            self._writer = csv.writer(self._file)
+            self._writer.writerow(self.columns)
+            self._file.flush()
+
+    def append(self, *row):
+        if self.active:
+            self._writer.writerow([f"{v:.12g}" if isinstance(v, float) else v for v in row])
+            self._file.flush()
+
+    def close(self):
+        if self.active and not self._file.closed:
+            self._file.close()
+
+
+class Progress:
+    """Rank-0 progress lines at most every ``interval`` seconds of wall time."""
+
+    def __init__(self, t_end, interval, rank=0, stream=None):
+        self.t_end = t_end
+        self.interval = interval
+        self.rank = rank
+        self.stream = stream or sys.stdout
+        self.start = time.perf_counter()
+        self.last = self.start
+
+    def update(self, t, step, extra=""):
+        now = time.perf_counter()
+        if self.rank != 0 or self.interval <= 0 or now - self.last < self.interval:
+            return
+        self.last = now
+        frac = min(t / self.t_end, 1.0) if self.t_end > 0 else 1.0
+        wall = now - self.start
+        eta = wall * (1.0 - frac) / frac if frac > 0 else math.inf
+        print(f"[fesed] t = {t:.4e} s ({100 * frac:5.1f} %), step {step}, wall {wall:.1f} s, "
+              f"ETA {eta:.1f} s {extra}".rstrip(), file=self.stream, flush=True)
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    if hasattr(x, "item") and callable(x.item):
+        return x.item()
+    return x
