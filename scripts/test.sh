@@ -17,7 +17,7 @@ rm -f "$log"
 timeout --kill-after=30 "${FESED_TEST_TIMEOUT:-2400}" \
   mpirun -n 2 bash -c '
     if [ "${OMPI_COMM_WORLD_RANK:-0}" = 0 ]; then
-      exec .venv/bin/python -m pytest "$@"
+      exec .venv/bin/python -m pytest --color=no "$@"
     else
       exec .venv/bin/python -m pytest -q "$@" > '"$log"' 2>&1
     fi' pytest-rank "$@"

@@ -99,7 +99,8 @@ def build_dataclass(cls, raw, key, file):
         value = conv(raw[name], sub, file) if conv else convert_value(raw[name], hints[name], sub, file)
         rule = f.metadata.get("rule")
         if rule is not None and value is not None and not rule.accepts(value):
-            raise CaseError(file, sub, raw[name], rule.describe(f.metadata.get("unit", "")))
+            doc = f.metadata.get("doc", "")
+            raise CaseError(file, sub, raw[name], rule.describe(f.metadata.get("unit", "")) + (f" ({doc})" if doc else ""))
         kwargs[name] = value
     return cls(**kwargs)
 

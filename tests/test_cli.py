@@ -1,0 +1,90 @@
+"""The command line, serial and under mpirun -n 2: runs, results files, clean refusals."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import CASES, REPO
+
+PY = sys.executable
+
+
+def clean_env():
+    """Environment for a nested run: no inherited Open MPI state."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_", "OPAL_"))}
+    env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1")
+    return env
+
+
+def fesed(*args, ranks=None, timeout=120):
+    cmd = [PY, "-m", "fesed", *map(str, args)]
+    if ranks:
+        cmd = ["mpirun", "-n", str(ranks), *cmd]
+    return subprocess.run(cmd, cwd=REPO, env=clean_env(), capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture
+def rank0_only(comm):
+    """Nested runs start processes of their own: do them once, on rank 0."""
+    if comm.Get_rank() != 0:
+        pytest.skip("nested command-line runs happen on rank 0 only")
+
+
+def test_run_writes_results(rank0_only, tmp_path):
+    p = fesed("run", CASES / "sps_water.toml", "--out", tmp_path / "out", "--max-steps", 5)
+    assert p.returncode == 0, p.stderr
+    assert "not implemented yet" in p.stdout                    # it says honestly what it did
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["effects"] == ["gravity", "buoyancy", "drag"]
+    assert summary["ranks"] == 1 and summary["diagnostics"]["simulated"] is False
+    assert summary["case"]["fluid"]["viscosity"] == 8.9e-4
+    vt = summary["diagnostics"]["reference"]["terminal_velocity"]
+    assert vt == pytest.approx(1500 * 9.81 * 1e-8 / (18 * 8.9e-4), rel=1e-12)
+    rows = list(csv.reader(open(tmp_path / "out" / "reference.csv")))
+    assert rows[0][0] == "t [s]" and len(rows) == 1 + 6         # header + steps 0..5
+
+
+def test_override_reaches_the_run(rank0_only, tmp_path):
+    p = fesed("run", CASES / "sps_water.toml", "--out", tmp_path, "--set", "effects.drag.law=di_felice",
+              "--set", "fluid.name=air", "--max-steps", 1)
+    assert p.returncode == 0, p.stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["case"]["fluid"]["density"] == 1.1839
+    assert summary["diagnostics"]["reference"]["drag_law"] == "di_felice"
+
+
+@pytest.mark.parametrize("ranks", [None, 2])
+def test_bad_case_is_one_clear_message(rank0_only, tmp_path, ranks):
+    out = tmp_path / "never"
+    p = fesed("run", CASES / "sps_water.toml", "--set", "fluid.viscosity=-1", "--out", out, ranks=ranks, timeout=60)
+    assert p.returncode == 2
+    lines = [ln for ln in p.stderr.splitlines() if ln.startswith("fesed:")]
+    assert lines == ["fesed: cases/sps_water.toml: fluid.viscosity = -1 is not allowed: must be > 0 Pa s "
+                     "(dynamic viscosity)"] or (len(lines) == 1 and "fluid.viscosity = -1" in lines[0]), p.stderr
+    assert "Traceback" not in p.stderr + p.stdout
+    assert not out.exists()                                      # nothing written
+
+
+def test_missing_file_and_bad_flags(rank0_only, tmp_path):
+    p = fesed("run", tmp_path / "nope.toml", ranks=2, timeout=60)
+    assert p.returncode == 2 and "no such file" in p.stderr and "Traceback" not in p.stderr
+    p = fesed("run", CASES / "sps_water.toml", "--max-steps", -3)
+    assert p.returncode == 2 and "--max-steps = -3" in p.stderr
+
+
+def test_two_ranks_run_and_agree(rank0_only, tmp_path):
+    p = fesed("run", CASES / "sps_water_glycerol.toml", "--out", tmp_path, "--max-steps", 3, ranks=2)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.count("fesed 0.1.0: case") == 1                # rank 0 reports, once
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["ranks"] == 2
+
+
+def test_list_names_effects_and_laws(rank0_only):
+    p = fesed("list")
+    assert p.returncode == 0 and "gravity" in p.stdout and "beetstra" in p.stdout
