@@ -1,0 +1,185 @@
+"""Moving particles between ranks: slab decomposition along x, migration, ghost halos.
+
+The one module of the DEM that talks MPI. Rank r owns the slab
+``r Lx/P <= x < (r+1) Lx/P``: beds and blocks are uniform in x and y, so slabs balance them,
+and a slab's fluid coupling needs only the mesh cells over it plus a kernel-width halo
+(an explicit exchange, see the issue notes). With one rank the same code runs against
+itself, so periodicity is always by ghosts and 1 and 2 ranks execute the same arithmetic.
+
+Ghosts are rebuilt with the neighbour list (after migration) and refreshed every step
+from the same send lists; periodic images in y and z are made locally after the x halo
+arrives, so that edge and corner images exist too.
+"""
+
+import numpy as np
+
+from fesed.dem.state import FIELDS, GHOST_FIELDS, MOVING_FIELDS
+
+
+class SlabDecomposition:
+    """Slabs along x over ``comm``; ``halo`` [m] is the ghost layer width."""
+
+    def __init__(self, comm, box, periodic, halo):
+        self.comm = comm
+        self.size = comm.Get_size()
+        self.rank = comm.Get_rank()
+        self.box = np.asarray(box, float)
+        self.periodic = tuple(bool(p) for p in periodic)
+        self.halo = float(halo)
+        lx = self.box[0]
+        self.lo = self.rank * lx / self.size
+        self.hi = (self.rank + 1) * lx / self.size
+        if self.rank == self.size - 1:
+            self.hi = lx
+        if self.halo > 0 and (self.hi - self.lo) < self.halo:
+            raise ValueError(f"{self.size} ranks make slabs of {self.hi - self.lo:g} m, thinner than the "
+                             f"contact halo {self.halo:g} m: use fewer ranks")
+        p = self.size
+        self.left = (self.rank - 1) % p if (self.periodic[0] or self.rank > 0) else None
+        self.right = (self.rank + 1) % p if (self.periodic[0] or self.rank < p - 1) else None
+        self.left_shift = lx if self.rank == 0 else 0.0        # added to what we send left
+        self.right_shift = -lx if self.rank == p - 1 else 0.0  # added to what we send right
+        self._plan = None
+
+    # -- ownership --------------------------------------------------------------------------
+    def owner_of(self, x0):
+        own = np.floor(np.asarray(x0) * self.size / self.box[0]).astype(np.int64)
+        return np.clip(own, 0, self.size - 1)
+
+    def keep_owned(self, positions):
+        """Mask of the positions this rank owns (for the initial distribution)."""
+        return self.owner_of(positions[:, 0]) == self.rank
+
+    def wrap(self, state):
+        """Fold real particles back into [0, L) along periodic axes."""
+        x = state.x[: state.n_real]
+        for k in range(3):
+            if self.periodic[k]:
+                x[:, k] = np.mod(x[:, k], self.box[k])
+                x[x[:, k] >= self.box[k], k] = 0.0
+
+    def migrate(self, state):
+        """Send every real particle to the rank that owns it now (history included)."""
+        self.wrap(state)
+        n = state.n_real
+        owner = self.owner_of(state.x[:n, 0])
+        leaving = owner != self.rank
+        if self.size == 1:
+            state.n_ghost = 0
+            return 0
+        outgoing = []
+        for r in range(self.size):
+            idx = np.flatnonzero(owner == r) if r != self.rank else np.empty(0, np.int64)
+            outgoing.append(state.rows(idx) if idx.size else None)
+        incoming = self.comm.alltoall(outgoing)
+        state.remove_real(np.concatenate([leaving, np.zeros(state.capacity - n, bool)]))
+        for rows in incoming:
+            if rows is not None:
+                state.append_real(rows)
+        return int(leaving.sum())
+
+    # -- ghosts -----------------------------------------------------------------------------
+    def build_ghosts(self, state):
+        """Rebuild all ghosts; records the plan that :meth:`update_ghosts` replays."""
+        state.n_ghost = 0
+        n = state.n_real
+        x0 = state.x[:n, 0]
+        h = self.halo
+        plan = {"left": None, "right": None, "images": []}
+        if h > 0:
+            send_left = np.flatnonzero(x0 < self.lo + h) if self.left is not None else np.empty(0, np.int64)
+            send_right = np.flatnonzero(x0 >= self.hi - h) if self.right is not None else np.empty(0, np.int64)
+            plan["left"] = send_left
+            plan["right"] = send_right
+            for direction in ("left", "right"):
+                recv = self._exchange(state, direction, plan[direction], GHOST_FIELDS, first=True)
+                if recv is not None:
+                    plan[direction + "_count"] = len(recv["x"])
+                    state.append_ghosts(recv)
+            for k in (1, 2):
+                if not self.periodic[k]:
+                    continue
+                m = state.n_total
+                xk = state.x[:m, k]
+                for src, shift in ((np.flatnonzero(xk < h), self.box[k]),
+                                   (np.flatnonzero(xk >= self.box[k] - h), -self.box[k])):
+                    rows = state.rows(src, GHOST_FIELDS)
+                    rows["x"][:, k] += shift
+                    plan["images"].append((src, k, shift))
+                    state.append_ghosts(rows)
+        self._plan = plan
+
+    def update_ghosts(self, state):
+        """Refresh ghost positions and velocities from their owners (every step)."""
+        plan = self._plan
+        if plan is None or self.halo <= 0:
+            return
+        offset = state.n_real
+        for direction in ("left", "right"):
+            recv = self._exchange(state, direction, plan[direction], MOVING_FIELDS, first=False)
+            if recv is not None:
+                cnt = len(recv["x"])
+                for name in MOVING_FIELDS:
+                    getattr(state, name)[offset:offset + cnt] = recv[name]
+                offset += cnt
+        for src, k, shift in plan["images"]:
+            cnt = src.size
+            for name in MOVING_FIELDS:
+                getattr(state, name)[offset:offset + cnt] = getattr(state, name)[src]
+            state.x[offset:offset + cnt, k] += shift
+            offset += cnt
+
+    def _exchange(self, state, direction, send_idx, fields, first):
+        """Send rows to the ``direction`` neighbour, receive the mirror from the other side."""
+        dest = self.left if direction == "left" else self.right
+        source = self.right if direction == "left" else self.left
+        if dest is None and source is None:
+            return None
+        shift = self.left_shift if direction == "left" else self.right_shift
+        out = None
+        if dest is not None:
+            out = state.rows(send_idx, fields)
+            out["x"][:, 0] += shift
+        if self.size == 1:
+            return out
+        tag = 11 if direction == "left" else 12
+        flat_out = _pack(out, fields) if out is not None else np.empty((0, _width(state, fields)))
+        if first:
+            n_out = np.array([flat_out.shape[0]], np.int64)
+            n_in = np.zeros(1, np.int64)
+            self._sendrecv(n_out, dest, n_in, source, tag)
+            count = int(n_in[0]) if source is not None else 0
+            self._counts = getattr(self, "_counts", {})
+            self._counts[direction] = count
+        else:
+            count = self._counts[direction] if source is not None else 0
+        flat_in = np.empty((count, flat_out.shape[1]))
+        self._sendrecv(flat_out, dest, flat_in, source, tag + 10)
+        if source is None:
+            return None
+        return _unpack(flat_in, fields, state)
+
+    def _sendrecv(self, sendbuf, dest, recvbuf, source, tag):
+        from mpi4py import MPI
+
+        self.comm.Sendrecv(sendbuf, dest=MPI.PROC_NULL if dest is None else dest, sendtag=tag,
+                           recvbuf=recvbuf, source=MPI.PROC_NULL if source is None else source, recvtag=tag)
+
+
+def _width(state, fields):
+    return sum(int(np.prod(getattr(state, f).shape[1:], dtype=np.int64)) for f in fields)
+
+
+def _pack(rows, fields):
+    n = len(rows[fields[0]])
+    return np.concatenate([np.asarray(rows[f], float).reshape(n, -1) for f in fields], axis=1)
+
+
+def _unpack(flat, fields, state):
+    out, c = {}, 0
+    for f in fields:
+        shape = getattr(state, f).shape[1:]
+        w = int(np.prod(shape, dtype=np.int64))
+        out[f] = flat[:, c:c + w].reshape((flat.shape[0], *shape)).astype(FIELDS[f][1])
+        c += w
+    return out

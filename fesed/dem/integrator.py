@@ -1,0 +1,94 @@
+r"""Velocity Verlet with an exact update of the linear drag.
+
+Each half kick of length :math:`h` integrates
+
+.. math:: m\,\dot v = F + \gamma (u_f - v)
+
+with F (contacts, body forces, pressure-gradient force) and the drag coefficient
+:math:`\gamma` and fluid velocity :math:`u_f` frozen over the kick, *exactly*:
+
+.. math:: v(h) = v\,e^{-h/\tau} + (u_f + F/\gamma)(1 - e^{-h/\tau}), \qquad \tau = m/\gamma,
+
+so a particle is stable for any :math:`h/\tau_p` and settles onto the exact terminal
+velocity; with :math:`\gamma = 0` it is the plain kick :math:`v + hF/m`. Rotation:
+:math:`I = m d^2/10` (solid sphere).
+"""
+
+import math
+
+import numba
+
+
+@numba.njit(cache=True)
+def kick(v, w, f, t, mass, inertia, gamma, u_fluid, h, n_real):
+    """Half kick of velocities and spins by ``h`` [s]; ``gamma[i]`` [kg/s] may be 0."""
+    for i in range(n_real):
+        g = gamma[i]
+        if g > 0.0:
+            a = g * h / mass[i]
+            decay = math.exp(-a)
+            growth = -math.expm1(-a)           # 1 - e^{-h/tau}, exact for small a
+            for k in range(3):
+                v[i, k] = v[i, k] * decay + (u_fluid[i, k] + f[i, k] / g) * growth
+        else:
+            s = h / mass[i]
+            for k in range(3):
+                v[i, k] += s * f[i, k]
+        s = h / inertia[i]
+        for k in range(3):
+            w[i, k] += s * t[i, k]
+
+
+@numba.njit(cache=True)
+def drift(x, v, dt, n_real, x_ref):
+    """Move positions by ``dt v``; returns the largest squared displacement from ``x_ref``."""
+    worst = 0.0
+    for i in range(n_real):
+        d2 = 0.0
+        for k in range(3):
+            x[i, k] += dt * v[i, k]
+            d = x[i, k] - x_ref[i, k]
+            d2 += d * d
+        worst = max(worst, d2)
+    return worst
+
+
+@numba.njit(cache=True)
+def block_average(f, gamma, u_fluid, mass, block, n_real, nblocks, sums):
+    """Per-block sums for the rigid-block constraint into ``sums[b]``.
+
+    Columns: force (3), gamma, gamma * u_fluid (3), mass. The block then moves as one
+    body: its members get the block's velocity update (seed section 3: the drag summed
+    over the block and shared equally).
+    """
+    for b in range(nblocks):
+        for k in range(8):
+            sums[b, k] = 0.0
+    for i in range(n_real):
+        b = block[i]
+        if b < 0:
+            continue
+        for k in range(3):
+            sums[b, k] += f[i, k]
+            sums[b, 4 + k] += gamma[i] * u_fluid[i, k]
+        sums[b, 3] += gamma[i]
+        sums[b, 7] += mass[i]
+
+
+@numba.njit(cache=True)
+def spread_block(f, gamma, u_fluid, mass, block, n_real, sums):
+    """Give every block member the block-average force, drag and fluid velocity.
+
+    Member i gets F_B m_i/M, gamma_B m_i/M and the gamma-weighted fluid velocity, so each
+    member's kick equals the block's own kick (all members start with one velocity).
+    """
+    for i in range(n_real):
+        b = block[i]
+        if b < 0:
+            continue
+        share = mass[i] / sums[b, 7]
+        for k in range(3):
+            f[i, k] = sums[b, k] * share
+        gamma[i] = sums[b, 3] * share
+        for k in range(3):
+            u_fluid[i, k] = sums[b, 4 + k] / sums[b, 3] if sums[b, 3] > 0.0 else 0.0

@@ -1,0 +1,221 @@
+r"""One DEM time step as a short sequence of named calls, on any number of ranks.
+
+    half kick -> drift -> predict velocities -> (rebuild: migrate, ghosts, neighbour list
+    | refresh ghosts) -> forces (body, contacts, walls, fluid) -> drag coefficients
+    -> rigid blocks -> restore half-step velocities -> half kick
+
+Velocity-dependent forces (contact damping, friction, drag) are evaluated with the
+velocity predicted at the end of the step, :math:`v_{n+1/2} + (\Delta t/2) F_n/m`, instead
+of the half-step velocity of plain velocity Verlet: that makes the dashpot second-order
+accurate, so the restitution coefficient is met to 0.1 % at :math:`\Delta t = t_c/50`
+(plain Verlet misses e = 0.5 by 1.5 %).
+
+Only what the scene asked for is built: without contacts there is no neighbour list and no
+ghost halo; without drag no drag law is evaluated.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from fesed.dem import integrator
+from fesed.dem.contact_laws import ContactParameters
+from fesed.dem.decomposition import SlabDecomposition
+from fesed.dem.forces import make_contact_forces
+from fesed.dem.neighbours import verlet_list
+from fesed.dem.state import ParticleState, add_spheres
+
+
+@dataclasses.dataclass(frozen=True)
+class DEMConfig:
+    """Geometry and numerics of a DEM run (SI)."""
+
+    box: tuple                       # (Lx, Ly, Lz) [m]
+    periodic: tuple                  # (bool, bool, bool)
+    dt: float                        # time step [s]
+    contact: ContactParameters | None = None
+    walls: tuple = ()                # ((axis, position, inward sign), ...) planes with contacts
+    skin: float = 0.0                # Verlet skin [m]; default 0.2 d_max when contacts are on
+
+
+def walls_of_box(box, periodic):
+    """The planes bounding every non-periodic axis: (axis, position, inward sign)."""
+    out = []
+    for k in range(3):
+        if not periodic[k]:
+            out += [(k, 0.0, 1.0), (k, float(box[k]), -1.0)]
+    return tuple(out)
+
+
+class DEMSimulation:
+    """Spheres, their contacts and their external forces on ``comm``."""
+
+    def __init__(self, comm, config, body_forces=(), drag=None, fluid=None):
+        self.comm = comm
+        self.config = config
+        self.body_forces = tuple(body_forces)
+        self.drag = drag
+        self.fluid = fluid
+        self.state = ParticleState()
+        self.time = 0.0
+        self.counters = {"steps": 0, "rebuilds": 0, "migrated": 0}
+        self.contacts = config.contact is not None
+        if self.contacts:
+            self._pair_forces, self._wall_forces = make_contact_forces()
+            self._params = config.contact.as_array()
+        self._walls = np.array(config.walls, float).reshape(-1, 3) if self.contacts else np.zeros((0, 3))
+        self._nbr = None
+        self.nblocks = 0
+        self._ready = False
+
+    # -- set-up ---------------------------------------------------------------------------
+    def add_particles(self, positions, diameters, densities, velocities=None, blocks=None, ids=None):
+        """Add spheres given globally (the same on every rank); each rank keeps its own."""
+        positions = np.asarray(positions, float).reshape(-1, 3)
+        n = positions.shape[0]
+        ids = np.arange(n) if ids is None else np.asarray(ids)
+        d = np.broadcast_to(np.asarray(diameters, float), (n,))
+        if blocks is not None:
+            self.nblocks = max(self.nblocks, int(np.max(blocks)) + 1)
+        self._dmax = float(d.max()) if n else 0.0
+        skin = self.config.skin or 0.2 * self._dmax
+        self._skin = skin
+        self.decomp = SlabDecomposition(self.comm, self.config.box, self.config.periodic,
+                                        (self._dmax + skin) if self.contacts else 0.0)
+        mine = self.decomp.keep_owned(np.mod(positions, np.asarray(self.config.box)))
+
+        def pick(a, shape=()):
+            return None if a is None else np.broadcast_to(np.asarray(a), (n, *shape))[mine]
+
+        add_spheres(self.state, positions[mine], d[mine], pick(np.asarray(densities, float)), ids[mine],
+                    pick(velocities, (3,)), pick(blocks))
+        self._ready = False
+
+    def _rebuild(self):
+        s = self.state
+        self.counters["migrated"] += self.decomp.migrate(s)
+        self._check_lost()
+        if self.contacts:
+            self.decomp.build_ghosts(s)
+            start, lst, _ = verlet_list(s.x, s.radius, s.n_real, s.n_total, self._skin,
+                                        None if self._nbr is None else self._nbr[1])
+            self._nbr = (start, lst)
+        s.x_ref[: s.n_real] = s.x[: s.n_real]
+        n = s.n_real
+        s.f_ext[:n] = 0.0
+        for force in self.body_forces:
+            s.f_ext[:n] += force.force(s.mass[:n], s.volume[:n])
+        self.counters["rebuilds"] += 1
+
+    def _check_lost(self):
+        s = self.state
+        lost = 0
+        for k in range(3):
+            if not self.config.periodic[k]:
+                xk = s.x[: s.n_real, k]
+                lost += int(np.count_nonzero((xk < 0.0) | (xk > self.config.box[k])))
+        lost = self.comm.allreduce(lost)
+        if lost:
+            raise RuntimeError(f"{lost} particle(s) left the domain through a non-periodic side "
+                               "(no wall contacts in this scene, or a time step too large for them)")
+
+    def _forces(self):
+        s = self.state
+        n = s.n_real
+        s.f[:n] = s.f_ext[:n]
+        s.t[:n] = 0.0
+        if self.contacts:
+            start, lst = self._nbr
+            c = self._pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.pid, n, start, lst,
+                                  s.hist_id, s.hist_xi, self._params, self.config.dt, s.f, s.t)
+            if c < 0:
+                raise RuntimeError("a particle has more simultaneous contacts than history slots")
+            if len(self._walls):
+                self._wall_forces(s.x, s.v, s.w, s.radius, s.mass, n, self._walls, s.wall_xi,
+                                  self._params, self.config.dt, s.f, s.t)
+        eps = None
+        if self.fluid is not None:
+            u, eps, extra = self.fluid.sample(s)
+            s.u_fluid[:n] = u
+            if extra is not None:
+                s.f[:n] += extra
+        else:
+            s.u_fluid[:n] = 0.0
+        if self.drag is not None:
+            slip = np.linalg.norm(s.v[:n] - s.u_fluid[:n], axis=1)
+            s.gamma[:n] = self.drag.coefficient(slip, 1.0 if eps is None else eps, 2.0 * s.radius[:n])
+        else:
+            s.gamma[:n] = 0.0
+        if self.nblocks:
+            sums = np.zeros((self.nblocks, 8))
+            integrator.block_average(s.f, s.gamma, s.u_fluid, s.mass, s.block, n, self.nblocks, sums)
+            sums = self.comm.allreduce(sums)
+            integrator.spread_block(s.f, s.gamma, s.u_fluid, s.mass, s.block, n, sums)
+
+    def setup(self):
+        self._rebuild()
+        self._forces()
+        self._ready = True
+
+    # -- stepping -------------------------------------------------------------------------
+    def step(self, nsteps=1):
+        if not self._ready:
+            self.setup()
+        s = self.state
+        dt = self.config.dt
+        half = 0.5 * dt
+        limit = (0.5 * self._skin) ** 2 if self.contacts else math.inf
+        for _ in range(nsteps):
+            n = s.n_real
+            integrator.kick(s.v, s.w, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid, half, n)
+            moved = integrator.drift(s.x, s.v, dt, n, s.x_ref)
+            s.vh[:n] = s.v[:n]
+            s.wh[:n] = s.w[:n]
+            integrator.kick(s.v, s.w, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid, half, n)
+            if self.comm.allreduce(moved > limit, op=_MPI_LOR()) or (not self.contacts and self._every_so_often()):
+                self._rebuild()
+                if self.contacts:
+                    self.decomp.update_ghosts(s)
+            elif self.contacts:
+                self.decomp.update_ghosts(s)
+            self._forces()
+            n = s.n_real
+            s.v[:n] = s.vh[:n]
+            s.w[:n] = s.wh[:n]
+            integrator.kick(s.v, s.w, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid, half, n)
+            self.time += dt
+            self.counters["steps"] += 1
+
+    def _every_so_often(self):
+        # without contacts nothing needs a list; ownership is refreshed every 100 steps
+        return self.counters["steps"] % 100 == 99
+
+    # -- diagnostics (collective) ---------------------------------------------------------
+    def kinetic_energy(self):
+        s, n = self.state, self.state.n_real
+        e = 0.5 * np.sum(s.mass[:n] * np.sum(s.v[:n] ** 2, axis=1))
+        e += 0.5 * np.sum(s.inertia[:n] * np.sum(s.w[:n] ** 2, axis=1))
+        return self.comm.allreduce(float(e))
+
+    def momentum(self):
+        s, n = self.state, self.state.n_real
+        return self.comm.allreduce(np.sum(s.mass[:n, None] * s.v[:n], axis=0))
+
+    def count(self):
+        return self.comm.allreduce(self.state.n_real)
+
+    def gather(self, fields=("pid", "x", "v", "w", "radius")):
+        """Every real particle's fields on every rank, sorted by global id."""
+        s, n = self.state, self.state.n_real
+        mine = {f: getattr(s, f)[:n].copy() for f in fields + (("pid",) if "pid" not in fields else ())}
+        parts = self.comm.allgather(mine)
+        out = {f: np.concatenate([p[f] for p in parts]) for f in mine}
+        order = np.argsort(out["pid"], kind="stable")
+        return {f: a[order] for f, a in out.items()}
+
+
+def _MPI_LOR():
+    from mpi4py import MPI
+
+    return MPI.LOR
