@@ -172,7 +172,9 @@ def _width(state, fields):
 
 def _pack(rows, fields):
     n = len(rows[fields[0]])
-    return np.concatenate([np.asarray(rows[f], float).reshape(n, -1) for f in fields], axis=1)
+    cols = [np.asarray(rows[f], float).reshape(n, int(np.prod(np.shape(rows[f])[1:], dtype=np.int64)))
+            for f in fields]
+    return np.concatenate(cols, axis=1)
 
 
 def _unpack(flat, fields, state):
