@@ -12,7 +12,9 @@ Valid names are listed in every error about an unknown one.
 import dataclasses
 import importlib
 
-from fesed.config.spec import POSITIVE, OneOf, param
+import math
+
+from fesed.config.spec import NON_NEGATIVE, POSITIVE, Interval, OneOf, param
 from fesed.materials import STANDARD_GRAVITY
 from fesed.physics.drag import DRAG_LAWS
 
@@ -101,3 +103,23 @@ register(EffectSpec(
 register(EffectSpec(
     "drag", DragParams, "fluid drag gamma (v_f - v_p) with the named law",
     "fesed.physics.body_forces:Drag"))
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ContactParams:
+    stiffness: float = param(100.0, unit="N/m", rule=POSITIVE, doc="normal spring stiffness k_n")
+    restitution: float = param(0.9, unit="-", rule=Interval(0.0, 1.0, hi_closed=True),
+                               doc="normal coefficient of restitution")
+    friction: float = param(0.5, unit="-", rule=NON_NEGATIVE, doc="Coulomb friction, particle-particle")
+    wall_friction: float | None = param(None, unit="-", rule=NON_NEGATIVE,
+                                        doc="Coulomb friction at walls; default: friction")
+    tangential_stiffness_ratio: float = param(2.0 / 7.0, unit="-", rule=POSITIVE, doc="k_t / k_n")
+    tangential_damping_ratio: float = param(0.5, unit="-", rule=NON_NEGATIVE, doc="c_t / c_n")
+    steps_per_collision: float = param(50.0, unit="-", rule=Interval(10.0, math.inf, lo_closed=True),
+                                       doc="DEM steps per binary contact time t_c")
+
+
+register(EffectSpec(
+    "contacts", ContactParams,
+    "linear spring-dashpot + Cundall-Strack friction between particles and with the walls",
+    "fesed.dem.contact_laws:from_effect"))

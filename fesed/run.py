@@ -1,23 +1,20 @@
 """Running a case: the orchestration behind ``python -m fesed run``.
 
-Until the DEM (issue 3) and the fluid solvers exist, a run builds the effects the case
-names, computes the case's analytic reference and says plainly that nothing was simulated.
+A run builds exactly the effects the case names and runs the DEM with the fluid at rest
+(one-way). The fluid solvers (issues 4-6) are not written yet, so a case that would need
+one is refused before anything runs.
 """
 
 import dataclasses
 import pathlib
 import time
 
-import numpy as np
-
 from fesed import __version__
-from fesed.config.schema import Single
 from fesed.effects import build_effects, describe_effects
-from fesed.references import settling_history, settling_reference
 from fesed.results import ResultsFolder, versions
 
-NOT_SIMULATED = ("the DEM (issue 3) and the fluid solvers (issues 4-6) are not implemented yet: "
-                 "no particle or fluid was simulated; this run reports the analytic reference only")
+ONE_WAY = ("fluid solvers (issues 4-6) are not written yet: the fluid is at rest and not solved "
+           "(one-way coupling); particles are simulated by the DEM")
 
 
 def results_directory(case, out=None):
@@ -36,30 +33,11 @@ def run_case(case, comm, out=None, max_steps=None, log=print):
         say(f"  effect {line}")
     effects = build_effects(case)
 
-    counters = {"fluid_solves": 0, "dem_steps": 0}
-    diagnostics = {"simulated": False, "note": NOT_SIMULATED}
-    say(f"NOTE: {NOT_SIMULATED}")
+    say(f"NOTE: {ONE_WAY}")
+    from fesed.particle_run import run_particles
 
-    ref = settling_reference(case)
-    if ref is not None:
-        diagnostics["reference"] = ref
-        say(f"analytic reference ({ref['kind']}, drag law '{ref['drag_law']}'): "
-            f"terminal velocity {ref['terminal_velocity']:.6e} m/s, tau_p {ref['relaxation_time']:.4e} s, "
-            f"Re {ref['reynolds']:.4g}, Ar {ref['archimedes']:.4g}")
-        if isinstance(case.particles.arrangement, Single):
-            dt = case.output.sample_interval or case.numerics.dt or ref["relaxation_time"] / 10
-            n = int(round(case.numerics.t_end / dt))
-            if max_steps is not None:
-                n = min(n, max_steps)
-            t = np.arange(n + 1) * dt
-            v = settling_history(case, t)
-            series = folder.timeseries("reference.csv", ["t [s]", "v_reference [m/s]", "v/v_t [-]"])
-            for ti, vi in zip(t, v):
-                series.append(float(ti), float(vi), float(vi / ref["terminal_velocity"]))
-            series.close()
-    else:
-        say("this scene has no analytic settling reference (it needs gravity and drag, "
-            "and a single particle or a block)")
+    diagnostics = run_particles(case, comm, effects, folder, max_steps=max_steps, log=say)
+    counters = {"fluid_solves": 0, "dem_steps": diagnostics["steps"]}
 
     summary = {
         "case": dataclasses.asdict(case),

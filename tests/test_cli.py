@@ -36,17 +36,19 @@ def rank0_only(comm):
 
 
 def test_run_writes_results(rank0_only, tmp_path):
-    p = fesed("run", CASES / "sps_water.toml", "--out", tmp_path / "out", "--max-steps", 5)
+    p = fesed("run", CASES / "sps_water.toml", "--out", tmp_path / "out", "--max-steps", 25)
     assert p.returncode == 0, p.stderr
-    assert "not implemented yet" in p.stdout                    # it says honestly what it did
+    assert "one-way" in p.stdout and "error" in p.stdout           # it says what it did
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["effects"] == ["gravity", "buoyancy", "drag"]
-    assert summary["ranks"] == 1 and summary["diagnostics"]["simulated"] is False
+    assert summary["ranks"] == 1 and summary["diagnostics"]["simulated"] is True
+    assert summary["diagnostics"]["steps"] == 25
     assert summary["case"]["fluid"]["viscosity"] == 8.9e-4
     vt = summary["diagnostics"]["reference"]["terminal_velocity"]
     assert vt == pytest.approx(1500 * 9.81 * 1e-8 / (18 * 8.9e-4), rel=1e-12)
-    rows = list(csv.reader(open(tmp_path / "out" / "reference.csv")))
-    assert rows[0][0] == "t [s]" and len(rows) == 1 + 6         # header + steps 0..5
+    rows = list(csv.reader(open(tmp_path / "out" / "timeseries.csv")))
+    # header + t = 0 + one row per fluid step (10 DEM steps): 10, 20, 25
+    assert rows[0][:2] == ["t [s]", "v_mean_z [m/s]"] and len(rows) == 1 + 4
 
 
 def test_override_reaches_the_run(rank0_only, tmp_path):

@@ -56,6 +56,13 @@ class ContactParameters:
                          self.friction, mu_wall])
 
 
+def from_effect(params, case):
+    """The ``contacts`` effect's implementation: its contact parameters."""
+    return ContactParameters(params.stiffness, params.restitution, params.friction,
+                             params.tangential_stiffness_ratio, params.tangential_damping_ratio,
+                             params.wall_friction)
+
+
 @_jit
 def linear_spring_dashpot(delta, delta_dot, reduced_mass, kn, cn_coeff):
     """Normal force magnitude [N] (positive = repulsive): :math:`k_n\\delta + c_n\\dot\\delta`."""

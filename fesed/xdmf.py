@@ -1,0 +1,79 @@
+"""XDMF time series of particle clouds (ParaView: open the ``.xdmf``; Point Gaussian view).
+
+Rank 0 writes all particles, gathered by id, into one HDF5 file, one group per output time,
+and rewrites the small XDMF index after every time so that a killed run leaves a valid file
+up to its last completed output. Polyvertex topology with an explicit connectivity item
+(without it ParaView loads zero cells).
+"""
+
+import pathlib
+from xml.sax.saxutils import escape
+
+import numpy as np
+
+
+class ParticleXDMF:
+    """``particles.xdmf`` + ``particles.h5`` in ``directory``; a no-op on ranks other than 0."""
+
+    def __init__(self, directory, rank=0, name="particles"):
+        self.rank = rank
+        self.dir = pathlib.Path(directory)
+        self.h5_path = self.dir / f"{name}.h5"
+        self.xdmf_path = self.dir / f"{name}.xdmf"
+        self.steps = []      # (time, n, attribute names and shapes)
+        if rank == 0:
+            import h5py
+
+            self._h5 = h5py.File(self.h5_path, "w")
+
+    def write(self, time, positions, attributes):
+        """One output time: ``positions`` (n, 3) [m], ``attributes`` name -> (n,) or (n, 3)."""
+        if self.rank != 0:
+            return
+        k = len(self.steps)
+        g = self._h5.create_group(f"step_{k}")
+        n = positions.shape[0]
+        g["x"] = np.asarray(positions, float)
+        g["connectivity"] = np.arange(n, dtype=np.int64)
+        meta = []
+        for name, values in attributes.items():
+            arr = np.asarray(values)
+            g[name] = arr
+            meta.append((name, arr.shape, "Int" if arr.dtype.kind in "iu" else "Float"))
+        self._h5.flush()
+        self.steps.append((float(time), n, meta))
+        self._write_index()
+
+    def _write_index(self):
+        h5 = self.h5_path.name
+        grids = []
+        for k, (t, n, meta) in enumerate(self.steps):
+            attrs = []
+            for name, shape, kind in meta:
+                dims = " ".join(map(str, shape))
+                typ = "Vector" if len(shape) == 2 and shape[1] == 3 else "Scalar"
+                prec = 8
+                attrs.append(
+                    f'      <Attribute Name="{escape(name)}" AttributeType="{typ}" Center="Node">\n'
+                    f'        <DataItem Dimensions="{dims}" NumberType="{kind}" Precision="{prec}" Format="HDF">'
+                    f'{h5}:/step_{k}/{name}</DataItem>\n      </Attribute>')
+            grids.append(
+                f'    <Grid Name="step_{k}" GridType="Uniform">\n'
+                f'      <Time Value="{t!r}"/>\n'
+                f'      <Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1">\n'
+                f'        <DataItem Dimensions="{n}" NumberType="Int" Precision="8" Format="HDF">{h5}:/step_{k}/connectivity</DataItem>\n'
+                f'      </Topology>\n'
+                f'      <Geometry GeometryType="XYZ">\n'
+                f'        <DataItem Dimensions="{n} 3" NumberType="Float" Precision="8" Format="HDF">{h5}:/step_{k}/x</DataItem>\n'
+                f'      </Geometry>\n' + "\n".join(attrs) + "\n    </Grid>")
+        text = ('<?xml version="1.0"?>\n<Xdmf Version="3.0">\n  <Domain>\n'
+                '  <Grid Name="particles" GridType="Collection" CollectionType="Temporal">\n'
+                + "\n".join(grids) + "\n  </Grid>\n  </Domain>\n</Xdmf>\n")
+        tmp = self.xdmf_path.with_suffix(".xdmf.tmp")
+        tmp.write_text(text)
+        tmp.replace(self.xdmf_path)
+
+    def close(self):
+        if self.rank == 0 and self._h5:
+            self._h5.close()
+            self._h5 = None

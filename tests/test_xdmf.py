@@ -1,0 +1,64 @@
+"""Particle XDMF: the index and the HDF5 data agree, for runs on 1 and 2 ranks."""
+
+import xml.etree.ElementTree as ET
+
+import h5py
+import numpy as np
+
+from fesed.parallel import load_case_collective
+from fesed.run import run_case
+from fesed.xdmf import ParticleXDMF
+
+from tests.conftest import CASES
+
+
+def read_xdmf(path):
+    root = ET.parse(path).getroot()
+    steps = []
+    for grid in root.iter("Grid"):
+        if grid.get("GridType") != "Uniform":
+            continue
+        t = float(grid.find("Time").get("Value"))
+        items = {}
+        for el in grid:
+            for item in el.iter("DataItem"):
+                name = el.get("Name") or el.tag
+                file, dset = item.text.strip().split(":")
+                items[name] = (file, dset, tuple(int(v) for v in item.get("Dimensions").split()))
+        steps.append((t, grid.find("Topology").get("TopologyType"), items))
+    return steps
+
+
+def test_writer_round_trip(tmp_path, comm):
+    if comm.Get_rank() != 0:
+        return
+    w = ParticleXDMF(tmp_path)
+    x = np.random.default_rng(0).uniform(size=(5, 3))
+    for k in range(3):
+        w.write(0.1 * k, x + k, {"velocity": np.ones((5, 3)) * k, "id": np.arange(5)})
+    w.close()
+    steps = read_xdmf(tmp_path / "particles.xdmf")
+    assert [s[0] for s in steps] == [0.0, 0.1, 0.2]
+    with h5py.File(tmp_path / "particles.h5") as f:
+        for k, (t, topo, items) in enumerate(steps):
+            assert topo == "Polyvertex" and "Topology" in items         # explicit connectivity
+            for name, (file, dset, dims) in items.items():
+                assert f[dset].shape == dims
+            np.testing.assert_array_equal(f[items["Geometry"][1]][...], x + k)
+
+
+def test_run_output_is_complete_on_any_rank_count(comm, tmp_path_factory):
+    out = comm.bcast(str(tmp_path_factory.mktemp("xdmf")) if comm.Get_rank() == 0 else None)
+    case = load_case_collective(CASES / "sps_water.toml", ["numerics.t_end=1e-3"], comm)
+    run_case(case, comm, out=out, log=lambda *a, **k: None)
+    comm.Barrier()
+    if comm.Get_rank() != 0:
+        return
+    steps = read_xdmf(f"{out}/particles.xdmf")
+    assert len(steps) == 8                                       # t = 0 + 7 fluid steps
+    with h5py.File(f"{out}/particles.h5") as f:
+        last = steps[-1][2]
+        assert set(last) == {"Topology", "Geometry", "velocity", "diameter", "id", "force"}
+        assert f[last["id"][1]][...].tolist() == [0]
+        assert f[last["diameter"][1]][0] == 1e-4
+        assert f[last["velocity"][1]][0, 2] < 0                  # settling
