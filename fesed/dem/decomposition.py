@@ -11,6 +11,7 @@ from the same send lists; periodic images in y and z are made locally after the 
 arrives, so that edge and corner images exist too.
 """
 
+import numba
 import numpy as np
 
 from fesed.dem.state import FIELDS, GHOST_FIELDS, MOVING_FIELDS
@@ -80,22 +81,39 @@ class SlabDecomposition:
 
     # -- ghosts -----------------------------------------------------------------------------
     def build_ghosts(self, state):
-        """Rebuild all ghosts; records the plan that :meth:`update_ghosts` replays."""
+        """Rebuild all ghosts; records the plan that :meth:`update_ghosts` replays.
+
+        Ghosts that are copies of rows of this rank (periodic images, and the x halo when
+        the rank is its own neighbour) are recorded as (source row, shift) pairs and
+        refreshed by one compiled loop; the others arrive from the neighbour ranks.
+        """
         state.n_ghost = 0
         n = state.n_real
         x0 = state.x[:n, 0]
         h = self.halo
-        plan = {"left": None, "right": None, "images": []}
+        local_src, local_shift = [], []
+        remote = []      # (direction, send rows, received count, first row); they precede local copies
         if h > 0:
-            send_left = np.flatnonzero(x0 < self.lo + h) if self.left is not None else np.empty(0, np.int64)
-            send_right = np.flatnonzero(x0 >= self.hi - h) if self.right is not None else np.empty(0, np.int64)
-            plan["left"] = send_left
-            plan["right"] = send_right
+            sends = {
+                "left": (np.flatnonzero(x0 < self.lo + h) if self.left is not None else None, self.left_shift),
+                "right": (np.flatnonzero(x0 >= self.hi - h) if self.right is not None else None, self.right_shift),
+            }
             for direction in ("left", "right"):
-                recv = self._exchange(state, direction, plan[direction], GHOST_FIELDS, first=True)
+                idx, shift = sends[direction]
+                if self.size == 1:
+                    if idx is None:
+                        continue
+                    rows = state.rows(idx, GHOST_FIELDS)
+                    rows["x"][:, 0] += shift
+                    local_src.append(idx)
+                    local_shift.append(np.tile([shift, 0.0, 0.0], (idx.size, 1)))
+                    state.append_ghosts(rows)
+                    continue
+                first_row = state.n_total
+                recv = self._exchange(state, direction, idx, GHOST_FIELDS, first=True)
                 if recv is not None:
-                    plan[direction + "_count"] = len(recv["x"])
                     state.append_ghosts(recv)
+                remote.append((direction, idx, state.n_total - first_row, first_row))
             for k in (1, 2):
                 if not self.periodic[k]:
                     continue
@@ -105,29 +123,30 @@ class SlabDecomposition:
                                    (np.flatnonzero(xk >= self.box[k] - h), -self.box[k])):
                     rows = state.rows(src, GHOST_FIELDS)
                     rows["x"][:, k] += shift
-                    plan["images"].append((src, k, shift))
+                    vec = np.zeros((src.size, 3))
+                    vec[:, k] = shift
+                    local_src.append(src)
+                    local_shift.append(vec)
                     state.append_ghosts(rows)
-        self._plan = plan
+        n_remote = sum(r[2] for r in remote)
+        self._plan = {
+            "remote": remote,
+            "local_first": state.n_real + n_remote,
+            "local_src": np.concatenate(local_src) if local_src else np.empty(0, np.int64),
+            "local_shift": np.concatenate(local_shift) if local_shift else np.empty((0, 3)),
+        }
 
     def update_ghosts(self, state):
         """Refresh ghost positions and velocities from their owners (every step)."""
         plan = self._plan
         if plan is None or self.halo <= 0:
             return
-        offset = state.n_real
-        for direction in ("left", "right"):
-            recv = self._exchange(state, direction, plan[direction], MOVING_FIELDS, first=False)
+        for direction, idx, count, first_row in plan["remote"]:
+            recv = self._exchange(state, direction, idx, MOVING_FIELDS, first=False)
             if recv is not None:
-                cnt = len(recv["x"])
                 for name in MOVING_FIELDS:
-                    getattr(state, name)[offset:offset + cnt] = recv[name]
-                offset += cnt
-        for src, k, shift in plan["images"]:
-            cnt = src.size
-            for name in MOVING_FIELDS:
-                getattr(state, name)[offset:offset + cnt] = getattr(state, name)[src]
-            state.x[offset:offset + cnt, k] += shift
-            offset += cnt
+                    getattr(state, name)[first_row:first_row + count] = recv[name]
+        copy_ghosts(state.x, state.v, state.w, plan["local_first"], plan["local_src"], plan["local_shift"])
 
     def _exchange(self, state, direction, send_idx, fields, first):
         """Send rows to the ``direction`` neighbour, receive the mirror from the other side."""
@@ -185,3 +204,15 @@ def _unpack(flat, fields, state):
         out[f] = flat[:, c:c + w].reshape((flat.shape[0], *shape)).astype(FIELDS[f][1])
         c += w
     return out
+
+
+@numba.njit(cache=True)
+def copy_ghosts(x, v, w, first, src, shift):
+    """Ghost rows ``first + g`` become row ``src[g]`` moved by ``shift[g]`` (in order)."""
+    for g in range(src.shape[0]):
+        r = first + g
+        s = src[g]
+        for k in range(3):
+            x[r, k] = x[s, k] + shift[g, k]
+            v[r, k] = v[s, k]
+            w[r, k] = w[s, k]

@@ -2,8 +2,9 @@
 
 ``make_contact_forces(normal_law, tangential_law)`` compiles the loops around two small
 law functions (:mod:`fesed.dem.contact_laws`); a new law is a new pair of functions, not a
-new loop. Contact history (tangential springs) is stored per particle, keyed by the
-partner's global id, so it survives list rebuilds and travels with a particle between ranks.
+new loop. Contact history (tangential springs) is kept in list order while the list lives, and in
+per-particle slots keyed by the partner's global id across rebuilds, so that it travels with
+a particle between ranks (:func:`store_history`, :func:`load_history`).
 """
 
 import numba
@@ -15,27 +16,56 @@ from fesed.dem.contact_laws import cundall_strack, linear_spring_dashpot
 HISTORY_SLOTS = 16
 
 
-@numba.njit(cache=True, inline="always")
-def _slot(hist_id, i, partner, create):
-    free = -1
+@numba.njit(cache=True)
+def _slot(hist_id, i, partner):
     for s in range(hist_id.shape[1]):
         if hist_id[i, s] == partner:
             return s
-        if free < 0 and hist_id[i, s] < 0:
-            free = s
-    if create and free >= 0:
-        hist_id[i, free] = partner
-    return free if create else -1
+    return -1
 
 
-@numba.njit(cache=True, inline="always")
-def _forget(hist_id, hist_xi, i, partner):
-    for s in range(hist_id.shape[1]):
-        if hist_id[i, s] == partner:
+@numba.njit(cache=True)
+def store_history(pid, n_real, nbr_start, nbr_list, pair_xi, pair_active, hist_id, hist_xi):
+    """Pair-ordered springs -> per-particle slots (before particles move between ranks).
+
+    Every contact of a real particle is in the list (as its own row, or as the row of the
+    real partner with the lower index), so clearing all slots and writing the active pairs
+    leaves exactly the current contacts. Returns -1 if a particle has no free slot.
+    """
+    for i in range(n_real):
+        for s in range(hist_id.shape[1]):
             hist_id[i, s] = -1
-            hist_xi[i, s, 0] = 0.0
-            hist_xi[i, s, 1] = 0.0
-            hist_xi[i, s, 2] = 0.0
+    for i in range(n_real):
+        for m in range(nbr_start[i], nbr_start[i + 1]):
+            if not pair_active[m]:
+                continue
+            j = nbr_list[m]
+            for a, b, sign in ((i, j, 1.0), (j, i, -1.0)):
+                if a >= n_real:
+                    continue
+                s = _slot(hist_id, a, -1)
+                if s < 0:
+                    return -1
+                hist_id[a, s] = pid[b]
+                for k in range(3):
+                    hist_xi[a, s, k] = sign * pair_xi[m, k]
+    return 0
+
+
+@numba.njit(cache=True)
+def load_history(pid, n_real, nbr_start, nbr_list, hist_id, hist_xi, pair_xi, pair_active):
+    """Per-particle slots -> pair-ordered springs (after a new list is built)."""
+    for i in range(n_real):
+        for m in range(nbr_start[i], nbr_start[i + 1]):
+            s = _slot(hist_id, i, pid[nbr_list[m]])
+            if s >= 0:
+                pair_active[m] = 1
+                for k in range(3):
+                    pair_xi[m, k] = hist_xi[i, s, k]
+            else:
+                pair_active[m] = 0
+                for k in range(3):
+                    pair_xi[m, k] = 0.0
 
 
 _COMPILED = {}
@@ -52,11 +82,12 @@ def make_contact_forces(normal_law=linear_spring_dashpot, tangential_law=cundall
 def _compile(normal_law, tangential_law):
 
     @numba.njit(cache=False)
-    def pair_forces(x, v, w, radius, mass, pid, n_real, nbr_start, nbr_list, hist_id, hist_xi,
+    def pair_forces(x, v, w, radius, mass, n_real, nbr_start, nbr_list, pair_xi, pair_active,
                     params, dt, f, t):
         """Add contact forces/torques of all listed pairs to f, t (real particles only).
 
-        Returns the number of contacts, or -1 if a particle ran out of history slots.
+        ``pair_xi[m]`` is the tangential spring of pair m (first body's view), kept in list
+        order between rebuilds. Returns the number of contacts.
         """
         kn, cn, kt_ratio, ct_ratio, mu = params[0], params[1], params[2], params[3], params[4]
         kt = kt_ratio * kn
@@ -75,9 +106,11 @@ def _compile(normal_law, tangential_law):
                 dist2 = d0 * d0 + d1 * d1 + d2 * d2
                 rsum = radius[i] + radius[j]
                 if dist2 >= rsum * rsum:
-                    _forget(hist_id, hist_xi, i, pid[j])
-                    if j < n_real:
-                        _forget(hist_id, hist_xi, j, pid[i])
+                    if pair_active[m]:
+                        pair_active[m] = 0
+                        pair_xi[m, 0] = 0.0
+                        pair_xi[m, 1] = 0.0
+                        pair_xi[m, 2] = 0.0
                     continue
                 contacts += 1
                 dist = np.sqrt(dist2)
@@ -98,14 +131,12 @@ def _compile(normal_law, tangential_law):
                 vt[2] = vr2 - vn * n[2]
                 meff = mass[i] * mass[j] / (mass[i] + mass[j])
                 fn = normal_law(delta, vn, meff, kn, cn)
-                s = _slot(hist_id, i, pid[j], True)
-                if s < 0:
-                    return -1
+                pair_active[m] = 1
                 for k in range(3):
-                    xi[k] = hist_xi[i, s, k]
+                    xi[k] = pair_xi[m, k]
                 tangential_law(xi, vt, n, fn, meff, kt, ct, mu, dt, ft)
                 for k in range(3):
-                    hist_xi[i, s, k] = xi[k]
+                    pair_xi[m, k] = xi[k]
                 # force on i: -fn n + ft; torque on i: (R_i n) x ft
                 fx = -fn * n[0] + ft[0]
                 fy = -fn * n[1] + ft[1]
@@ -120,11 +151,6 @@ def _compile(normal_law, tangential_law):
                 t[i, 1] += radius[i] * ty
                 t[i, 2] += radius[i] * tz
                 if j < n_real:
-                    sj = _slot(hist_id, j, pid[i], True)
-                    if sj < 0:
-                        return -1
-                    for k in range(3):
-                        hist_xi[j, sj, k] = -xi[k]
                     f[j, 0] -= fx
                     f[j, 1] -= fy
                     f[j, 2] -= fz

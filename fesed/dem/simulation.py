@@ -22,7 +22,7 @@ import numpy as np
 from fesed.dem import integrator
 from fesed.dem.contact_laws import ContactParameters
 from fesed.dem.decomposition import SlabDecomposition
-from fesed.dem.forces import make_contact_forces
+from fesed.dem.forces import load_history, make_contact_forces, store_history
 from fesed.dem.neighbours import verlet_list
 from fesed.dem.state import ParticleState, add_spheres
 
@@ -66,6 +66,7 @@ class DEMSimulation:
             self._params = config.contact.as_array()
         self._walls = np.array(config.walls, float).reshape(-1, 3) if self.contacts else np.zeros((0, 3))
         self._nbr = None
+        self._lor = _MPI_LOR()
         self.nblocks = 0
         self._ready = False
 
@@ -94,13 +95,20 @@ class DEMSimulation:
 
     def _rebuild(self):
         s = self.state
+        if self.contacts and self._nbr is not None:
+            start, lst, pair_xi, active = self._nbr
+            if store_history(s.pid, s.n_real, start, lst, pair_xi, active, s.hist_id, s.hist_xi) < 0:
+                raise RuntimeError("a particle has more simultaneous contacts than history slots")
         self.counters["migrated"] += self.decomp.migrate(s)
         self._check_lost()
         if self.contacts:
             self.decomp.build_ghosts(s)
-            start, lst, _ = verlet_list(s.x, s.radius, s.n_real, s.n_total, self._skin,
-                                        None if self._nbr is None else self._nbr[1])
-            self._nbr = (start, lst)
+            start, lst, npairs = verlet_list(s.x, s.radius, s.n_real, s.n_total, self._skin,
+                                             None if self._nbr is None else self._nbr[1])
+            pair_xi = np.zeros((len(lst), 3))
+            active = np.zeros(len(lst), np.uint8)
+            load_history(s.pid, s.n_real, start, lst, s.hist_id, s.hist_xi, pair_xi, active)
+            self._nbr = (start, lst, pair_xi, active)
         s.x_ref[: s.n_real] = s.x[: s.n_real]
         n = s.n_real
         s.f_ext[:n] = 0.0
@@ -126,11 +134,9 @@ class DEMSimulation:
         s.f[:n] = s.f_ext[:n]
         s.t[:n] = 0.0
         if self.contacts:
-            start, lst = self._nbr
-            c = self._pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.pid, n, start, lst,
-                                  s.hist_id, s.hist_xi, self._params, self.config.dt, s.f, s.t)
-            if c < 0:
-                raise RuntimeError("a particle has more simultaneous contacts than history slots")
+            start, lst, pair_xi, active = self._nbr
+            self._pair_forces(s.x, s.v, s.w, s.radius, s.mass, n, start, lst, pair_xi, active,
+                              self._params, self.config.dt, s.f, s.t)
             if len(self._walls):
                 self._wall_forces(s.x, s.v, s.w, s.radius, s.mass, n, self._walls, s.wall_xi,
                                   self._params, self.config.dt, s.f, s.t)
@@ -173,7 +179,7 @@ class DEMSimulation:
             s.vh[:n] = s.v[:n]
             s.wh[:n] = s.w[:n]
             integrator.kick(s.v, s.w, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid, half, n)
-            if self.comm.allreduce(moved > limit, op=_MPI_LOR()) or (not self.contacts and self._every_so_often()):
+            if self.comm.allreduce(moved > limit, op=self._lor) or (not self.contacts and self._every_so_often()):
                 self._rebuild()
                 if self.contacts:
                     self.decomp.update_ghosts(s)

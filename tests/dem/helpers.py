@@ -13,10 +13,11 @@ MASS = RHO * math.pi / 6 * D**3
 CONTACT = ContactParameters(stiffness=100.0, restitution=0.9, friction=0.5)
 
 
-def make_sim(comm, box, periodic, contact=CONTACT, dt=None, walls=None, **kw):
+def make_sim(comm, box, periodic, contact=CONTACT, dt=None, walls=None, skin=0.0, **kw):
     dt = dt or contact.contact_time(MASS / 2) / 50
     walls = walls_of_box(box, periodic) if walls is None else walls
-    return DEMSimulation(comm, DEMConfig(box=box, periodic=periodic, dt=dt, contact=contact, walls=walls), **kw)
+    cfg = DEMConfig(box=box, periodic=periodic, dt=dt, contact=contact, walls=walls, skin=skin)
+    return DEMSimulation(comm, cfg, **kw)
 
 
 def crossing_time(t, gap):

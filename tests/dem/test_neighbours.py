@@ -35,7 +35,7 @@ def test_verlet_list_equals_brute_force(comm, periodic, seed):
     sim.add_particles(x, diam, RHO)
     sim.setup()
     s = sim.state
-    start, lst = sim._nbr
+    start, lst = sim._nbr[:2]
     mine = set()
     for i in range(s.n_real):
         for m in range(start[i], start[i + 1]):

@@ -10,7 +10,7 @@ from fesed.physics.body_forces import Gravity
 from tests.dem.helpers import D, RHO, make_sim
 
 
-def colliding_bed(comm, seed=4, n=600):
+def colliding_bed(comm, seed=4, n=600, skin=0.0):
     rng = np.random.default_rng(seed)
     box = (1.2e-3, 1.2e-3, 2.4e-3)
     a = 1.004 * D                                        # nearly touching: collisions from step 1
@@ -19,7 +19,7 @@ def colliding_bed(comm, seed=4, n=600):
     pos = ((grid.reshape(-1, 3)[:n] + 0.5) * a) + rng.uniform(-0.001, 0.001, (n, 3)) * D
     pos[:, 2] += 0.2 * D
     vel = rng.normal(0, 0.2, (n, 3))
-    sim = make_sim(comm, box, (True, True, False), body_forces=[Gravity(GravityParams(), None)])
+    sim = make_sim(comm, box, (True, True, False), body_forces=[Gravity(GravityParams(), None)], skin=skin)
     sim.add_particles(pos, rng.uniform(0.9, 1.1, n) * D, RHO, velocities=vel)
     return sim
 
@@ -58,3 +58,15 @@ def test_ids_survive_boundaries_over_long_runs(comm):
     if comm.Get_size() > 1:
         assert migrated > n                               # and changed rank many times
     assert sim.count() == n
+
+
+def test_contact_history_survives_rebuilds_and_migration(comm):
+    """A thin skin rebuilds the list (and migrates) almost every step: same result."""
+    rare = colliding_bed(comm)
+    often = colliding_bed(comm, skin=0.002 * D)
+    rare.step(150)
+    often.step(150)
+    assert comm.allreduce(often.counters["rebuilds"]) > 50 * comm.Get_size()
+    a, b = rare.gather(), often.gather()
+    assert np.max(np.abs(a["v"] - b["v"])) < 1e-9 * np.abs(a["v"]).max()
+    assert np.max(np.abs(a["w"] - b["w"])) < 1e-9 * np.abs(a["w"]).max()
