@@ -21,7 +21,7 @@ import math
 import numba
 import numpy as np
 
-_jit = numba.njit(cache=True, inline="always")
+_jit = numba.njit(cache=True, inline="always", error_model="numpy")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,41 +64,42 @@ def from_effect(params, case):
 
 
 @_jit
-def linear_spring_dashpot(delta, delta_dot, reduced_mass, kn, cn_coeff):
-    """Normal force magnitude [N] (positive = repulsive): :math:`k_n\\delta + c_n\\dot\\delta`."""
-    return kn * delta + cn_coeff * math.sqrt(reduced_mass) * delta_dot
+def linear_spring_dashpot(delta, delta_dot, sqrt_reduced_mass, kn, cn_coeff):
+    """Normal force magnitude [N] (positive = repulsive): :math:`k_n\\delta + c_n\\dot\\delta`.
+
+    ``cn_coeff`` is :math:`2\\zeta\\sqrt{k_n}`, so :math:`c_n` = cn_coeff * sqrt(m*).
+    """
+    return kn * delta + cn_coeff * sqrt_reduced_mass * delta_dot
 
 
 @_jit
-def cundall_strack(xi, vt, n, fn, reduced_mass, kt, ct, mu, dt, ft_out):
-    """Tangential spring with Coulomb limit; updates the history ``xi`` in place.
+def cundall_strack(x0, x1, x2, v0, v1, v2, n0, n1, n2, fn, sqrt_reduced_mass, kt, ct, mu, dt):
+    """Tangential spring with Coulomb limit: returns (F_t, new spring), six scalars.
 
-    ``xi`` (3,) is the tangential spring displacement [m] of the first body relative to the
-    second, ``vt`` (3,) their tangential relative velocity at the contact point, ``n`` the
-    unit normal. The spring is first rotated into the current tangent plane (keeping its
-    length), then stretched by ``vt dt``. :math:`F_t = -k_t\\xi - c_t v_t`; where
+    ``x`` is the tangential spring displacement [m] of the first body relative to the
+    second, ``v`` their tangential relative velocity at the contact point, ``n`` the unit
+    normal. The spring is projected onto the current tangent plane (as LAMMPS'
+    ``gran/hooke/history``), then stretched by ``v dt``.
+    :math:`F_t = -k_t\\xi - c_t v_t` with :math:`c_t` = ct * sqrt(m*); where
     :math:`|F_t| > \\mu|F_n|` it slides: :math:`F_t` is scaled to the limit and the spring
-    reset to the length that carries it. Writes the force on the first body to ``ft_out``.
+    reset to the length that carries it. Returns the force on the first body.
     """
-    xn = xi[0] * n[0] + xi[1] * n[1] + xi[2] * n[2]
-    old = xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]
-    for k in range(3):
-        xi[k] -= xn * n[k]
-    new = xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]
-    if new > 0.0:
-        s = math.sqrt(old / new)
-        for k in range(3):
-            xi[k] *= s
-    for k in range(3):
-        xi[k] += vt[k] * dt
-    c = ct * math.sqrt(reduced_mass)
-    f2 = 0.0
-    for k in range(3):
-        ft_out[k] = -kt * xi[k] - c * vt[k]
-        f2 += ft_out[k] * ft_out[k]
+    xn = x0 * n0 + x1 * n1 + x2 * n2
+    x0 = x0 + v0 * dt - xn * n0
+    x1 = x1 + v1 * dt - xn * n1
+    x2 = x2 + v2 * dt - xn * n2
+    c = ct * sqrt_reduced_mass
+    f0 = -kt * x0 - c * v0
+    f1 = -kt * x1 - c * v1
+    f2 = -kt * x2 - c * v2
+    ff = f0 * f0 + f1 * f1 + f2 * f2
     limit = mu * abs(fn)
-    if f2 > limit * limit:
-        s = limit / math.sqrt(f2)
-        for k in range(3):
-            ft_out[k] *= s
-            xi[k] = -(ft_out[k] + c * vt[k]) / kt
+    if ff > limit * limit:
+        s = limit / math.sqrt(ff)
+        f0 *= s
+        f1 *= s
+        f2 *= s
+        x0 = -(f0 + c * v0) / kt
+        x1 = -(f1 + c * v1) / kt
+        x2 = -(f2 + c * v2) / kt
+    return f0, f1, f2, x0, x1, x2

@@ -81,7 +81,7 @@ def make_contact_forces(normal_law=linear_spring_dashpot, tangential_law=cundall
 
 def _compile(normal_law, tangential_law):
 
-    @numba.njit(cache=False)
+    @numba.njit(cache=False, error_model="numpy", boundscheck=False)
     def pair_forces(x, v, w, radius, mass, n_real, nbr_start, nbr_list, pair_xi, pair_active,
                     params, dt, f, t):
         """Add contact forces/torques of all listed pairs to f, t (real particles only).
@@ -92,19 +92,22 @@ def _compile(normal_law, tangential_law):
         kn, cn, kt_ratio, ct_ratio, mu = params[0], params[1], params[2], params[3], params[4]
         kt = kt_ratio * kn
         ct = ct_ratio * cn
-        n = np.empty(3)
-        vt = np.empty(3)
-        ft = np.empty(3)
-        xi = np.empty(3)
         contacts = 0
         for i in range(n_real):
+            xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
+            vi0, vi1, vi2 = v[i, 0], v[i, 1], v[i, 2]
+            wi0, wi1, wi2 = w[i, 0], w[i, 1], w[i, 2]
+            ri = radius[i]
+            mi = mass[i]
+            fi0 = fi1 = fi2 = 0.0         # accumulated here, stored once per particle
+            ti0 = ti1 = ti2 = 0.0
             for m in range(nbr_start[i], nbr_start[i + 1]):
                 j = nbr_list[m]
-                d0 = x[j, 0] - x[i, 0]
-                d1 = x[j, 1] - x[i, 1]
-                d2 = x[j, 2] - x[i, 2]
+                d0 = x[j, 0] - xi0
+                d1 = x[j, 1] - xi1
+                d2 = x[j, 2] - xi2
                 dist2 = d0 * d0 + d1 * d1 + d2 * d2
-                rsum = radius[i] + radius[j]
+                rsum = ri + radius[j]
                 if dist2 >= rsum * rsum:
                     if pair_active[m]:
                         pair_active[m] = 0
@@ -113,53 +116,59 @@ def _compile(normal_law, tangential_law):
                         pair_xi[m, 2] = 0.0
                     continue
                 contacts += 1
+                pair_active[m] = 1
                 dist = np.sqrt(dist2)
-                n[0] = d0 / dist
-                n[1] = d1 / dist
-                n[2] = d2 / dist
+                inv = 1.0 / dist
+                n0 = d0 * inv
+                n1 = d1 * inv
+                n2 = d2 * inv
                 delta = rsum - dist
                 # relative velocity of i's contact point w.r.t. j's: v_i - v_j + (R_i w_i + R_j w_j) x n
-                a0 = radius[i] * w[i, 0] + radius[j] * w[j, 0]
-                a1 = radius[i] * w[i, 1] + radius[j] * w[j, 1]
-                a2 = radius[i] * w[i, 2] + radius[j] * w[j, 2]
-                vr0 = v[i, 0] - v[j, 0] + (a1 * n[2] - a2 * n[1])
-                vr1 = v[i, 1] - v[j, 1] + (a2 * n[0] - a0 * n[2])
-                vr2 = v[i, 2] - v[j, 2] + (a0 * n[1] - a1 * n[0])
-                vn = vr0 * n[0] + vr1 * n[1] + vr2 * n[2]
-                vt[0] = vr0 - vn * n[0]
-                vt[1] = vr1 - vn * n[1]
-                vt[2] = vr2 - vn * n[2]
-                meff = mass[i] * mass[j] / (mass[i] + mass[j])
-                fn = normal_law(delta, vn, meff, kn, cn)
-                pair_active[m] = 1
-                for k in range(3):
-                    xi[k] = pair_xi[m, k]
-                tangential_law(xi, vt, n, fn, meff, kt, ct, mu, dt, ft)
-                for k in range(3):
-                    pair_xi[m, k] = xi[k]
-                # force on i: -fn n + ft; torque on i: (R_i n) x ft
-                fx = -fn * n[0] + ft[0]
-                fy = -fn * n[1] + ft[1]
-                fz = -fn * n[2] + ft[2]
-                tx = n[1] * ft[2] - n[2] * ft[1]
-                ty = n[2] * ft[0] - n[0] * ft[2]
-                tz = n[0] * ft[1] - n[1] * ft[0]
-                f[i, 0] += fx
-                f[i, 1] += fy
-                f[i, 2] += fz
-                t[i, 0] += radius[i] * tx
-                t[i, 1] += radius[i] * ty
-                t[i, 2] += radius[i] * tz
+                rj = radius[j]
+                a0 = ri * wi0 + rj * w[j, 0]
+                a1 = ri * wi1 + rj * w[j, 1]
+                a2 = ri * wi2 + rj * w[j, 2]
+                vr0 = vi0 - v[j, 0] + (a1 * n2 - a2 * n1)
+                vr1 = vi1 - v[j, 1] + (a2 * n0 - a0 * n2)
+                vr2 = vi2 - v[j, 2] + (a0 * n1 - a1 * n0)
+                vn = vr0 * n0 + vr1 * n1 + vr2 * n2
+                sm = np.sqrt(mi * mass[j] / (mi + mass[j]))
+                fn = normal_law(delta, vn, sm, kn, cn)
+                ft0, ft1, ft2, s0, s1, s2 = tangential_law(
+                    pair_xi[m, 0], pair_xi[m, 1], pair_xi[m, 2],
+                    vr0 - vn * n0, vr1 - vn * n1, vr2 - vn * n2, n0, n1, n2, fn, sm, kt, ct, mu, dt)
+                pair_xi[m, 0] = s0
+                pair_xi[m, 1] = s1
+                pair_xi[m, 2] = s2
+                # force on i: -fn n + ft; torque on i: (R_i n) x ft, on j: (R_j n) x ft
+                fx = -fn * n0 + ft0
+                fy = -fn * n1 + ft1
+                fz = -fn * n2 + ft2
+                tx = n1 * ft2 - n2 * ft1
+                ty = n2 * ft0 - n0 * ft2
+                tz = n0 * ft1 - n1 * ft0
+                fi0 += fx
+                fi1 += fy
+                fi2 += fz
+                ti0 += tx
+                ti1 += ty
+                ti2 += tz
                 if j < n_real:
                     f[j, 0] -= fx
                     f[j, 1] -= fy
                     f[j, 2] -= fz
-                    t[j, 0] += radius[j] * tx
-                    t[j, 1] += radius[j] * ty
-                    t[j, 2] += radius[j] * tz
+                    t[j, 0] += rj * tx
+                    t[j, 1] += rj * ty
+                    t[j, 2] += rj * tz
+            f[i, 0] += fi0
+            f[i, 1] += fi1
+            f[i, 2] += fi2
+            t[i, 0] += ri * ti0
+            t[i, 1] += ri * ti1
+            t[i, 2] += ri * ti2
         return contacts
 
-    @numba.njit(cache=False)
+    @numba.njit(cache=False, error_model="numpy", boundscheck=False)
     def wall_forces(x, v, w, radius, mass, n_real, walls, wall_xi, params, dt, f, t):
         """Add forces of the static planar walls; ``walls[k] = (axis, position, inward sign)``.
 
@@ -169,10 +178,6 @@ def _compile(normal_law, tangential_law):
         kn, cn, kt_ratio, ct_ratio, mu = params[0], params[1], params[2], params[3], params[5]
         kt = kt_ratio * kn
         ct = ct_ratio * cn
-        n = np.empty(3)
-        vt = np.empty(3)
-        ft = np.empty(3)
-        xi = np.empty(3)
         contacts = 0
         for k in range(walls.shape[0]):
             axis = int(walls[k, 0])
@@ -188,32 +193,29 @@ def _compile(normal_law, tangential_law):
                     continue
                 contacts += 1
                 # n points from the particle to the wall
-                n[0] = 0.0
-                n[1] = 0.0
-                n[2] = 0.0
-                n[axis] = -sign
-                a0 = radius[i] * w[i, 0]
-                a1 = radius[i] * w[i, 1]
-                a2 = radius[i] * w[i, 2]
-                vr0 = v[i, 0] + (a1 * n[2] - a2 * n[1])
-                vr1 = v[i, 1] + (a2 * n[0] - a0 * n[2])
-                vr2 = v[i, 2] + (a0 * n[1] - a1 * n[0])
-                vn = vr0 * n[0] + vr1 * n[1] + vr2 * n[2]
-                vt[0] = vr0 - vn * n[0]
-                vt[1] = vr1 - vn * n[1]
-                vt[2] = vr2 - vn * n[2]
-                fn = normal_law(delta, vn, mass[i], kn, cn)
-                for q in range(3):
-                    xi[q] = wall_xi[i, k, q]
-                tangential_law(xi, vt, n, fn, mass[i], kt, ct, mu, dt, ft)
-                for q in range(3):
-                    wall_xi[i, k, q] = xi[q]
-                f[i, 0] += -fn * n[0] + ft[0]
-                f[i, 1] += -fn * n[1] + ft[1]
-                f[i, 2] += -fn * n[2] + ft[2]
-                t[i, 0] += radius[i] * (n[1] * ft[2] - n[2] * ft[1])
-                t[i, 1] += radius[i] * (n[2] * ft[0] - n[0] * ft[2])
-                t[i, 2] += radius[i] * (n[0] * ft[1] - n[1] * ft[0])
+                n0 = -sign if axis == 0 else 0.0
+                n1 = -sign if axis == 1 else 0.0
+                n2 = -sign if axis == 2 else 0.0
+                r = radius[i]
+                a0, a1, a2 = r * w[i, 0], r * w[i, 1], r * w[i, 2]
+                vr0 = v[i, 0] + (a1 * n2 - a2 * n1)
+                vr1 = v[i, 1] + (a2 * n0 - a0 * n2)
+                vr2 = v[i, 2] + (a0 * n1 - a1 * n0)
+                vn = vr0 * n0 + vr1 * n1 + vr2 * n2
+                sm = np.sqrt(mass[i])
+                fn = normal_law(delta, vn, sm, kn, cn)
+                ft0, ft1, ft2, s0, s1, s2 = tangential_law(
+                    wall_xi[i, k, 0], wall_xi[i, k, 1], wall_xi[i, k, 2],
+                    vr0 - vn * n0, vr1 - vn * n1, vr2 - vn * n2, n0, n1, n2, fn, sm, kt, ct, mu, dt)
+                wall_xi[i, k, 0] = s0
+                wall_xi[i, k, 1] = s1
+                wall_xi[i, k, 2] = s2
+                f[i, 0] += -fn * n0 + ft0
+                f[i, 1] += -fn * n1 + ft1
+                f[i, 2] += -fn * n2 + ft2
+                t[i, 0] += r * (n1 * ft2 - n2 * ft1)
+                t[i, 1] += r * (n2 * ft0 - n0 * ft2)
+                t[i, 2] += r * (n0 * ft1 - n1 * ft0)
         return contacts
 
     return pair_forces, wall_forces

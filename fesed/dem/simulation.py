@@ -102,6 +102,7 @@ class DEMSimulation:
         self.counters["migrated"] += self.decomp.migrate(s)
         self._check_lost()
         if self.contacts:
+            s.sort_real(2.0 * self._dmax + self._skin)
             self.decomp.build_ghosts(s)
             start, lst, npairs = verlet_list(s.x, s.radius, s.n_real, s.n_total, self._skin,
                                              None if self._nbr is None else self._nbr[1])

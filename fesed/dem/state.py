@@ -97,6 +97,20 @@ class ParticleState:
             arr[: keep.size] = arr[keep]
         self.n_real = keep.size
 
+    def sort_real(self, cell_size):
+        """Reorder real particles along a cell grid (memory locality for the pair loop)."""
+        n = self.n_real
+        if n < 2:
+            return
+        x = self.x[:n]
+        c = np.floor((x - x.min(axis=0)) / cell_size).astype(np.int64)
+        nc = c.max(axis=0) + 1
+        order = np.argsort((c[:, 0] * nc[1] + c[:, 1]) * nc[2] + c[:, 2], kind="stable")
+        self.n_ghost = 0
+        for name in FIELDS:
+            arr = getattr(self, name)
+            arr[:n] = arr[order]
+
     # -- ghosts -----------------------------------------------------------------------------
     def append_ghosts(self, rows):
         n_new = len(rows["x"])

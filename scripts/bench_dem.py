@@ -1,0 +1,166 @@
+#!/usr/bin/env python3
+"""DEM throughput: fesed against LAMMPS on the same settled beds, in the same run.
+
+    .venv/bin/python scripts/bench_dem.py [--sizes 1k,10k,100k] [--steps 1000] [--repeat 1]
+
+The beds (1k, 10k, 100k spheres; Hookean spring-dashpot with history and Coulomb friction,
+periodic x/y, frictional wall at z = 0, gravity; ../shared/bench/lammps/README.md) are made
+once by the peer's own make_data.sh (about 2 minutes) into results/bench/lammps. Both codes
+start from exactly the same particles. Prints particle-steps per second on 1 and 2 ranks,
+peak memory per rank, the ratio fesed / LAMMPS and the 2-rank speed-up, and writes
+results/bench/bench_dem.json. Needs `apt-get install lammps` for the peer (else fesed only).
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import re
+import resource
+import shutil
+import subprocess
+import sys
+import time
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+PEER = (REPO / ".." / "shared" / "bench" / "lammps").resolve()
+WORK = REPO / "results" / "bench" / "lammps"
+SIZES = {"1k": "bed_1k.data", "10k": "bed_10k.data", "100k": "bed_100k.data"}
+
+
+def worker(data, steps, warmup):
+    """Run inside mpirun: time `steps` DEM steps of the bed, print one JSON line on rank 0."""
+    sys.path.insert(0, str(PEER))
+    import io_data
+    import params as P
+    from mpi4py import MPI
+
+    from fesed.dem.contact_laws import ContactParameters
+    from fesed.dem.simulation import DEMConfig, DEMSimulation
+    from fesed.effects import GravityParams
+    from fesed.physics.body_forces import Gravity
+
+    comm = MPI.COMM_WORLD
+    bed = io_data.read_data(data)
+    box = tuple(bed["box"][:, 1] - bed["box"][:, 0])
+    contact = ContactParameters(P.KN, P.E_REST, P.MU, P.KT / P.KN, P.GAMMA_T / P.GAMMA_N)
+    cfg = DEMConfig(box=box, periodic=(True, True, False), dt=P.DT, contact=contact,
+                    walls=((2, 0.0, 1.0),), skin=P.SKIN)
+    sim = DEMSimulation(comm, cfg, body_forces=[Gravity(GravityParams(g=P.G), None)])
+    pos = bed["pos"] - bed["box"][:, 0]
+    sim.add_particles(pos, bed["diam"], bed["dens"], velocities=bed["vel"])
+    sim.setup()
+    sim.step(warmup)
+    comm.Barrier()
+    t0 = time.perf_counter()
+    sim.step(steps)
+    comm.Barrier()
+    wall = time.perf_counter() - t0
+    n = sim.count()
+    rss = comm.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.MAX)
+    rebuilds = sim.counters["rebuilds"]
+    if comm.Get_rank() == 0:
+        print("RESULT " + json.dumps({"n": n, "steps": steps, "wall": wall, "rate": n * steps / wall,
+                                      "peak_mb_per_rank": rss, "rebuilds": rebuilds}), flush=True)
+
+
+def env():
+    e = dict(os.environ)
+    e.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+             OMPI_MCA_rmaps_base_oversubscribe="1")
+    return e
+
+
+def run_fesed(data, ranks, steps, warmup):
+    cmd = ["mpirun", "-n", str(ranks), sys.executable, __file__, "--worker", str(data),
+           "--steps", str(steps), "--warmup", str(warmup)]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env(), cwd=REPO)
+    for line in out.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[7:])
+    raise RuntimeError(f"fesed worker failed:\n{out.stdout}\n{out.stderr}")
+
+
+def run_lammps(data, ranks, steps):
+    cmd = ["lmp", "-in", str(PEER / "in.dem"), "-var", "params", str(WORK / "params.lmp"),
+           "-var", "data", str(data), "-var", "nsteps", str(steps), "-log", "none"]
+    if ranks > 1:
+        cmd = ["mpirun", "-n", str(ranks)] + cmd
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env(), cwd=WORK)
+    m = re.search(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", out.stdout)
+    if not m:
+        raise RuntimeError(f"LAMMPS failed:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}")
+    loop, _, s, n = float(m.group(1)), int(m.group(2)), int(m.group(3)), int(m.group(4))
+    mem = re.findall(r"Per MPI rank memory allocation \(min/avg/max\) = [0-9.]+ \| [0-9.]+ \| ([0-9.]+) Mbytes",
+                     out.stdout)
+    return {"n": n, "steps": s, "wall": loop, "rate": n * s / loop,
+            "peak_mb_per_rank": float(mem[-1]) if mem else None, "process_wall": time.perf_counter() - t0}
+
+
+def ensure_beds():
+    if all((WORK / f).exists() for f in SIZES.values()) and (WORK / "params.lmp").exists():
+        return
+    WORK.mkdir(parents=True, exist_ok=True)
+    print(f"making the benchmark beds in {WORK} with the peer's make_data.sh (about 2 minutes)...", flush=True)
+    subprocess.run(["bash", str(PEER / "make_data.sh"), str(WORK)], check=True, env=env())
+
+
+def median(xs):
+    xs = sorted(xs)
+    return xs[len(xs) // 2]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--sizes", default="1k,10k,100k")
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--warmup", type=int, default=50)
+    ap.add_argument("--repeat", type=int, default=1, help="median of this many runs")
+    ap.add_argument("--ranks", default="1,2")
+    args = ap.parse_args()
+    if args.worker:
+        return worker(args.worker, args.steps, args.warmup)
+
+    have_lammps = shutil.which("lmp") is not None
+    if not have_lammps:
+        print("LAMMPS (lmp) not found: `apt-get install -y lammps` to measure the peer; fesed only")
+    ensure_beds() if have_lammps else None
+    rows = []
+    for size in args.sizes.split(","):
+        data = WORK / SIZES[size]
+        for ranks in map(int, args.ranks.split(",")):
+            f = [run_fesed(data, ranks, args.steps, args.warmup) for _ in range(args.repeat)]
+            fr = median([r["rate"] for r in f])
+            lr, lmem = None, None
+            if have_lammps:
+                l_runs = [run_lammps(data, ranks, args.steps) for _ in range(args.repeat)]
+                lr = median([r["rate"] for r in l_runs])
+                lmem = l_runs[0]["peak_mb_per_rank"]
+            row = {"size": size, "n": f[0]["n"], "ranks": ranks, "fesed_rate": fr, "lammps_rate": lr,
+                   "ratio": fr / lr if lr else None, "fesed_peak_mb_per_rank": max(r["peak_mb_per_rank"] for r in f),
+                   "lammps_mb_per_rank": lmem, "fesed_rebuilds": f[0]["rebuilds"]}
+            rows.append(row)
+            ratio = f"{row['ratio']:.2f}x" if row["ratio"] else "-"
+            lr_s = f"{lr:.3e}" if lr else "-"
+            print(f"N={row['n']:>6d} ranks={ranks}: fesed {fr:.3e} particle-steps/s "
+                  f"(peak {row['fesed_peak_mb_per_rank']:.0f} MB/rank), LAMMPS {lr_s}, fesed/LAMMPS {ratio}",
+                  flush=True)
+    print("\n| N | ranks | fesed [particle-steps/s] | LAMMPS [particle-steps/s] | fesed / LAMMPS | fesed 2-rank speed-up | fesed peak MB/rank |")
+    print("|---|---|---|---|---|---|---|")
+    for row in rows:
+        one = next((r for r in rows if r["n"] == row["n"] and r["ranks"] == 1), None)
+        speed = row["fesed_rate"] / one["fesed_rate"] if one and row["ranks"] > 1 else None
+        print(f"| {row['n']} | {row['ranks']} | {row['fesed_rate']:.3e} | "
+              f"{row['lammps_rate'] and format(row['lammps_rate'], '.3e') or '-'} | "
+              f"{row['ratio'] and format(row['ratio'], '.2f') or '-'} | {speed and format(speed, '.2f') or '-'} | "
+              f"{row['fesed_peak_mb_per_rank']:.0f} |")
+    out = REPO / "results" / "bench" / "bench_dem.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rows, indent=2))
+    print(f"\nwrote {out}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
