@@ -40,6 +40,43 @@ def kick(v, w, f, t, mass, inertia, gamma, u_fluid, h, n_real):
 
 
 @numba.njit(cache=True)
+def advance_to_prediction(x, v, w, vh, wh, f, t, mass, inertia, gamma, u_fluid, dt, n_real, x_ref):
+    """Half kick, drift, then predict end-of-step velocities for the force evaluation.
+
+    Keeps the half-step velocities in ``vh``, ``wh`` (restored by :func:`finish_step`).
+    Returns the largest squared displacement since ``x_ref`` (the list-rebuild test).
+    """
+    half = 0.5 * dt
+    kick(v, w, f, t, mass, inertia, gamma, u_fluid, half, n_real)
+    moved = drift(x, v, dt, n_real, x_ref)
+    for i in range(n_real):
+        for k in range(3):
+            vh[i, k] = v[i, k]
+            wh[i, k] = w[i, k]
+    kick(v, w, f, t, mass, inertia, gamma, u_fluid, half, n_real)
+    return moved
+
+
+@numba.njit(cache=True)
+def finish_step(v, w, vh, wh, f, t, mass, inertia, gamma, u_fluid, dt, n_real):
+    """Restore the half-step velocities and apply the second half kick with the new forces."""
+    for i in range(n_real):
+        for k in range(3):
+            v[i, k] = vh[i, k]
+            w[i, k] = wh[i, k]
+    kick(v, w, f, t, mass, inertia, gamma, u_fluid, 0.5 * dt, n_real)
+
+
+@numba.njit(cache=True)
+def reset_forces(f, t, f_ext, n_real):
+    """f = external (body) forces, t = 0, before the contact loops add theirs."""
+    for i in range(n_real):
+        for k in range(3):
+            f[i, k] = f_ext[i, k]
+            t[i, k] = 0.0
+
+
+@numba.njit(cache=True)
 def drift(x, v, dt, n_real, x_ref):
     """Move positions by ``dt v``; returns the largest squared displacement from ``x_ref``."""
     worst = 0.0

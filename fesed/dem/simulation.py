@@ -67,6 +67,7 @@ class DEMSimulation:
         self._walls = np.array(config.walls, float).reshape(-1, 3) if self.contacts else np.zeros((0, 3))
         self._nbr = None
         self._lor = _MPI_LOR()
+        self._flag = np.zeros(1, np.int32)
         self.nblocks = 0
         self._ready = False
 
@@ -132,8 +133,7 @@ class DEMSimulation:
     def _forces(self):
         s = self.state
         n = s.n_real
-        s.f[:n] = s.f_ext[:n]
-        s.t[:n] = 0.0
+        integrator.reset_forces(s.f, s.t, s.f_ext, n)
         if self.contacts:
             start, lst, pair_xi, active = self._nbr
             self._pair_forces(s.x, s.v, s.w, s.radius, s.mass, n, start, lst, pair_xi, active,
@@ -147,13 +147,9 @@ class DEMSimulation:
             s.u_fluid[:n] = u
             if extra is not None:
                 s.f[:n] += extra
-        else:
-            s.u_fluid[:n] = 0.0
         if self.drag is not None:
             slip = np.linalg.norm(s.v[:n] - s.u_fluid[:n], axis=1)
             s.gamma[:n] = self.drag.coefficient(slip, 1.0 if eps is None else eps, 2.0 * s.radius[:n])
-        else:
-            s.gamma[:n] = 0.0
         if self.nblocks:
             sums = np.zeros((self.nblocks, 8))
             integrator.block_average(s.f, s.gamma, s.u_fluid, s.mass, s.block, n, self.nblocks, sums)
@@ -171,28 +167,28 @@ class DEMSimulation:
             self.setup()
         s = self.state
         dt = self.config.dt
-        half = 0.5 * dt
         limit = (0.5 * self._skin) ** 2 if self.contacts else math.inf
         for _ in range(nsteps):
-            n = s.n_real
-            integrator.kick(s.v, s.w, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid, half, n)
-            moved = integrator.drift(s.x, s.v, dt, n, s.x_ref)
-            s.vh[:n] = s.v[:n]
-            s.wh[:n] = s.w[:n]
-            integrator.kick(s.v, s.w, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid, half, n)
-            if self.comm.allreduce(moved > limit, op=self._lor) or (not self.contacts and self._every_so_often()):
+            moved = integrator.advance_to_prediction(s.x, s.v, s.w, s.vh, s.wh, s.f, s.t, s.mass, s.inertia,
+                                                     s.gamma, s.u_fluid, dt, s.n_real, s.x_ref)
+            if self._any_rank(moved > limit) or (not self.contacts and self._every_so_often()):
                 self._rebuild()
                 if self.contacts:
                     self.decomp.update_ghosts(s)
             elif self.contacts:
                 self.decomp.update_ghosts(s)
             self._forces()
-            n = s.n_real
-            s.v[:n] = s.vh[:n]
-            s.w[:n] = s.wh[:n]
-            integrator.kick(s.v, s.w, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid, half, n)
+            integrator.finish_step(s.v, s.w, s.vh, s.wh, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid,
+                                   dt, s.n_real)
             self.time += dt
             self.counters["steps"] += 1
+
+    def _any_rank(self, flag):
+        if self.comm.Get_size() == 1:
+            return bool(flag)
+        self._flag[0] = 1 if flag else 0
+        self.comm.Allreduce(MPI_IN_PLACE(), self._flag, op=self._lor)
+        return bool(self._flag[0])
 
     def _every_so_often(self):
         # without contacts nothing needs a list; ownership is refreshed every 100 steps
@@ -220,6 +216,12 @@ class DEMSimulation:
         out = {f: np.concatenate([p[f] for p in parts]) for f in mine}
         order = np.argsort(out["pid"], kind="stable")
         return {f: a[order] for f, a in out.items()}
+
+
+def MPI_IN_PLACE():
+    from mpi4py import MPI
+
+    return MPI.IN_PLACE
 
 
 def _MPI_LOR():
