@@ -14,7 +14,7 @@ arrives, so that edge and corner images exist too.
 import numba
 import numpy as np
 
-from fesed.dem.state import FIELDS, GHOST_FIELDS, MOVING_FIELDS
+from fesed.dem.state import FIELDS, GHOST_FIELDS
 
 
 class SlabDecomposition:
@@ -110,10 +110,13 @@ class SlabDecomposition:
                     state.append_ghosts(rows)
                     continue
                 first_row = state.n_total
-                recv = self._exchange(state, direction, idx, GHOST_FIELDS, first=True)
+                recv = self._exchange(state, direction, idx, GHOST_FIELDS)
                 if recv is not None:
                     state.append_ghosts(recv)
-                remote.append((direction, idx, state.n_total - first_row, first_row))
+                count = state.n_total - first_row
+                send = np.empty(0, np.int64) if idx is None else idx
+                remote.append((direction, send, shift if idx is not None else 0.0, count, first_row,
+                               np.empty((send.size, 9)), np.empty((count, 9))))
             for k in (1, 2):
                 if not self.periodic[k]:
                     continue
@@ -128,7 +131,7 @@ class SlabDecomposition:
                     local_src.append(src)
                     local_shift.append(vec)
                     state.append_ghosts(rows)
-        n_remote = sum(r[2] for r in remote)
+        n_remote = sum(r[3] for r in remote)
         self._plan = {
             "remote": remote,
             "local_first": state.n_real + n_remote,
@@ -141,14 +144,15 @@ class SlabDecomposition:
         plan = self._plan
         if plan is None or self.halo <= 0:
             return
-        for direction, idx, count, first_row in plan["remote"]:
-            recv = self._exchange(state, direction, idx, MOVING_FIELDS, first=False)
-            if recv is not None:
-                for name in MOVING_FIELDS:
-                    getattr(state, name)[first_row:first_row + count] = recv[name]
+        for direction, idx, shift, count, first_row, sendbuf, recvbuf in plan["remote"]:
+            dest = self.left if direction == "left" else self.right
+            source = self.right if direction == "left" else self.left
+            pack_moving(state.x, state.v, state.w, idx, shift, sendbuf)
+            self._sendrecv(sendbuf, dest, recvbuf, source, 31 if direction == "left" else 32)
+            unpack_moving(state.x, state.v, state.w, first_row, recvbuf)
         copy_ghosts(state.x, state.v, state.w, plan["local_first"], plan["local_src"], plan["local_shift"])
 
-    def _exchange(self, state, direction, send_idx, fields, first):
+    def _exchange(self, state, direction, send_idx, fields):
         """Send rows to the ``direction`` neighbour, receive the mirror from the other side."""
         dest = self.left if direction == "left" else self.right
         source = self.right if direction == "left" else self.left
@@ -163,15 +167,10 @@ class SlabDecomposition:
             return out
         tag = 11 if direction == "left" else 12
         flat_out = _pack(out, fields) if out is not None else np.empty((0, _width(state, fields)))
-        if first:
-            n_out = np.array([flat_out.shape[0]], np.int64)
-            n_in = np.zeros(1, np.int64)
-            self._sendrecv(n_out, dest, n_in, source, tag)
-            count = int(n_in[0]) if source is not None else 0
-            self._counts = getattr(self, "_counts", {})
-            self._counts[direction] = count
-        else:
-            count = self._counts[direction] if source is not None else 0
+        n_out = np.array([flat_out.shape[0]], np.int64)
+        n_in = np.zeros(1, np.int64)
+        self._sendrecv(n_out, dest, n_in, source, tag)
+        count = int(n_in[0]) if source is not None else 0
         flat_in = np.empty((count, flat_out.shape[1]))
         self._sendrecv(flat_out, dest, flat_in, source, tag + 10)
         if source is None:
@@ -216,3 +215,25 @@ def copy_ghosts(x, v, w, first, src, shift):
             x[r, k] = x[s, k] + shift[g, k]
             v[r, k] = v[s, k]
             w[r, k] = w[s, k]
+
+
+@numba.njit(cache=True)
+def pack_moving(x, v, w, idx, shift_x, buf):
+    """Rows ``idx`` of (x + shift along x, v, w) into ``buf`` (n, 9) for sending."""
+    for g in range(idx.shape[0]):
+        s = idx[g]
+        for k in range(3):
+            buf[g, k] = x[s, k]
+            buf[g, 3 + k] = v[s, k]
+            buf[g, 6 + k] = w[s, k]
+        buf[g, 0] += shift_x
+
+
+@numba.njit(cache=True)
+def unpack_moving(x, v, w, first, buf):
+    for g in range(buf.shape[0]):
+        r = first + g
+        for k in range(3):
+            x[r, k] = buf[g, k]
+            v[r, k] = buf[g, 3 + k]
+            w[r, k] = buf[g, 6 + k]
