@@ -114,7 +114,7 @@ def random_positions(packing, diameter, box, periodic):
     lo = np.asarray(packing.region_min, float)
     hi = np.asarray(packing.region_max, float)
     plen = np.array([box[k] if (periodic[k] and lo[k] <= 0 and hi[k] >= box[k]) else 0.0 for k in range(3)])
-    pos = _random_sequential(packing.count, lo, hi, diameter, packing.seed, plen, 1000 * packing.count + 10000)
+    pos = _random_sequential(packing.count, lo, hi, diameter, packing.seed, plen, 300 * packing.count + 10000)
     if len(pos) < packing.count:
         raise ValueError(f"could place only {len(pos)} of {packing.count} particles without overlap "
                          "in the fill region; enlarge it")
