@@ -28,7 +28,7 @@ WORK = REPO / "results" / "bench" / "lammps"
 SIZES = {"1k": "bed_1k.data", "10k": "bed_10k.data", "100k": "bed_100k.data"}
 
 
-def worker(data, steps, warmup):
+def worker(data, steps, warmup, skin):
     """Run inside mpirun: time `steps` DEM steps of the bed, print one JSON line on rank 0."""
     sys.path.insert(0, str(PEER))
     import io_data
@@ -45,7 +45,7 @@ def worker(data, steps, warmup):
     box = tuple(bed["box"][:, 1] - bed["box"][:, 0])
     contact = ContactParameters(P.KN, P.E_REST, P.MU, P.KT / P.KN, P.GAMMA_T / P.GAMMA_N)
     cfg = DEMConfig(box=box, periodic=(True, True, False), dt=P.DT, contact=contact,
-                    walls=((2, 0.0, 1.0),), skin=P.SKIN)
+                    walls=((2, 0.0, 1.0),), skin=P.SKIN if skin is None else skin * P.D)
     sim = DEMSimulation(comm, cfg, body_forces=[Gravity(GravityParams(g=P.G), None)])
     pos = bed["pos"] - bed["box"][:, 0]
     sim.add_particles(pos, bed["diam"], bed["dens"], velocities=bed["vel"])
@@ -71,9 +71,9 @@ def env():
     return e
 
 
-def run_fesed(data, ranks, steps, warmup):
+def run_fesed(data, ranks, steps, warmup, skin):
     cmd = ["mpirun", "-n", str(ranks), sys.executable, __file__, "--worker", str(data),
-           "--steps", str(steps), "--warmup", str(warmup)]
+           "--steps", str(steps), "--warmup", str(warmup)] + ([] if skin is None else ["--skin", str(skin)])
     out = subprocess.run(cmd, capture_output=True, text=True, env=env(), cwd=REPO)
     for line in out.stdout.splitlines():
         if line.startswith("RESULT "):
@@ -119,9 +119,11 @@ def main():
     ap.add_argument("--warmup", type=int, default=50)
     ap.add_argument("--repeat", type=int, default=1, help="median of this many runs")
     ap.add_argument("--ranks", default="1,2")
+    ap.add_argument("--skin", type=float, default=None,
+                    help="fesed's Verlet skin in diameters (default: the peer's 0.2)")
     args = ap.parse_args()
     if args.worker:
-        return worker(args.worker, args.steps, args.warmup)
+        return worker(args.worker, args.steps, args.warmup, args.skin)
 
     have_lammps = shutil.which("lmp") is not None
     if not have_lammps:
@@ -131,7 +133,7 @@ def main():
     for size in args.sizes.split(","):
         data = WORK / SIZES[size]
         for ranks in map(int, args.ranks.split(",")):
-            f = [run_fesed(data, ranks, args.steps, args.warmup) for _ in range(args.repeat)]
+            f = [run_fesed(data, ranks, args.steps, args.warmup, args.skin) for _ in range(args.repeat)]
             fr = median([r["rate"] for r in f])
             lr, lmem = None, None
             if have_lammps:
