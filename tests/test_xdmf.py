@@ -1,15 +1,20 @@
 """Particle XDMF: the index and the HDF5 data agree, for runs on 1 and 2 ranks."""
 
+import pathlib
+import shutil
+import subprocess
 import xml.etree.ElementTree as ET
 
 import h5py
 import numpy as np
+import pytest
 
 from fesed.parallel import load_case_collective
 from fesed.run import run_case
 from fesed.xdmf import ParticleXDMF
 
 from tests.conftest import CASES
+from tests.test_cli import clean_env
 
 
 def read_xdmf(path):
@@ -62,3 +67,37 @@ def test_run_output_is_complete_on_any_rank_count(comm, tmp_path_factory):
         assert f[last["id"][1]][...].tolist() == [0]
         assert f[last["diameter"][1]][0] == 1e-4
         assert f[last["velocity"][1]][0, 2] < 0                  # settling
+
+
+PV_SCRIPT = """
+import sys
+from paraview import servermanager
+from paraview.simple import XDMFReader
+r = XDMFReader(FileNames=[sys.argv[1]])
+times = list(r.TimestepValues)
+r.UpdatePipeline(times[-1])
+d = servermanager.Fetch(r)
+pd = d.GetPointData()
+names = sorted(pd.GetArrayName(i) for i in range(pd.GetNumberOfArrays()))
+print("PV", len(times), d.GetNumberOfPoints(), d.GetNumberOfCells(), ",".join(names))
+"""
+
+
+@pytest.mark.skipif(shutil.which("pvpython") is None, reason="ParaView (python3-paraview) not installed")
+def test_paraview_opens_a_two_rank_run(comm, tmp_path_factory):
+    out = comm.bcast(str(tmp_path_factory.mktemp("pv")) if comm.Get_rank() == 0 else None)
+    case = load_case_collective(CASES / "pour_bed.toml", ["particles.arrangement.count=500",
+                                                          "output.sample_interval=1.6e-6"], comm)
+    run_case(case, comm, out=out, max_steps=30, log=lambda *a, **k: None)
+    comm.Barrier()
+    if comm.Get_rank() != 0:
+        return
+    script = pathlib.Path(out) / "read.py"
+    script.write_text(PV_SCRIPT)
+    p = subprocess.run(["pvpython", str(script), f"{out}/particles.xdmf"], capture_output=True, text=True,
+                       env=clean_env(), timeout=180)
+    line = [ln for ln in p.stdout.splitlines() if ln.startswith("PV ")]
+    assert line, p.stdout + p.stderr
+    _, n_times, n_points, n_cells, names = line[0].split()
+    assert (int(n_times), int(n_points), int(n_cells)) == (4, 500, 500)    # t = 0 + 3 outputs
+    assert names.split(",") == ["diameter", "force", "id", "velocity"]
