@@ -1,0 +1,84 @@
+"""Column meshes: a gmsh box with periodic faces and named boundaries, cached on disk.
+
+The box is [0, Lx] x [0, Ly] x [0, Lz] (the seed's column is 4 x 4 x 6 mm). Opposite faces
+of every periodic axis get identical node sets (``setPeriodic`` with a translation), which
+the periodic constraints of the fluid solver need. Facet tags name the six sides.
+A mesh is made once per (size, cell size, periodicity) and kept in ``meshes/``.
+"""
+
+import hashlib
+import pathlib
+
+import numpy as np
+
+#: Facet tags of the six sides.
+FACETS = {"bottom": 1, "top": 2, "x0": 3, "x1": 4, "y0": 5, "y1": 6}
+FLUID = 1
+MESH_DIR = pathlib.Path(__file__).resolve().parents[2] / "meshes"
+
+
+def mesh_name(size, cell_size, periodic):
+    key = f"{tuple(float(s) for s in size)}|{float(cell_size)}|{tuple(bool(p) for p in periodic)}"
+    digest = hashlib.sha1(key.encode()).hexdigest()[:10]
+    return f"column_{size[0]:.3g}x{size[1]:.3g}x{size[2]:.3g}_h{cell_size:.3g}_{digest}.msh"
+
+
+def make_column_msh(path, size, cell_size, periodic=(True, True, False)):
+    """Write a tetrahedral gmsh mesh of the column to ``path`` (serial; call on one rank)."""
+    import gmsh
+
+    lx, ly, lz = map(float, size)
+    gmsh.initialize()
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("column")
+    occ = gmsh.model.occ
+    vol = occ.addBox(0, 0, 0, lx, ly, lz)
+    occ.synchronize()
+    faces = {}
+    tol = 1e-9 * max(size)
+    for dim, tag in gmsh.model.getEntities(2):
+        c = gmsh.model.occ.getCenterOfMass(dim, tag)
+        for name, axis, value in (("bottom", 2, 0), ("top", 2, lz), ("x0", 0, 0), ("x1", 0, lx),
+                                  ("y0", 1, 0), ("y1", 1, ly)):
+            if abs(c[axis] - value) < tol:
+                faces[name] = tag
+    for name, tag in faces.items():
+        gmsh.model.addPhysicalGroup(2, [tag], FACETS[name])
+        gmsh.model.setPhysicalName(2, FACETS[name], name)
+    gmsh.model.addPhysicalGroup(3, [vol], FLUID)
+    gmsh.model.setPhysicalName(3, FLUID, "fluid")
+    for axis, (lo, hi), length in ((0, ("x0", "x1"), lx), (1, ("y0", "y1"), ly), (2, ("bottom", "top"), lz)):
+        if periodic[axis]:
+            shift = np.eye(4)
+            shift[axis, 3] = length
+            gmsh.model.mesh.setPeriodic(2, [faces[hi]], [faces[lo]], shift.ravel().tolist())
+    gmsh.option.setNumber("Mesh.CharacteristicLengthMin", cell_size)
+    gmsh.option.setNumber("Mesh.CharacteristicLengthMax", cell_size)
+    gmsh.model.mesh.generate(3)
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.msh")
+    gmsh.write(str(tmp))
+    tmp.replace(path)
+    gmsh.model.remove()
+    gmsh.finalize()
+    return path
+
+
+def column_mesh_file(size, cell_size, periodic=(True, True, False), comm=None, directory=MESH_DIR):
+    """Path of the cached mesh, made on rank 0 if it is not there yet (collective if comm)."""
+    path = pathlib.Path(directory) / mesh_name(size, cell_size, periodic)
+    rank = comm.Get_rank() if comm is not None else 0
+    if rank == 0 and not path.exists():
+        make_column_msh(path, size, cell_size, periodic)
+    if comm is not None:
+        comm.Barrier()
+    return path
+
+
+def column_mesh(comm, size, cell_size, periodic=(True, True, False), path=None):
+    """(mesh, cell_tags, facet_tags) of the column on ``comm``: from ``path`` or the cache."""
+    from fesed.fem.compat import read_gmsh
+
+    path = path or column_mesh_file(size, cell_size, periodic, comm)
+    return read_gmsh(path, comm)
