@@ -23,3 +23,47 @@ def read_gmsh(path, comm, gdim=3):
         return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=gdim)
     finally:
         gmsh.finalize()
+
+
+def taylor_hood_space(mesh):
+    """The Taylor-Hood (P2 velocity, P1 pressure) mixed space on ``mesh``."""
+    import ufl
+    from dolfinx import fem
+
+    cell = mesh.ufl_cell()
+    element = ufl.MixedElement([ufl.VectorElement("Lagrange", cell, 2), ufl.FiniteElement("Lagrange", cell, 1)])
+    return fem.FunctionSpace(mesh, element)
+
+
+def petsc_vector(function):
+    """The PETSc vector behind a Function (``u.x.petsc_vec`` in newer dolfinx)."""
+    return function.vector
+
+
+def evaluate(function, points, comm):
+    """Values of ``function`` at ``points`` (n, 3), the same on every rank (collective).
+
+    Each point is evaluated by the lowest rank owning a cell that contains it (points on
+    cell boundaries are found by several ranks); a point no rank finds is NaN.
+    """
+    import numpy as np
+    from dolfinx import geometry
+    from mpi4py import MPI
+
+    mesh = function.function_space.mesh
+    points = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
+    n_owned = mesh.topology.index_map(mesh.topology.dim).size_local
+    tree = geometry.BoundingBoxTree(mesh, mesh.topology.dim, np.arange(n_owned, dtype=np.int32))
+    cells = geometry.compute_colliding_cells(mesh, geometry.compute_collisions(tree, points), points)
+    width = int(np.prod(function.ufl_shape)) if function.ufl_shape else 1
+    values = np.zeros((len(points), width))
+    owner = np.full(len(points), comm.Get_size(), dtype=np.int64)
+    for k in range(len(points)):
+        if len(cells.links(k)):
+            owner[k] = comm.Get_rank()
+    comm.Allreduce(MPI.IN_PLACE, owner, op=MPI.MIN)
+    for k in np.flatnonzero(owner == comm.Get_rank()):
+        values[k] = function.eval(points[k], cells.links(k)[:1])
+    comm.Allreduce(MPI.IN_PLACE, values, op=MPI.SUM)
+    values[owner == comm.Get_size()] = np.nan
+    return values

@@ -1,0 +1,41 @@
+"""Periodic constraints for the Taylor-Hood column, with the dolfinx_mpc 0.5 workaround.
+
+``create_periodic_constraint_*`` on the blocked velocity sub-space of a mixed space gives
+wrong slaves without any error (dolfinx_mpc issue 235, fixed only in 0.11; shared/PLATFORM.md).
+So each velocity component ``W.sub(0).sub(i)`` and the pressure ``W.sub(1)`` are constrained
+separately, with ONE relation that maps x = Lx and y = Ly together: the (Lx, Ly, z) edge goes
+straight to (0, 0, z) and no slave is also a master. The Dirichlet conditions are passed so
+that wall dofs on periodic edges are not made slaves.
+"""
+
+import numpy as np
+
+
+def periodic_constraint(W, box, periodic, bcs):
+    """A finalized ``dolfinx_mpc.MultiPointConstraint`` making W periodic along x and/or y."""
+    import dolfinx_mpc
+
+    axes = [k for k in (0, 1) if periodic[k]]
+    if periodic[2]:
+        raise NotImplementedError("periodicity along z is not supported by the column fluid solver")
+    tol = 1e-9 * max(box)
+
+    def on_slave_side(x):
+        mask = np.zeros(x.shape[1], dtype=bool)
+        for k in axes:
+            mask |= np.isclose(x[k], box[k], atol=tol)
+        return mask
+
+    def to_master(x):
+        out = x.copy()
+        for k in axes:
+            out[k] = np.where(np.isclose(x[k], box[k], atol=tol), x[k] - box[k], x[k])
+        return out
+
+    mpc = dolfinx_mpc.MultiPointConstraint(W)
+    if axes:
+        for i in range(W.mesh.geometry.dim):
+            mpc.create_periodic_constraint_geometrical(W.sub(0).sub(i), on_slave_side, to_master, bcs)
+        mpc.create_periodic_constraint_geometrical(W.sub(1), on_slave_side, to_master, bcs)
+    mpc.finalize()
+    return mpc

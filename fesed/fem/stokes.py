@@ -1,0 +1,95 @@
+r"""Steady Stokes flow in the periodic column: Taylor-Hood, MUMPS (the small-problem reference).
+
+.. math:: -\mu\nabla^2 u + \nabla p = \rho g + f, \qquad \nabla\cdot u = 0,
+
+no-slip at z = 0 and z = Lz, periodic in x and y. The column is closed, so the pressure is
+fixed only up to a constant: the constant mode (1 on the non-slave pressure dofs of the
+constrained system, 0 elsewhere) is attached to the matrix as its null space and removed
+from the right-hand side, and MUMPS is told to expect it (ICNTL(24) = 1). This is the
+building block that the volume-averaged solver of issue 4 extends.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from fesed.fem.compat import petsc_vector, taylor_hood_space
+from fesed.fem.mesh import FACETS
+from fesed.fem.periodic import periodic_constraint
+
+
+@dataclasses.dataclass(frozen=True)
+class StokesSolution:
+    velocity: object     # Function on the collapsed P2 space
+    pressure: object     # Function on the collapsed P1 space
+    dofs: int
+
+
+def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True, False),
+                 options_prefix="fesed_stokes_"):
+    """Solve; ``body_force`` (3,) [N/m^3] is written inside the form (hydrostatics stays exact)."""
+    import ufl
+    from dolfinx import fem
+    import dolfinx.fem.petsc  # noqa: F401  (registers fem.petsc)
+    import dolfinx_mpc
+    from petsc4py import PETSc
+
+    comm = mesh.comm
+    W = taylor_hood_space(mesh)
+    V, v_map = W.sub(0).collapse()
+    Q, q_map = W.sub(1).collapse()
+    walls = np.concatenate([facets.find(FACETS["bottom"]), facets.find(FACETS["top"])])
+    zero = fem.Function(V)
+    bcs = [fem.dirichletbc(zero, fem.locate_dofs_topological((W.sub(0), V), 2, walls), W.sub(0))]
+    mpc = periodic_constraint(W, box, periodic, bcs)
+
+    u, p = ufl.TrialFunctions(W)
+    v, q = ufl.TestFunctions(W)
+    f = fem.Constant(mesh, np.asarray(body_force, dtype=PETSc.ScalarType))
+    mu = fem.Constant(mesh, PETSc.ScalarType(viscosity))
+    a = fem.form(mu * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx - p * ufl.div(v) * ufl.dx
+                 - q * ufl.div(u) * ufl.dx)
+    L = fem.form(ufl.inner(f, v) * ufl.dx)
+    A = dolfinx_mpc.assemble_matrix(a, mpc, bcs=bcs)
+    A.assemble()
+    b = dolfinx_mpc.assemble_vector(L, mpc)
+    dolfinx_mpc.apply_lifting(b, [a], [bcs], mpc)
+    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    fem.petsc.set_bc(b, bcs)
+
+    mode = fem.Function(mpc.function_space)
+    mode.x.array[np.asarray(q_map)] = 1.0
+    mode.x.array[mpc.slaves] = 0.0
+    mode.x.scatter_forward()
+    basis = petsc_vector(mode).copy()
+    basis.normalize()
+    nullspace = PETSc.NullSpace().create(vectors=[basis], comm=comm)
+    A.setNullSpace(nullspace)
+    nullspace.remove(b)
+
+    ksp = PETSc.KSP().create(comm)
+    ksp.setOperators(A)
+    ksp.setOptionsPrefix(options_prefix)
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType("lu")
+    pc.setFactorSolverType("mumps")
+    pc.setFactorSetUpSolverType()
+    pc.getFactorMatrix().setMumpsIcntl(icntl=24, ival=1)
+    pc.getFactorMatrix().setMumpsIcntl(icntl=25, ival=0)
+    ksp.setFromOptions()
+    w = fem.Function(mpc.function_space)
+    ksp.solve(b, petsc_vector(w))
+    w.x.scatter_forward()
+    mpc.backsubstitution(petsc_vector(w))
+    w.x.scatter_forward()
+    # the constrained space numbers like W (plus ghosts): copy out through W's collapse maps
+    uh, ph = fem.Function(V), fem.Function(Q)
+    uh.x.array[:] = w.x.array[np.asarray(v_map)]
+    ph.x.array[:] = w.x.array[np.asarray(q_map)]
+    uh.x.scatter_forward()
+    ph.x.scatter_forward()
+    dofs = W.dofmap.index_map.size_global * W.dofmap.index_map_bs
+    for obj in (ksp, A, b, basis, nullspace):
+        obj.destroy()
+    return StokesSolution(uh, ph, dofs)

@@ -1,0 +1,69 @@
+"""Taylor-Hood Stokes in the periodic column: exact parabola, periodicity, hydrostatics, ranks."""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fesed.fem.compat import evaluate
+from fesed.fem.mesh import column_mesh, column_mesh_file
+from fesed.fem.stokes import solve_stokes
+
+BOX = (4e-3, 4e-3, 6e-3)
+MU = 8.9e-4
+
+
+@pytest.fixture(scope="module")
+def mesh_path(tmp_path_factory):
+    comm = MPI.COMM_WORLD
+    d = comm.bcast(str(tmp_path_factory.mktemp("stokes_mesh")) if comm.Get_rank() == 0 else None)
+    return column_mesh_file(BOX, 1e-3, (True, True, False), comm, directory=d)
+
+
+def channel(comm, path, force=10.0):
+    mesh, _, facets = column_mesh(comm, BOX, 1e-3, path=path)
+    return mesh, solve_stokes(mesh, facets, BOX, MU, (force, 0.0, 0.0))
+
+
+def test_body_force_channel_flow_is_exact_in_p2(comm, mesh_path):
+    import ufl
+    from dolfinx import fem
+
+    mesh, sol = channel(comm, mesh_path)
+    exact = fem.Function(sol.velocity.function_space)
+    exact.interpolate(lambda x: np.vstack([10.0 / (2 * MU) * x[2] * (BOX[2] - x[2]), 0 * x[0], 0 * x[0]]))
+    e = sol.velocity - exact
+    err = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(e, e) * ufl.dx)))
+    ref = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(exact, exact) * ufl.dx)))
+    assert np.sqrt(err / ref) <= 1e-8
+
+
+def test_velocity_is_periodic(comm, mesh_path):
+    mesh, sol = channel(comm, mesh_path)
+    rng = np.random.default_rng(0)
+    y, z = rng.uniform(0, BOX[1], 20), rng.uniform(0, BOX[2], 20)
+    lo = evaluate(sol.velocity, np.c_[np.zeros(20), y, z], comm)
+    hi = evaluate(sol.velocity, np.c_[np.full(20, BOX[0]), y, z], comm)
+    scale = np.abs(lo).max()
+    assert scale > 0 and np.abs(lo - hi).max() <= 1e-10 * scale
+    lo = evaluate(sol.velocity, np.c_[y * 0 + 1.1e-3, np.zeros(20), z], comm)
+    hi = evaluate(sol.velocity, np.c_[y * 0 + 1.1e-3, np.full(20, BOX[1]), z], comm)
+    assert np.abs(lo - hi).max() <= 1e-10 * scale
+
+
+def test_hydrostatics(comm, mesh_path):
+    rho_g = 1000.0 * 9.81
+    mesh, _, facets = column_mesh(comm, BOX, 1e-3, path=mesh_path)
+    sol = solve_stokes(mesh, facets, BOX, MU, (0.0, 0.0, -rho_g))
+    assert comm.allreduce(np.abs(sol.velocity.x.array).max(initial=0.0), op=MPI.MAX) <= 1e-10
+    pts = np.array([[1e-3, 2e-3, 1e-3], [1e-3, 2e-3, 5e-3], [3e-3, 0.5e-3, 5e-3]])
+    p = evaluate(sol.pressure, pts, comm)[:, 0]
+    assert (p[0] - p[1]) / (4e-3) == pytest.approx(rho_g, rel=1e-8)     # dp/dz = -rho g
+    assert p[1] == pytest.approx(p[2], rel=1e-8, abs=1e-8 * rho_g * 6e-3)
+
+
+def test_two_ranks_equal_one_rank(comm, mesh_path):
+    pts = np.random.default_rng(1).uniform(0, 1, (30, 3)) * np.asarray(BOX)
+    _, par = channel(comm, mesh_path)
+    _, ser = channel(MPI.COMM_SELF, mesh_path)
+    a, b = evaluate(par.velocity, pts, comm), evaluate(ser.velocity, pts, MPI.COMM_SELF)
+    assert np.abs(a - b).max() <= 1e-8 * np.abs(b).max()
