@@ -81,7 +81,9 @@ def make_contact_forces(normal_law=linear_spring_dashpot, tangential_law=cundall
 
 def _compile(normal_law, tangential_law):
 
-    @numba.njit(cache=False, error_model="numpy", boundscheck=False)
+    # FMA contraction keeps the pair computation exactly antisymmetric (both sides of a pair run
+    # the same instructions on negated inputs, and rounding commutes with negation).
+    @numba.njit(cache=False, error_model="numpy", boundscheck=False, fastmath={"contract"})
     def pair_forces(x, v, w, radius, mass, n_real, nbr_start, nbr_list, pair_xi, pair_active,
                     params, dt, f, t):
         """Add contact forces/torques of all listed pairs to f, t (real particles only).
