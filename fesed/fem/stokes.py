@@ -1,6 +1,12 @@
-r"""Steady Stokes flow in the periodic column: Taylor-Hood, MUMPS (the small-problem reference).
+r"""Steady volume-averaged Stokes (Brinkman) flow in the periodic column: Taylor-Hood, MUMPS.
 
-.. math:: -\mu\nabla^2 u + \nabla p = \rho g + f, \qquad \nabla\cdot u = 0,
+.. math:: -\nabla\cdot(\varepsilon\mu\nabla u) + \varepsilon\nabla p + \beta u = f,
+          \qquad \nabla\cdot(\varepsilon u) = 0,
+
+(model A of the seed's eq 2 without inertia; with :math:`\varepsilon = 1`, :math:`\beta = 0`
+plain Stokes). In weak form the pressure terms are :math:`-\int p\,\nabla\cdot(\varepsilon v)`
+and :math:`-\int q\,\nabla\cdot(\varepsilon u)`, which keeps the system symmetric; the
+porosity and momentum-exchange terms are in the form only when given.
 
 no-slip at z = 0 and z = Lz, periodic in x and y. The column is closed, so the pressure is
 fixed only up to a constant: the constant mode (1 on the non-slave pressure dofs of the
@@ -26,8 +32,12 @@ class StokesSolution:
 
 
 def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True, False),
-                 options_prefix="fesed_stokes_"):
-    """Solve; ``body_force`` (3,) [N/m^3] is written inside the form (hydrostatics stays exact)."""
+                 porosity=None, beta=None, options_prefix="fesed_stokes_"):
+    """Solve; ``body_force`` (3,) [N/m^3] is written inside the form (hydrostatics stays exact).
+
+    ``porosity`` (number or UFL expression) and ``beta`` [kg/(m^3 s)] add the volume-averaged
+    terms; left as None they are not in the form at all.
+    """
     import ufl
     from dolfinx import fem
     import dolfinx.fem.petsc  # noqa: F401  (registers fem.petsc)
@@ -47,8 +57,14 @@ def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True,
     v, q = ufl.TestFunctions(W)
     f = fem.Constant(mesh, np.asarray(body_force, dtype=PETSc.ScalarType))
     mu = fem.Constant(mesh, PETSc.ScalarType(viscosity))
-    a = fem.form(mu * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx - p * ufl.div(v) * ufl.dx
-                 - q * ufl.div(u) * ufl.dx)
+    eps = 1.0 if porosity is None else (fem.Constant(mesh, PETSc.ScalarType(porosity))
+                                        if np.isscalar(porosity) else porosity)
+    a = (eps * mu * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx - p * ufl.div(eps * v) * ufl.dx
+         - q * ufl.div(eps * u) * ufl.dx)
+    if beta is not None:
+        b_ = fem.Constant(mesh, PETSc.ScalarType(beta)) if np.isscalar(beta) else beta
+        a += b_ * ufl.inner(u, v) * ufl.dx
+    a = fem.form(a)
     L = fem.form(ufl.inner(f, v) * ufl.dx)
     A = dolfinx_mpc.assemble_matrix(a, mpc, bcs=bcs)
     A.assemble()

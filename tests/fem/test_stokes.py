@@ -67,3 +67,31 @@ def test_two_ranks_equal_one_rank(comm, mesh_path):
     _, ser = channel(MPI.COMM_SELF, mesh_path)
     a, b = evaluate(par.velocity, pts, comm), evaluate(ser.velocity, pts, MPI.COMM_SELF)
     assert np.abs(a - b).max() <= 1e-8 * np.abs(b).max()
+
+
+def test_brinkman_channel_converges_at_third_order(comm, tmp_path_factory):
+    """Constant eps and beta: u = f/beta (1 - cosh(k(z - H/2))/cosh(kH/2)), k^2 = beta/(eps mu)."""
+    import ufl
+    from dolfinx import fem
+
+    eps, H, force = 0.6, BOX[2], 10.0
+    k = 6.0 / H                                             # boundary layers of H/6
+    beta = k**2 * eps * MU
+    d = comm.bcast(str(tmp_path_factory.mktemp("brinkman")) if comm.Get_rank() == 0 else None)
+    errors, dofs = [], []
+    for h in (1.0e-3, 7.0e-4, 5.0e-4):
+        path = column_mesh_file(BOX, h, (True, True, False), comm, directory=d)
+        mesh, _, facets = column_mesh(comm, BOX, h, path=path)
+        sol = solve_stokes(mesh, facets, BOX, MU, (force, 0.0, 0.0), porosity=eps, beta=beta)
+        x = ufl.SpatialCoordinate(mesh)
+        exact = ufl.as_vector([force / beta * (1 - ufl.cosh(k * (x[2] - H / 2)) / np.cosh(k * H / 2)), 0, 0])
+        e = sol.velocity - exact
+        err = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(e, e) * ufl.dx(degree=8))))
+        ref = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(exact, exact) * ufl.dx(degree=8))))
+        errors.append(np.sqrt(err / ref))
+        dofs.append(sol.dofs)
+    orders = [-3 * np.log(errors[i + 1] / errors[i]) / np.log(dofs[i + 1] / dofs[i]) for i in range(2)]
+    if comm.Get_rank() == 0:
+        print(f"\nBrinkman channel: dofs {dofs}, L2 errors {['%.3e' % e for e in errors]}, orders {orders}")
+    assert errors[-1] < 1e-3
+    assert min(orders) >= 2.8, orders
