@@ -67,3 +67,10 @@ def evaluate(function, points, comm):
     comm.Allreduce(MPI.IN_PLACE, values, op=MPI.SUM)
     values[owner == comm.Get_size()] = np.nan
     return values
+
+
+def scalar_space(mesh, degree=1):
+    """Continuous Lagrange scalar space of the given degree (porosity, pressure-like fields)."""
+    from dolfinx import fem
+
+    return fem.FunctionSpace(mesh, ("Lagrange", degree))

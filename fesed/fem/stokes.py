@@ -33,7 +33,8 @@ class StokesSolution:
 
 def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True, False),
                  porosity=None, beta=None, options_prefix="fesed_stokes_"):
-    """Solve; ``body_force`` (3,) [N/m^3] is written inside the form (hydrostatics stays exact).
+    """Solve; ``body_force`` [N/m^3] (3 numbers or a UFL vector such as eps*rho*g) is written
+    inside the form, which keeps hydrostatic balance exact (shared/PLATFORM.md).
 
     ``porosity`` (number or UFL expression) and ``beta`` [kg/(m^3 s)] add the volume-averaged
     terms; left as None they are not in the form at all.
@@ -55,7 +56,8 @@ def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True,
 
     u, p = ufl.TrialFunctions(W)
     v, q = ufl.TestFunctions(W)
-    f = fem.Constant(mesh, np.asarray(body_force, dtype=PETSc.ScalarType))
+    f = (fem.Constant(mesh, np.asarray(body_force, dtype=PETSc.ScalarType))
+         if np.ndim(body_force) == 1 and not isinstance(body_force, ufl.core.expr.Expr) else body_force)
     mu = fem.Constant(mesh, PETSc.ScalarType(viscosity))
     eps = 1.0 if porosity is None else (fem.Constant(mesh, PETSc.ScalarType(porosity))
                                         if np.isscalar(porosity) else porosity)

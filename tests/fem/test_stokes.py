@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fesed.fem.compat import evaluate
+from fesed.fem.compat import evaluate, scalar_space
 from fesed.fem.mesh import column_mesh, column_mesh_file
 from fesed.fem.stokes import solve_stokes
 
@@ -95,3 +95,27 @@ def test_brinkman_channel_converges_at_third_order(comm, tmp_path_factory):
         print(f"\nBrinkman channel: dofs {dofs}, L2 errors {['%.3e' % e for e in errors]}, orders {orders}")
     assert errors[-1] < 1e-3
     assert min(orders) >= 2.8, orders
+
+
+def test_hydrostatics_with_variable_porosity(comm, mesh_path):
+    """Model A: eps grad p = eps rho g holds with p hydrostatic for any porosity field.
+
+    The porosity is a P1 field (as the particle projection will make it), so every integrand
+    is a polynomial and the discrete balance is exact; an analytic (non-polynomial) eps
+    would leave a quadrature imbalance (5.6e-8 m/s here).
+    """
+    import ufl
+    from dolfinx import fem
+
+    rho_g = 1000.0 * 9.81
+    mesh, _, facets = column_mesh(comm, BOX, 1e-3, path=mesh_path)
+    eps = fem.Function(scalar_space(mesh, 1))
+    eps.interpolate(lambda x: 0.7 + 0.2 * np.sin(2 * np.pi * x[0] / BOX[0]) * np.cos(2 * np.pi * x[1] / BOX[1])
+                    * x[2] / BOX[2])
+    weight = eps * ufl.as_vector([0.0, 0.0, -rho_g])
+    sol = solve_stokes(mesh, facets, BOX, MU, weight, porosity=eps)
+    assert comm.allreduce(np.abs(sol.velocity.x.array).max(initial=0.0), op=MPI.MAX) <= 1e-10
+    pts = np.array([[1e-3, 2e-3, 1e-3], [1e-3, 2e-3, 5e-3], [2.5e-3, 0.3e-3, 3e-3], [2.5e-3, 0.3e-3, 4e-3]])
+    p = evaluate(sol.pressure, pts, comm)[:, 0]
+    assert (p[0] - p[1]) / 4e-3 == pytest.approx(rho_g, rel=1e-8)
+    assert (p[2] - p[3]) / 1e-3 == pytest.approx(rho_g, rel=1e-8)
