@@ -29,10 +29,26 @@ class StokesSolution:
     velocity: object     # Function on the collapsed P2 space
     pressure: object     # Function on the collapsed P1 space
     dofs: int
+    iterations: int      # Krylov iterations (1 for the direct solver)
+
+
+#: FGMRES + full Schur fieldsplit (selfp) + one BoomerAMG V-cycle per block (shared/PLATFORM.md:
+#: 10-11 iterations at 135k dofs, level under refinement). ksp_atol 0: SI residuals are ~1e-9.
+ITERATIVE = {
+    "ksp_type": "fgmres", "ksp_rtol": 1e-12, "ksp_atol": 0.0, "ksp_max_it": 500,
+    "ksp_gmres_restart": 200,
+    "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur", "pc_fieldsplit_schur_fact_type": "full",
+    "pc_fieldsplit_schur_precondition": "selfp",
+    "fieldsplit_u_ksp_type": "preonly", "fieldsplit_u_pc_type": "hypre",
+    "fieldsplit_u_pc_hypre_type": "boomeramg",
+    "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "hypre",
+    "fieldsplit_p_pc_hypre_type": "boomeramg",
+}
 
 
 def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True, False),
-                 porosity=None, beta=None, options_prefix="fesed_stokes_"):
+                 porosity=None, beta=None, solver="mumps", options_prefix="fesed_stokes_",
+                 petsc_options=None):
     """Solve; ``body_force`` [N/m^3] (3 numbers or a UFL vector such as eps*rho*g) is written
     inside the form, which keeps hydrostatic balance exact (shared/PLATFORM.md).
 
@@ -88,16 +104,30 @@ def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True,
     ksp = PETSc.KSP().create(comm)
     ksp.setOperators(A)
     ksp.setOptionsPrefix(options_prefix)
-    ksp.setType("preonly")
-    pc = ksp.getPC()
-    pc.setType("lu")
-    pc.setFactorSolverType("mumps")
-    pc.setFactorSetUpSolverType()
-    pc.getFactorMatrix().setMumpsIcntl(icntl=24, ival=1)
-    pc.getFactorMatrix().setMumpsIcntl(icntl=25, ival=0)
+    if solver == "mumps":
+        ksp.setType("preonly")
+        pc = ksp.getPC()
+        pc.setType("lu")
+        pc.setFactorSolverType("mumps")
+        pc.setFactorSetUpSolverType()
+        pc.getFactorMatrix().setMumpsIcntl(icntl=24, ival=1)
+        pc.getFactorMatrix().setMumpsIcntl(icntl=25, ival=0)
+    elif solver == "iterative":
+        opts = PETSc.Options()
+        for key, value in {**ITERATIVE, **(petsc_options or {})}.items():
+            opts[options_prefix + key] = value
+        fs = ksp.getPC()
+        fs.setType("fieldsplit")
+        fs.setFieldSplitIS(("u", _owned_is(mpc.function_space, v_map, comm)),
+                           ("p", _owned_is(mpc.function_space, q_map, comm)))
+    else:
+        raise ValueError(f"solver must be 'mumps' or 'iterative', not {solver!r}")
     ksp.setFromOptions()
     w = fem.Function(mpc.function_space)
     ksp.solve(b, petsc_vector(w))
+    if ksp.getConvergedReason() < 0:
+        raise RuntimeError(f"{options_prefix} solver diverged (reason {ksp.getConvergedReason()})")
+    iterations = ksp.getIterationNumber()
     w.x.scatter_forward()
     mpc.backsubstitution(petsc_vector(w))
     w.x.scatter_forward()
@@ -110,4 +140,14 @@ def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True,
     dofs = W.dofmap.index_map.size_global * W.dofmap.index_map_bs
     for obj in (ksp, A, b, basis, nullspace):
         obj.destroy()
-    return StokesSolution(uh, ph, dofs)
+    return StokesSolution(uh, ph, dofs, iterations)
+
+
+def _owned_is(space, sub_map, comm):
+    """Global indices of the owned dofs of one field (for PCFIELDSPLIT)."""
+    from petsc4py import PETSc
+
+    imap = space.dofmap.index_map
+    local = np.asarray(sub_map, dtype=np.int32)
+    local = local[local < imap.size_local]
+    return PETSc.IS().createGeneral(np.sort(imap.local_to_global(local)).astype(PETSc.IntType), comm=comm)

@@ -119,3 +119,16 @@ def test_hydrostatics_with_variable_porosity(comm, mesh_path):
     p = evaluate(sol.pressure, pts, comm)[:, 0]
     assert (p[0] - p[1]) / 4e-3 == pytest.approx(rho_g, rel=1e-8)
     assert (p[2] - p[3]) / 1e-3 == pytest.approx(rho_g, rel=1e-8)
+
+
+def test_iterative_solver_agrees_with_mumps(comm, mesh_path):
+    mesh, _, facets = column_mesh(comm, BOX, 1e-3, path=mesh_path)
+    kw = dict(porosity=0.8, beta=300.0)
+    direct = solve_stokes(mesh, facets, BOX, MU, (10.0, 0.0, -9810.0), **kw)
+    krylov = solve_stokes(mesh, facets, BOX, MU, (10.0, 0.0, -9810.0), solver="iterative",
+                          options_prefix="test_iter_", **kw)
+    du = comm.allreduce(np.abs(direct.velocity.x.array - krylov.velocity.x.array).max(initial=0), op=MPI.MAX)
+    scale = comm.allreduce(np.abs(direct.velocity.x.array).max(initial=0), op=MPI.MAX)
+    assert du <= 1e-7 * scale
+    if comm.Get_rank() == 0:
+        print(f"\niterative: {krylov.iterations} iterations, max |du|/|u| = {du / scale:.2e}")
