@@ -47,13 +47,15 @@ ITERATIVE = {
 
 
 def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True, False),
-                 porosity=None, beta=None, solver="mumps", options_prefix="fesed_stokes_",
-                 petsc_options=None):
+                 porosity=None, beta=None, reaction=None, extra_rhs=None, solver="mumps",
+                 options_prefix="fesed_stokes_", petsc_options=None):
     """Solve; ``body_force`` [N/m^3] (3 numbers or a UFL vector such as eps*rho*g) is written
     inside the form, which keeps hydrostatic balance exact (shared/PLATFORM.md).
 
     ``porosity`` (number or UFL expression) and ``beta`` [kg/(m^3 s)] add the volume-averaged
-    terms; left as None they are not in the form at all.
+    terms; ``reaction`` [kg/(m^3 s)] adds ``reaction * eps * u`` and ``extra_rhs`` a vector
+    source (the time discretisation's mass term and history, :mod:`fesed.fem.time_stepping`).
+    Terms left as None are not in the form at all.
     """
     import ufl
     from dolfinx import fem
@@ -82,8 +84,13 @@ def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True,
     if beta is not None:
         b_ = fem.Constant(mesh, PETSc.ScalarType(beta)) if np.isscalar(beta) else beta
         a += b_ * ufl.inner(u, v) * ufl.dx
+    if reaction is not None:
+        a += reaction * eps * ufl.inner(u, v) * ufl.dx
     a = fem.form(a)
-    L = fem.form(ufl.inner(f, v) * ufl.dx)
+    rhs = ufl.inner(f, v) * ufl.dx
+    if extra_rhs is not None:
+        rhs += ufl.inner(extra_rhs, v) * ufl.dx
+    L = fem.form(rhs)
     A = dolfinx_mpc.assemble_matrix(a, mpc, bcs=bcs)
     A.assemble()
     b = dolfinx_mpc.assemble_vector(L, mpc)

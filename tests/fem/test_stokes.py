@@ -132,3 +132,36 @@ def test_iterative_solver_agrees_with_mumps(comm, mesh_path):
     assert du <= 1e-7 * scale
     if comm.Get_rank() == 0:
         print(f"\niterative: {krylov.iterations} iterations, max |du|/|u| = {du / scale:.2e}")
+
+
+def test_bdf2_is_second_order_in_time(comm, mesh_path):
+    """u = A sin(t/tau) z (H - z) is exact in P2, so only the time error is left."""
+    import ufl
+    from dolfinx import fem
+
+    from fesed.fem.time_stepping import integrate
+
+    rho, A, tau, H, t_end = 1000.0, 1.0, 0.1, BOX[2], 0.2
+    mesh, _, facets = column_mesh(comm, BOX, 1e-3, path=mesh_path)
+    x = ufl.SpatialCoordinate(mesh)
+    prof = x[2] * (H - x[2])
+    cos_t, sin_t = fem.Constant(mesh, 0.0), fem.Constant(mesh, 0.0)
+    expr = ufl.as_vector([rho * A * cos_t / tau * prof + 2 * MU * A * sin_t, 0, 0])
+
+    def force(t):
+        cos_t.value, sin_t.value = np.cos(t / tau), np.sin(t / tau)
+        return expr
+
+    errors = {}
+    for order in (1, 2):
+        errs = []
+        for n in (5, 10, 20):
+            sol = integrate(mesh, facets, BOX, rho, MU, force, t_end / n, n, order=order)
+            mid = evaluate(sol.velocity, np.array([[1e-3, 1e-3, H / 2]]), comm)[0, 0]
+            errs.append(abs(mid - A * np.sin(t_end / tau) * H * H / 4))
+        errors[order] = errs
+    rate = {o: [np.log2(e[i] / e[i + 1]) for i in range(2)] for o, e in errors.items()}
+    if comm.Get_rank() == 0:
+        print(f"\nBDF errors {errors}, orders {rate}")
+    assert min(rate[2]) >= 1.8
+    assert 0.8 <= min(rate[1]) and max(rate[1]) <= 1.3
