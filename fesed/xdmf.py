@@ -77,3 +77,34 @@ class ParticleXDMF:
         if self.rank == 0 and self._h5:
             self._h5.close()
             self._h5 = None
+
+
+class FieldXDMF:
+    """Fluid fields as an XDMF time series (ParaView: open ``fluid.xdmf``), from any rank count.
+
+    Velocity is interpolated to P1 explicitly: dolfinx 0.5.2 silently writes a P2 field's
+    vertex values only. Every field given to :meth:`write` is written at that time.
+    """
+
+    def __init__(self, directory, mesh, name="fluid"):
+        from fesed.fem.compat import scalar_space, vector_space, xdmf_file
+
+        self.path = pathlib.Path(directory) / f"{name}.xdmf"
+        self._file = xdmf_file(mesh.comm, self.path)
+        self._file.write_mesh(mesh)
+        self._p1v = vector_space(mesh, 1)
+        self._p1 = scalar_space(mesh, 1)
+        self._out = {}
+
+    def write(self, time, **fields):
+        from dolfinx import fem
+
+        for name, f in fields.items():
+            if name not in self._out:
+                space = self._p1v if f.ufl_shape else self._p1
+                self._out[name] = fem.Function(space, name=name)
+            self._out[name].interpolate(f)
+            self._file.write_function(self._out[name], float(time))
+
+    def close(self):
+        self._file.close()

@@ -74,3 +74,17 @@ def scalar_space(mesh, degree=1):
     from dolfinx import fem
 
     return fem.FunctionSpace(mesh, ("Lagrange", degree))
+
+
+def xdmf_file(comm, path, mode="w"):
+    """A dolfinx XDMF file (``io.XDMFFile``)."""
+    from dolfinx import io
+
+    return io.XDMFFile(comm, str(path), mode)
+
+
+def vector_space(mesh, degree=1):
+    """Continuous Lagrange vector space (P1 for output: 0.5.2 writes P2 as vertex values only)."""
+    from dolfinx import fem
+
+    return fem.VectorFunctionSpace(mesh, ("Lagrange", degree))

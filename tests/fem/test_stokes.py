@@ -165,3 +165,51 @@ def test_bdf2_is_second_order_in_time(comm, mesh_path):
         print(f"\nBDF errors {errors}, orders {rate}")
     assert min(rate[2]) >= 1.8
     assert 0.8 <= min(rate[1]) and max(rate[1]) <= 1.3
+
+
+def test_field_xdmf_from_two_ranks_opens_in_paraview(comm, mesh_path, tmp_path_factory):
+    import shutil
+    import subprocess
+
+    from fesed.xdmf import FieldXDMF
+    from tests.test_cli import clean_env
+
+    out = comm.bcast(str(tmp_path_factory.mktemp("fields")) if comm.Get_rank() == 0 else None)
+    mesh, sol = channel(comm, mesh_path)
+    w = FieldXDMF(out, mesh)
+    for t in (0.0, 1.0):
+        w.write(t, velocity=sol.velocity, pressure=sol.pressure)
+    w.close()
+    comm.Barrier()
+    n_vertices = mesh.topology.index_map(0).size_global
+    if comm.Get_rank() != 0 or shutil.which("pvpython") is None:
+        return
+    script = """
+from paraview import servermanager
+from paraview.simple import XDMFReader
+r = XDMFReader(FileNames=['OUT/fluid.xdmf'])
+t = list(r.TimestepValues)
+r.UpdatePipeline(t[-1])
+m = servermanager.Fetch(r)
+names, n, umax = set(), 0, None
+it = m.NewIterator()
+it.InitTraversal()
+while not it.IsDoneWithTraversal():
+    d = it.GetCurrentDataObject()
+    pd = d.GetPointData()
+    names |= {pd.GetArrayName(i) for i in range(pd.GetNumberOfArrays())}
+    u = pd.GetArray('velocity')
+    if u is not None:
+        n = d.GetNumberOfPoints()
+        umax = max(u.GetTuple3(i)[0] for i in range(u.GetNumberOfTuples()))
+    it.GoToNextItem()
+print('PV', len(t), n, sorted(names), umax)
+""".replace("OUT", out)
+    p = subprocess.run(["pvpython", "-c", script], capture_output=True, text=True, env=clean_env(), timeout=180)
+    line = [ln for ln in p.stdout.splitlines() if ln.startswith("PV ")]
+    assert line, p.stdout + p.stderr
+    parts = line[0].split(" ", 3)
+    assert int(parts[1]) == 2 and int(parts[2]) == n_vertices
+    assert "'pressure'" in parts[3] and "'velocity'" in parts[3]
+    umax = float(parts[3].rsplit(" ", 1)[1])
+    assert umax == pytest.approx(10.0 / (2 * MU) * (BOX[2] / 2) ** 2, rel=0.1)   # vertices near mid-height
