@@ -1,8 +1,8 @@
 """Running a case: the orchestration behind ``python -m fesed run``.
 
 A run builds exactly the effects the case names and runs the DEM with the fluid at rest
-(one-way). The fluid solvers (issues 4-6) are not written yet, so a case that would need
-one is refused before anything runs.
+(one-way). The coupled fluid solvers (issues 5-6) are not written yet and no effect that
+needs a fluid solve is registered, so ``numerics.method`` does not change a run yet.
 """
 
 import dataclasses
