@@ -47,13 +47,15 @@ ITERATIVE = {
 
 
 def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True, False),
-                 porosity=None, beta=None, reaction=None, extra_rhs=None, solver="mumps",
+                 porosity=None, beta=None, particle_velocity=None, reaction=None, extra_rhs=None,
+                 solver="mumps",
                  options_prefix="fesed_stokes_", petsc_options=None):
     """Solve; ``body_force`` [N/m^3] (3 numbers or a UFL vector such as eps*rho*g) is written
     inside the form, which keeps hydrostatic balance exact (shared/PLATFORM.md).
 
     ``porosity`` (number or UFL expression) and ``beta`` [kg/(m^3 s)] add the volume-averaged
-    terms; ``reaction`` [kg/(m^3 s)] adds ``reaction * eps * u`` and ``extra_rhs`` a vector
+    terms; with ``particle_velocity`` (3 numbers or UFL, [m/s]) the exchange is
+    :math:`\beta(u - u_p)`, implicit in u; ``reaction`` [kg/(m^3 s)] adds ``reaction * eps * u`` and ``extra_rhs`` a vector
     source (the time discretisation's mass term and history, :mod:`fesed.fem.time_stepping`).
     Terms left as None are not in the form at all.
     """
@@ -63,6 +65,10 @@ def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True,
     import dolfinx_mpc
     from petsc4py import PETSc
 
+    if particle_velocity is not None and beta is None:
+        raise ValueError("particle_velocity needs beta")     # on every rank, before any collective
+    if solver not in ("mumps", "iterative"):
+        raise ValueError(f"solver must be 'mumps' or 'iterative', not {solver!r}")
     comm = mesh.comm
     W = taylor_hood_space(mesh)
     V, v_map = W.sub(0).collapse()
@@ -88,6 +94,11 @@ def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True,
         a += reaction * eps * ufl.inner(u, v) * ufl.dx
     a = fem.form(a)
     rhs = ufl.inner(f, v) * ufl.dx
+    if particle_velocity is not None:
+        up = (fem.Constant(mesh, np.asarray(particle_velocity, dtype=PETSc.ScalarType))
+              if np.ndim(particle_velocity) == 1 and not isinstance(particle_velocity, ufl.core.expr.Expr)
+              else particle_velocity)
+        rhs += b_ * ufl.inner(up, v) * ufl.dx
     if extra_rhs is not None:
         rhs += ufl.inner(extra_rhs, v) * ufl.dx
     L = fem.form(rhs)
@@ -127,8 +138,6 @@ def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True,
         fs.setType("fieldsplit")
         fs.setFieldSplitIS(("u", _owned_is(mpc.function_space, v_map, comm)),
                            ("p", _owned_is(mpc.function_space, q_map, comm)))
-    else:
-        raise ValueError(f"solver must be 'mumps' or 'iterative', not {solver!r}")
     ksp.setFromOptions()
     w = fem.Function(mpc.function_space)
     ksp.solve(b, petsc_vector(w))

@@ -213,3 +213,28 @@ print('PV', len(t), n, sorted(names), umax)
     assert "'pressure'" in parts[3] and "'velocity'" in parts[3]
     umax = float(parts[3].rsplit(" ", 1)[1])
     assert umax == pytest.approx(10.0 / (2 * MU) * (BOX[2] / 2) ** 2, rel=0.1)   # vertices near mid-height
+
+
+def test_momentum_exchange_drags_the_fluid_towards_the_particles(comm, tmp_path_factory):
+    """beta (u - u_p) with a uniform u_p: u = (f/beta + U)(1 - cosh(k(z - H/2))/cosh(kH/2))."""
+    import ufl
+    from dolfinx import fem
+
+    eps, H, force, U = 0.7, BOX[2], 5.0, -2e-3
+    k = 6.0 / H
+    beta = k**2 * eps * MU
+    d = comm.bcast(str(tmp_path_factory.mktemp("exchange")) if comm.Get_rank() == 0 else None)
+    path = column_mesh_file(BOX, 5e-4, (True, True, False), comm, directory=d)
+    mesh, _, facets = column_mesh(comm, BOX, 5e-4, path=path)
+    sol = solve_stokes(mesh, facets, BOX, MU, (force, 0.0, 0.0), porosity=eps, beta=beta,
+                       particle_velocity=(U, 0.0, 0.0))
+    x = ufl.SpatialCoordinate(mesh)
+    amp = force / beta + U
+    exact = ufl.as_vector([amp * (1 - ufl.cosh(k * (x[2] - H / 2)) / np.cosh(k * H / 2)), 0, 0])
+    e = sol.velocity - exact
+    err = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(e, e) * ufl.dx(degree=8))))
+    ref = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(exact, exact) * ufl.dx(degree=8))))
+    # same mesh as the finest Brinkman level: the same relative error, 5.5e-4
+    assert np.sqrt(err / ref) < 1e-3
+    with pytest.raises(ValueError, match="needs beta"):
+        solve_stokes(mesh, facets, BOX, MU, (force, 0.0, 0.0), particle_velocity=(U, 0.0, 0.0))
