@@ -113,6 +113,8 @@ class ContactParams:
     friction: float = param(0.5, unit="-", rule=NON_NEGATIVE, doc="Coulomb friction, particle-particle")
     wall_friction: float | None = param(None, unit="-", rule=NON_NEGATIVE,
                                         doc="Coulomb friction at walls; default: friction")
+    rolling_friction: float = param(0.0, unit="-", rule=NON_NEGATIVE,
+                                    doc="rolling resistance mu_r (torque mu_r R* |F_n|); 0 = none, as LAMMPS")
     tangential_stiffness_ratio: float = param(2.0 / 7.0, unit="-", rule=POSITIVE, doc="k_t / k_n")
     tangential_damping_ratio: float = param(0.5, unit="-", rule=NON_NEGATIVE, doc="c_t / c_n")
     steps_per_collision: float = param(50.0, unit="-", rule=Interval(10.0, math.inf, lo_closed=True),

@@ -34,6 +34,7 @@ class ContactParameters:
     tangential_stiffness_ratio: float = 2.0 / 7.0   # k_t / k_n
     tangential_damping_ratio: float = 0.5           # c_t / c_n
     wall_friction: float | None = None              # default: friction
+    rolling_friction: float = 0.0                   # mu_r: rolling torque mu_r R* |F_n| [-]
 
     @property
     def damping_ratio(self):
@@ -49,18 +50,19 @@ class ContactParameters:
         return math.pi / (omega0 * math.sqrt(1.0 - self.damping_ratio**2))
 
     def as_array(self):
-        """Packed for kernels: kn, 2*zeta*sqrt(kn) (c_n = that * sqrt(m*)), kt/kn, ct/cn, mu, mu_wall."""
+        """Packed for kernels: kn, 2*zeta*sqrt(kn) (c_n = that * sqrt(m*)), kt/kn, ct/cn, mu,
+        mu_wall, mu_r."""
         mu_wall = self.friction if self.wall_friction is None else self.wall_friction
         return np.array([self.stiffness, 2.0 * self.damping_ratio * math.sqrt(self.stiffness),
                          self.tangential_stiffness_ratio, self.tangential_damping_ratio,
-                         self.friction, mu_wall])
+                         self.friction, mu_wall, self.rolling_friction])
 
 
 def from_effect(params, case):
     """The ``contacts`` effect's implementation: its contact parameters."""
     return ContactParameters(params.stiffness, params.restitution, params.friction,
                              params.tangential_stiffness_ratio, params.tangential_damping_ratio,
-                             params.wall_friction)
+                             params.wall_friction, params.rolling_friction)
 
 
 @_jit
@@ -103,3 +105,20 @@ def cundall_strack(x0, x1, x2, v0, v1, v2, n0, n1, n2, fn, sqrt_reduced_mass, kt
         x1 = -(f1 + c * v1) / kt
         x2 = -(f2 + c * v2) / kt
     return f0, f1, f2, x0, x1, x2
+
+
+@_jit
+def constant_rolling_torque(w0, w1, w2, fn, r_eff, mu_r, i_eff, dt):
+    """Rolling resistance on the first body: :math:`M = -\\mu_r R^* |F_n|\\,\\hat\\omega_{rel}`.
+
+    The constant directional torque model (Ai et al. 2011, Powder Technol. 206, 269, model
+    A), with :math:`\\omega_{rel} = \\omega_i - \\omega_j` and :math:`R^* = R_iR_j/(R_i+R_j)`.
+    The torque is capped at :math:`I^*|\\omega_{rel}|/\\Delta t`, so it can stop the relative
+    rolling within a step but never reverse it (no chatter at rest). A rolling sphere on a
+    plane then decelerates at :math:`(5/7)\\mu_r g`.
+    """
+    wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    if wn == 0.0:
+        return 0.0, 0.0, 0.0
+    m = min(mu_r * r_eff * abs(fn), i_eff * wn / dt)
+    return -m * w0 / wn, -m * w1 / wn, -m * w2 / wn

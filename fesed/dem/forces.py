@@ -10,7 +10,7 @@ a particle between ranks (:func:`store_history`, :func:`load_history`).
 import numba
 import numpy as np
 
-from fesed.dem.contact_laws import cundall_strack, linear_spring_dashpot
+from fesed.dem.contact_laws import constant_rolling_torque, cundall_strack, linear_spring_dashpot
 
 #: History slots per particle (contacts it can hold at once; 12 is the kissing number).
 HISTORY_SLOTS = 16
@@ -71,27 +71,28 @@ def load_history(pid, n_real, nbr_start, nbr_list, hist_id, hist_xi, pair_xi, pa
 _COMPILED = {}
 
 
-def make_contact_forces(normal_law=linear_spring_dashpot, tangential_law=cundall_strack):
+def make_contact_forces(normal_law=linear_spring_dashpot, tangential_law=cundall_strack,
+                        rolling_law=constant_rolling_torque):
     """``pair_forces(...)`` and ``wall_forces(...)`` compiled for the given laws (once per process)."""
-    key = (normal_law, tangential_law)
+    key = (normal_law, tangential_law, rolling_law)
     if key not in _COMPILED:
-        _COMPILED[key] = _compile(normal_law, tangential_law)
+        _COMPILED[key] = _compile(normal_law, tangential_law, rolling_law)
     return _COMPILED[key]
 
 
-def _compile(normal_law, tangential_law):
+def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
 
     # FMA contraction keeps the pair computation exactly antisymmetric (both sides of a pair run
     # the same instructions on negated inputs, and rounding commutes with negation).
     @numba.njit(cache=False, error_model="numpy", boundscheck=False, fastmath={"contract"})
-    def pair_forces(x, v, w, radius, mass, n_real, nbr_start, nbr_list, pair_xi, pair_active,
+    def pair_forces(x, v, w, radius, mass, inertia, n_real, nbr_start, nbr_list, pair_xi, pair_active,
                     params, dt, f, t):
         """Add contact forces/torques of all listed pairs to f, t (real particles only).
 
         ``pair_xi[m]`` is the tangential spring of pair m (first body's view), kept in list
         order between rebuilds. Returns the number of contacts.
         """
-        kn, cn, kt_ratio, ct_ratio, mu = params[0], params[1], params[2], params[3], params[4]
+        kn, cn, kt_ratio, ct_ratio, mu, mu_r = params[0], params[1], params[2], params[3], params[4], params[6]
         kt = kt_ratio * kn
         ct = ct_ratio * cn
         contacts = 0
@@ -149,6 +150,18 @@ def _compile(normal_law, tangential_law):
                 tx = n1 * ft2 - n2 * ft1
                 ty = n2 * ft0 - n0 * ft2
                 tz = n0 * ft1 - n1 * ft0
+                if mu_r > 0.0:
+                    r_eff = ri * rj / (ri + rj)
+                    i_eff = inertia[i] * inertia[j] / (inertia[i] + inertia[j])
+                    m0, m1, m2 = rolling_law(wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2], fn, r_eff, mu_r,
+                                             i_eff, dt)
+                    t[i, 0] += m0
+                    t[i, 1] += m1
+                    t[i, 2] += m2
+                    if j < n_real:
+                        t[j, 0] -= m0
+                        t[j, 1] -= m1
+                        t[j, 2] -= m2
                 fi0 += fx
                 fi1 += fy
                 fi2 += fz
@@ -171,13 +184,13 @@ def _compile(normal_law, tangential_law):
         return contacts
 
     @numba.njit(cache=False, error_model="numpy", boundscheck=False)
-    def wall_forces(x, v, w, radius, mass, n_real, walls, wall_xi, params, dt, f, t):
+    def wall_forces(x, v, w, radius, mass, inertia, n_real, walls, wall_xi, params, dt, f, t):
         """Add forces of the static planar walls; ``walls[k] = (axis, position, inward sign)``.
 
         Contact with wall k exists where the sphere crosses the plane; history in
         ``wall_xi[i, k]``. Returns the number of wall contacts.
         """
-        kn, cn, kt_ratio, ct_ratio, mu = params[0], params[1], params[2], params[3], params[5]
+        kn, cn, kt_ratio, ct_ratio, mu, mu_r = params[0], params[1], params[2], params[3], params[5], params[6]
         kt = kt_ratio * kn
         ct = ct_ratio * cn
         contacts = 0
@@ -218,6 +231,11 @@ def _compile(normal_law, tangential_law):
                 t[i, 0] += r * (n1 * ft2 - n2 * ft1)
                 t[i, 1] += r * (n2 * ft0 - n0 * ft2)
                 t[i, 2] += r * (n0 * ft1 - n1 * ft0)
+                if mu_r > 0.0:
+                    m0, m1, m2 = rolling_law(w[i, 0], w[i, 1], w[i, 2], fn, r, mu_r, inertia[i], dt)
+                    t[i, 0] += m0
+                    t[i, 1] += m1
+                    t[i, 2] += m2
         return contacts
 
     return pair_forces, wall_forces

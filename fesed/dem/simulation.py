@@ -136,10 +136,10 @@ class DEMSimulation:
         integrator.reset_forces(s.f, s.t, s.f_ext, n)
         if self.contacts:
             start, lst, pair_xi, active = self._nbr
-            self._pair_forces(s.x, s.v, s.w, s.radius, s.mass, n, start, lst, pair_xi, active,
+            self._pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.inertia, n, start, lst, pair_xi, active,
                               self._params, self.config.dt, s.f, s.t)
             if len(self._walls):
-                self._wall_forces(s.x, s.v, s.w, s.radius, s.mass, n, self._walls, s.wall_xi,
+                self._wall_forces(s.x, s.v, s.w, s.radius, s.mass, s.inertia, n, self._walls, s.wall_xi,
                                   self._params, self.config.dt, s.f, s.t)
         eps = None
         if self.fluid is not None:

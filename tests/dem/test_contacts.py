@@ -146,3 +146,27 @@ def test_periodic_box_conserves_momentum(comm):
         sim.step(200)
         assert np.max(np.abs(sim.momentum() - p0)) < 1e-12 * scale
     assert sim.count() == 216
+
+
+def test_rolling_resistance_decelerates_at_five_sevenths_mu_r_g(comm):
+    """A sphere rolling on the wall under the constant rolling torque: dv/dt = -(5/7) mu_r g."""
+    g, mu_r = 9.81, 0.05
+    params = ContactParameters(100.0, 0.9, 0.5, rolling_friction=mu_r)
+    box = (2e-3, 2e-3, 1e-3)
+    sim = make_sim(comm, box, (True, True, False), contact=params,
+                   body_forces=[Gravity(GravityParams(g=g), None)])
+    v0 = 2e-3
+    rest = MASS * g / params.stiffness
+    r = 0.5 * D - rest                                   # lever arm to the contact point
+    sim.add_particles([[1e-3, 1e-3, 0.5 * D - rest]], D, RHO, velocities=[[v0, 0, 0]])
+    sim.state.w[0, 1] = v0 / r if sim.state.n_real else 0.0   # already rolling
+    sim.step(2000)
+    t1, v1 = sim.time, sim.gather()["v"][0, 0]
+    sim.step(10000)
+    t2, v2 = sim.time, sim.gather()["v"][0, 0]
+    decel = (v1 - v2) / (t2 - t1)
+    assert decel == pytest.approx(5 / 7 * mu_r * g, rel=2e-2)
+    # and it comes to rest instead of chattering
+    sim.step(int(1.2 * v2 / decel / sim.config.dt))
+    p = sim.gather()
+    assert abs(p["v"][0, 0]) < 1e-3 * v0 and abs(p["w"][0, 1]) * r < 1e-3 * v0
