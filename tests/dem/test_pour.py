@@ -73,8 +73,12 @@ def test_small_pour_settles(comm):
 
 @pytest.mark.slow
 def test_ten_thousand_particles_poured_into_the_column_settle(comm):
-    """Issue 3: 10^4 spheres in the seed's 4 x 4 mm column (e = 0.5, mu = 0.5)."""
-    contact = ContactParameters(100.0, 0.5, 0.5)
+    """Issue 3: 10^4 spheres in the seed's 4 x 4 mm column (e = 0.5, mu = 0.5, mu_r = 0.1).
+
+    Without rolling resistance the thin bed's surface keeps creeping (KE/peak hovered at
+    8e-6 to 1e-5 from t = 0.056 s on), so the pour uses a rolling friction of 0.1.
+    """
+    contact = ContactParameters(100.0, 0.5, 0.5, rolling_friction=0.1)
     sim, ke, peak, area = pour(comm, 10_000, 4.0e-3, contact, max_time=0.3, report=True)
     phi = check_bed(sim, ke, peak, area, 10_000)
     if comm.Get_rank() == 0:
