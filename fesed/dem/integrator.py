@@ -40,21 +40,45 @@ def kick(v, w, f, t, mass, inertia, gamma, u_fluid, h, n_real):
 
 
 @numba.njit(cache=True)
+def _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, h, i):
+    g = gamma[i]
+    if g > 0.0:
+        a = g * h / mass[i]
+        decay = math.exp(-a)
+        growth = -math.expm1(-a)
+        for k in range(3):
+            v[i, k] = v[i, k] * decay + (u_fluid[i, k] + f[i, k] / g) * growth
+    else:
+        s = h / mass[i]
+        for k in range(3):
+            v[i, k] += s * f[i, k]
+    s = h / inertia[i]
+    for k in range(3):
+        w[i, k] += s * t[i, k]
+
+
+@numba.njit(cache=True)
 def advance_to_prediction(x, v, w, vh, wh, f, t, mass, inertia, gamma, u_fluid, dt, n_real, x_ref):
     """Half kick, drift, then predict end-of-step velocities for the force evaluation.
 
     Keeps the half-step velocities in ``vh``, ``wh`` (restored by :func:`finish_step`).
-    Returns the largest squared displacement since ``x_ref`` (the list-rebuild test).
+    One pass over the particles. Returns the largest squared displacement since ``x_ref``
+    (the list-rebuild test).
     """
     half = 0.5 * dt
-    kick(v, w, f, t, mass, inertia, gamma, u_fluid, half, n_real)
-    moved = drift(x, v, dt, n_real, x_ref)
+    worst = 0.0
     for i in range(n_real):
+        _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, half, i)
+        d2 = 0.0
         for k in range(3):
+            x[i, k] += dt * v[i, k]
+            d = x[i, k] - x_ref[i, k]
+            d2 += d * d
             vh[i, k] = v[i, k]
             wh[i, k] = w[i, k]
-    kick(v, w, f, t, mass, inertia, gamma, u_fluid, half, n_real)
-    return moved
+        worst = max(worst, d2)
+        _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, half, i)
+    return worst
 
 
 @numba.njit(cache=True)
