@@ -20,27 +20,8 @@ import numba
 
 
 @numba.njit(cache=True)
-def kick(v, w, f, t, mass, inertia, gamma, u_fluid, h, n_real):
-    """Half kick of velocities and spins by ``h`` [s]; ``gamma[i]`` [kg/s] may be 0."""
-    for i in range(n_real):
-        g = gamma[i]
-        if g > 0.0:
-            a = g * h / mass[i]
-            decay = math.exp(-a)
-            growth = -math.expm1(-a)           # 1 - e^{-h/tau}, exact for small a
-            for k in range(3):
-                v[i, k] = v[i, k] * decay + (u_fluid[i, k] + f[i, k] / g) * growth
-        else:
-            s = h / mass[i]
-            for k in range(3):
-                v[i, k] += s * f[i, k]
-        s = h / inertia[i]
-        for k in range(3):
-            w[i, k] += s * t[i, k]
-
-
-@numba.njit(cache=True)
 def _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, h, i):
+    """One particle's kick (see the module docstring for the exact drag update)."""
     g = gamma[i]
     if g > 0.0:
         a = g * h / mass[i]
@@ -55,6 +36,13 @@ def _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, h, i):
     s = h / inertia[i]
     for k in range(3):
         w[i, k] += s * t[i, k]
+
+
+@numba.njit(cache=True)
+def kick(v, w, f, t, mass, inertia, gamma, u_fluid, h, n_real):
+    """Half kick of velocities and spins by ``h`` [s]; ``gamma[i]`` [kg/s] may be 0."""
+    for i in range(n_real):
+        _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, h, i)
 
 
 @numba.njit(cache=True)
@@ -98,20 +86,6 @@ def reset_forces(f, t, f_ext, n_real):
         for k in range(3):
             f[i, k] = f_ext[i, k]
             t[i, k] = 0.0
-
-
-@numba.njit(cache=True)
-def drift(x, v, dt, n_real, x_ref):
-    """Move positions by ``dt v``; returns the largest squared displacement from ``x_ref``."""
-    worst = 0.0
-    for i in range(n_real):
-        d2 = 0.0
-        for k in range(3):
-            x[i, k] += dt * v[i, k]
-            d = x[i, k] - x_ref[i, k]
-            d2 += d * d
-        worst = max(worst, d2)
-    return worst
 
 
 @numba.njit(cache=True)
