@@ -62,6 +62,10 @@ def run_particles(case, comm, effects, folder, max_steps=None, log=print):
         from fesed.references import settling_history, settling_reference
 
         ref = settling_reference(case)
+        # the reference at every planned sample time, in one integration (not one per sample)
+        marks = sorted(set(range(0, n_steps + 1, sample_every)) | {n_steps})
+        times = np.array(marks, dtype=float) * dt_dem
+        v_reference = iter(-settling_history(case, times) if times[-1] > 0 else np.zeros(len(times)))
     columns = ["t [s]", "v_mean_z [m/s]", "kinetic_energy [J]"]
     if ref is not None:
         columns += ["v_reference_z [m/s]", "relative_error [-]"]
@@ -78,7 +82,7 @@ def run_particles(case, comm, effects, folder, max_steps=None, log=print):
         vz = float(np.mean(g["v"][:, 2])) if len(g["v"]) else 0.0
         row = [sim.time, vz, ke]
         if ref is not None:
-            v_ref = -float(settling_history(case, np.array([sim.time]))[0]) if sim.time > 0 else 0.0
+            v_ref = float(next(v_reference))
             row += [v_ref, abs(vz - v_ref) / abs(v_ref) if v_ref else 0.0]
         series.append(*row)
         samples_t.append(sim.time)
