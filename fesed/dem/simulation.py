@@ -66,7 +66,7 @@ class DEMSimulation:
             self._params = config.contact.as_array()
         self._walls = np.array(config.walls, float).reshape(-1, 3) if self.contacts else np.zeros((0, 3))
         self._nbr = None
-        self._lor = _MPI_LOR()
+        self._mpi = _mpi()
         self._flag = np.zeros(1, np.int32)
         self.nblocks = 0
         self._ready = False
@@ -187,7 +187,7 @@ class DEMSimulation:
         if self.comm.Get_size() == 1:
             return bool(flag)
         self._flag[0] = 1 if flag else 0
-        self.comm.Allreduce(MPI_IN_PLACE(), self._flag, op=self._lor)
+        self.comm.Allreduce(self._mpi.IN_PLACE, self._flag, op=self._mpi.LOR)
         return bool(self._flag[0])
 
     def _every_so_often(self):
@@ -218,13 +218,7 @@ class DEMSimulation:
         return {f: a[order] for f, a in out.items()}
 
 
-def MPI_IN_PLACE():
+def _mpi():
     from mpi4py import MPI
 
-    return MPI.IN_PLACE
-
-
-def _MPI_LOR():
-    from mpi4py import MPI
-
-    return MPI.LOR
+    return MPI
