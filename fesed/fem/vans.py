@@ -1,0 +1,392 @@
+r"""Volume-averaged Navier-Stokes in the periodic column: Taylor-Hood P2-P1, one solver object.
+
+Model A (seed eq 2, "set I" of Zhou et al., J. Fluid Mech. 661, 2010), non-conservative form
+(the conservative left side minus u times continuity):
+
+.. math:: \rho\varepsilon\Big(\frac{\partial u}{\partial t} + (a\cdot\nabla)u\Big)
+          = -\varepsilon\nabla p + \nabla\cdot(\varepsilon\mu\nabla u) + f - \beta(u - u_p),
+          \qquad
+          \nabla\cdot(\varepsilon u) = -\frac{\partial\varepsilon}{\partial t} + g.
+
+Model B ("set II"): the pressure gradient acts on the mixture, :math:`-\nabla p`, and the
+exchange becomes :math:`-(\beta/\varepsilon)(u - u_p)`; the rest is as model A.
+
+Units: u [m/s], p [Pa], rho [kg/m^3], mu [Pa s], beta [kg/(m^3 s)], f [N/m^3], g [1/s].
+With ``gravity`` given, f contains :math:`\varepsilon\rho g` written inside the form, which
+keeps the discrete hydrostatic balance exact (shared/PLATFORM.md); ``source`` adds any UFL
+vector (a manufactured forcing).
+
+Time: BDF1 or BDF2 (started by one BDF1 step) for both :math:`\partial u/\partial t` and
+:math:`\partial\varepsilon/\partial t`. Convection, when called for, is semi-implicit: Oseen
+with the advecting velocity a extrapolated from the last steps (:math:`2u^n - u^{n-1}` for
+BDF2), optionally followed by Picard iterations (a = the latest iterate) until the update is
+below ``picard_tol``. The continuity source is made mean-free before it enters: the column is
+closed, so :math:`\int\partial\varepsilon/\partial t\,dx` must vanish for the system to be
+solvable, and kernel smoothing does not make it vanish exactly.
+
+Every term is in the form only when :class:`FluidTerms` calls for it, so a scene without
+fluid inertia is solved as (Brinkman-)Stokes and a scene without particles as plain Stokes.
+
+Boundaries: no-slip at z = 0; at z = Lz no-slip or free-slip (w = 0, natural tangential
+traction); periodic in x and y through :mod:`fesed.fem.periodic`. The pressure null space of
+the closed column (1 on the non-slave pressure dofs of the constrained system) is attached to
+the matrix and removed from the right-hand side; MUMPS is told to expect it (ICNTL(24)).
+
+The constraint, forms, matrix, vectors, null space and KSP are built once; a step updates
+coefficient Functions and ``fem.Constant`` values and re-assembles into the same objects.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+
+from fesed.fem.compat import petsc_vector, scalar_space, taylor_hood_space, vector_space
+from fesed.fem.mesh import FACETS
+from fesed.fem.periodic import periodic_constraint
+
+MODELS = ("A", "B")
+CONVECTION = ("none", "oseen", "picard")
+TOP_WALLS = ("no-slip", "free-slip")
+SOLVERS = ("iterative", "mumps")
+
+#: FGMRES + full Schur fieldsplit (selfp) + one BoomerAMG V-cycle per block (shared/PLATFORM.md:
+#: 10-11 iterations at 135k dofs, level under refinement). ksp_atol 0: SI residuals are ~1e-9.
+#: BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one aggressive level) on the velocity block.
+ITERATIVE = {
+    "ksp_type": "fgmres", "ksp_rtol": 1e-10, "ksp_atol": 0.0, "ksp_max_it": 500,
+    "ksp_gmres_restart": 200,
+    "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur", "pc_fieldsplit_schur_fact_type": "full",
+    "pc_fieldsplit_schur_precondition": "selfp",
+    "fieldsplit_u_ksp_type": "preonly", "fieldsplit_u_pc_type": "hypre",
+    "fieldsplit_u_pc_hypre_type": "boomeramg",
+    "fieldsplit_u_pc_hypre_boomeramg_coarsen_type": "HMIS",
+    "fieldsplit_u_pc_hypre_boomeramg_interp_type": "ext+i",
+    "fieldsplit_u_pc_hypre_boomeramg_P_max": 4,
+    "fieldsplit_u_pc_hypre_boomeramg_agg_nl": 1,
+    "fieldsplit_u_pc_hypre_boomeramg_strong_threshold": 0.5,
+    "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "hypre",
+    "fieldsplit_p_pc_hypre_type": "boomeramg",
+}
+
+#: BDF coefficients (c0, c1, c2): du/dt ~ (c0 u^{n+1} + c1 u^n + c2 u^{n-1}) / dt.
+BDF = {1: (1.0, -1.0, 0.0), 2: (1.5, -2.0, 0.5)}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class FluidTerms:
+    """Which terms the fluid equations hold, and their constants (frozen: one per solver).
+
+    density [kg/m^3] and viscosity [Pa s] of the fluid; ``inertia`` adds the BDF time
+    derivative (False: steady); ``convection`` "none", "oseen" or "picard" (needs inertia
+    or, steady, "picard"); ``porosity`` makes eps a field (else eps = 1 and the porosity
+    terms are not in the form); ``porosity_source`` adds -d(eps)/dt to continuity (needs
+    porosity and inertia); ``exchange`` adds beta (u - u_p).
+    """
+
+    density: float
+    viscosity: float
+    model: str = "A"
+    inertia: bool = False
+    bdf_order: int = 2
+    convection: str = "none"
+    picard_iterations: int = 20
+    picard_tol: float = 1e-8
+    porosity: bool = False
+    porosity_source: bool = False
+    exchange: bool = False
+    top: str = "no-slip"
+    periodic: tuple = (True, True, False)
+
+    def __post_init__(self):
+        def bad(key, value, allowed):
+            raise ValueError(f"FluidTerms.{key} = {value!r} is not allowed; allowed: {allowed}")
+
+        if not self.density > 0:
+            bad("density", self.density, "> 0 kg/m^3")
+        if not self.viscosity > 0:
+            bad("viscosity", self.viscosity, "> 0 Pa s")
+        if self.model not in MODELS:
+            bad("model", self.model, MODELS)
+        if self.bdf_order not in BDF:
+            bad("bdf_order", self.bdf_order, tuple(BDF))
+        if self.convection not in CONVECTION:
+            bad("convection", self.convection, CONVECTION)
+        if self.convection == "oseen" and not self.inertia:
+            bad("convection", self.convection, "'picard' or 'none' for a steady problem (inertia = False)")
+        if self.porosity_source and not (self.porosity and self.inertia):
+            bad("porosity_source", self.porosity_source, "True only with porosity = True and inertia = True")
+        if self.top not in TOP_WALLS:
+            bad("top", self.top, TOP_WALLS)
+        if not self.picard_iterations >= 1:
+            bad("picard_iterations", self.picard_iterations, ">= 1")
+
+
+@dataclasses.dataclass(frozen=True)
+class StepInfo:
+    """What one solve cost: Krylov iterations (summed over Picard sweeps), Picard sweeps,
+    assembly and solve wall time [s]."""
+
+    iterations: int
+    picard: int
+    assemble_s: float
+    solve_s: float
+
+
+class VANSSolver:
+    """Volume-averaged NS on one column mesh; see the module docstring for the equations.
+
+    Fields the caller fills (P1 unless ``porosity_degree`` says otherwise): :attr:`eps`
+    (porosity, 1 by default), :attr:`beta` [kg/(m^3 s)], :attr:`particle_velocity` [m/s]
+    (vector P1). Results: :attr:`u` (P2), :attr:`p` (P1), after :meth:`solve` or :meth:`step`.
+    ``gravity`` [m/s^2] (3 numbers) adds eps rho g; ``source`` a UFL vector [N/m^3];
+    ``mass_source`` a UFL scalar g [1/s] in continuity. UFL inputs may hold ``fem.Constant``
+    values the caller updates between steps (the forms are compiled once).
+    """
+
+    def __init__(self, mesh, facets, box, terms, gravity=None, source=None, mass_source=None,
+                 solver="iterative", petsc_options=None, options_prefix="fesed_fluid_", porosity_degree=1):
+        import ufl
+        from dolfinx import fem
+        import dolfinx.fem.petsc  # noqa: F401  (registers fem.petsc)
+        import dolfinx_mpc
+        from petsc4py import PETSc
+
+        if solver not in SOLVERS:                   # on every rank, before any collective
+            raise ValueError(f"solver = {solver!r} is not allowed; allowed: {SOLVERS}")
+        self.terms, self.box, self.mesh = terms, tuple(box), mesh
+        self.comm = comm = mesh.comm
+        W = self.W = taylor_hood_space(mesh)
+        V, v_map = W.sub(0).collapse()
+        Q, q_map = W.sub(1).collapse()
+        self._v_map, self._q_map = np.asarray(v_map), np.asarray(q_map)
+        self.V, self.Q = V, Q
+        self.bcs = self._wall_conditions(facets)
+        self.mpc = periodic_constraint(W, box, terms.periodic, self.bcs)
+
+        S = scalar_space(mesh, porosity_degree)
+        self.eps, self.eps_n, self.eps_nn = (fem.Function(S, name="porosity") for _ in range(3))
+        for e in (self.eps, self.eps_n, self.eps_nn):
+            e.x.array[:] = 1.0
+        self.beta = fem.Function(scalar_space(mesh, 1), name="beta")
+        self.particle_velocity = fem.Function(vector_space(mesh, 1), name="particle_velocity")
+        self.u, self.u_n, self.u_nn, self._u_adv = (fem.Function(V, name="velocity") for _ in range(4))
+        self.p = fem.Function(Q, name="pressure")
+        self.t, self.steps = 0.0, 0
+
+        c = self._c = [fem.Constant(mesh, PETSc.ScalarType(v)) for v in BDF[1]]
+        self._inv_dt = fem.Constant(mesh, PETSc.ScalarType(0.0))
+        self._source_mean = fem.Constant(mesh, PETSc.ScalarType(0.0))
+        rho = fem.Constant(mesh, PETSc.ScalarType(terms.density))
+        mu = fem.Constant(mesh, PETSc.ScalarType(terms.viscosity))
+
+        u, p = ufl.TrialFunctions(W)
+        v, q = ufl.TestFunctions(W)
+        eps = self.eps if terms.porosity else 1.0
+        a = eps * mu * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx - q * ufl.div(eps * u) * ufl.dx
+        a += -p * ufl.div(eps * v if terms.model == "A" else v) * ufl.dx
+        rhs = []
+        if terms.inertia:
+            a += rho * eps * self._inv_dt * c[0] * ufl.inner(u, v) * ufl.dx
+            history = c[1] * self.u_n + c[2] * self.u_nn
+            rhs.append(-rho * eps * self._inv_dt * ufl.inner(history, v) * ufl.dx)
+        if terms.convection != "none":
+            a += rho * eps * ufl.inner(ufl.dot(ufl.grad(u), self._u_adv), v) * ufl.dx
+        if terms.exchange:
+            k = self.beta if terms.model == "A" else self.beta / eps
+            a += k * ufl.inner(u, v) * ufl.dx
+            rhs.append(k * ufl.inner(self.particle_velocity, v) * ufl.dx)
+        if gravity is not None:
+            g = fem.Constant(mesh, np.asarray(gravity, dtype=PETSc.ScalarType))
+            rhs.append(eps * rho * ufl.inner(g, v) * ufl.dx)
+        if source is not None:
+            rhs.append(ufl.inner(source, v) * ufl.dx)
+        continuity = 0
+        if terms.porosity_source:
+            continuity = self._inv_dt * (c[0] * self.eps + c[1] * self.eps_n + c[2] * self.eps_nn)
+        if mass_source is not None:
+            continuity = continuity + mass_source
+        self._continuity = None
+        if not isinstance(continuity, int):
+            volume = comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ufl.dx(domain=mesh))))
+            self._continuity = (fem.form(continuity / volume * ufl.dx), )
+            rhs.append(q * (continuity - self._source_mean) * ufl.dx)
+        if not rhs:
+            rhs.append(ufl.inner(fem.Constant(mesh, np.zeros(3, dtype=PETSc.ScalarType)), v) * ufl.dx)
+        self._a = fem.form(a)
+        self._L = fem.form(sum(rhs[1:], rhs[0]))
+
+        self.A = dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs)
+        self.b = dolfinx_mpc.assemble_vector(self._L, self.mpc)
+        self._w = fem.Function(self.mpc.function_space)
+        mode = fem.Function(self.mpc.function_space)
+        mode.x.array[self._q_map] = 1.0
+        mode.x.array[self.mpc.slaves] = 0.0
+        mode.x.scatter_forward()
+        self._mode = petsc_vector(mode).copy()
+        self._mode.normalize()
+        self.nullspace = PETSc.NullSpace().create(vectors=[self._mode], comm=comm)
+        self.A.setNullSpace(self.nullspace)
+        self.ksp = self._make_ksp(solver, options_prefix, petsc_options or {})
+        self.dofs = W.dofmap.index_map.size_global * W.dofmap.index_map_bs
+
+    # ------------------------------------------------------------------ set-up helpers
+    def _wall_conditions(self, facets):
+        from dolfinx import fem
+
+        W = self.W
+        V, _ = W.sub(0).collapse()
+        zero = fem.Function(V)
+        bottom, top = facets.find(FACETS["bottom"]), facets.find(FACETS["top"])
+        walls = bottom if self.terms.top == "free-slip" else np.concatenate([bottom, top])
+        bcs = [fem.dirichletbc(zero, fem.locate_dofs_topological((W.sub(0), V), 2, walls), W.sub(0))]
+        if self.terms.top == "free-slip":
+            Vz, _ = W.sub(0).sub(2).collapse()
+            zz = fem.Function(Vz)
+            dofs = fem.locate_dofs_topological((W.sub(0).sub(2), Vz), 2, top)
+            bcs.append(fem.dirichletbc(zz, dofs, W.sub(0).sub(2)))
+        return bcs
+
+    def _make_ksp(self, solver, prefix, options):
+        from petsc4py import PETSc
+
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setOperators(self.A)
+        ksp.setOptionsPrefix(prefix)
+        opts = PETSc.Options()
+        if solver == "mumps":
+            ksp.setType("preonly")
+            pc = ksp.getPC()
+            pc.setType("lu")
+            pc.setFactorSolverType("mumps")
+            pc.setFactorSetUpSolverType()
+            pc.getFactorMatrix().setMumpsIcntl(icntl=24, ival=1)
+            pc.getFactorMatrix().setMumpsIcntl(icntl=25, ival=0)
+            merged = dict(options)
+        else:
+            merged = {**ITERATIVE, **options}
+            fs = ksp.getPC()
+            fs.setType("fieldsplit")
+            fs.setFieldSplitIS(("u", self._owned_is(self._v_map)), ("p", self._owned_is(self._q_map)))
+        for key, value in merged.items():
+            opts[prefix + key] = value
+        ksp.setFromOptions()
+        self.solver, self.prefix = solver, prefix
+        return ksp
+
+    def _owned_is(self, sub_map):
+        """Global indices of the owned dofs of one field (for PCFIELDSPLIT)."""
+        from petsc4py import PETSc
+
+        imap = self.mpc.function_space.dofmap.index_map
+        local = sub_map[sub_map < imap.size_local].astype(np.int32)
+        return PETSc.IS().createGeneral(np.sort(imap.local_to_global(local)).astype(PETSc.IntType),
+                                        comm=self.comm)
+
+    # ------------------------------------------------------------------ solving
+    def solve(self):
+        """Steady solve (``inertia`` False); Picard sweeps when convection is "picard"."""
+        if self.terms.inertia:
+            raise RuntimeError("solve() is the steady solve; this solver has inertia: call step(dt)")
+        self._u_adv.x.array[:] = self.u.x.array
+        return self._nonlinear_solve()
+
+    def step(self, dt):
+        """Advance by ``dt`` [s]: BDF1 on the first step, then ``terms.bdf_order``.
+
+        Set :attr:`eps` (and beta, u_p) to their values at the new time before calling;
+        eps at the old times is kept here.
+        """
+        if not self.terms.inertia:
+            raise RuntimeError("step(dt) needs inertia = True; use solve() for a steady problem")
+        if not dt > 0:
+            raise ValueError(f"dt = {dt!r} must be > 0 s")
+        order = 1 if self.steps == 0 else self.terms.bdf_order
+        for const, value in zip(self._c, BDF[order]):
+            const.value = value
+        self._inv_dt.value = 1.0 / dt
+        if order == 2:                                      # extrapolated advecting velocity
+            self._u_adv.x.array[:] = 2.0 * self.u_n.x.array - self.u_nn.x.array
+        else:
+            self._u_adv.x.array[:] = self.u_n.x.array
+        info = self._nonlinear_solve()
+        self.u_nn.x.array[:] = self.u_n.x.array
+        self.u_n.x.array[:] = self.u.x.array
+        self.eps_nn.x.array[:] = self.eps_n.x.array
+        self.eps_n.x.array[:] = self.eps.x.array
+        self.t += dt
+        self.steps += 1
+        return info
+
+    def start_porosity(self):
+        """Make the current :attr:`eps` the porosity of the past time levels (call once,
+        after filling eps for t = 0, so the first step sees no spurious d(eps)/dt)."""
+        self.eps_n.x.array[:] = self.eps.x.array
+        self.eps_nn.x.array[:] = self.eps.x.array
+
+    def _nonlinear_solve(self):
+        from mpi4py import MPI
+
+        sweeps = self.terms.picard_iterations if self.terms.convection == "picard" else 1
+        total = dict(iterations=0, picard=0, assemble_s=0.0, solve_s=0.0)
+        for sweep in range(sweeps):
+            its, t_as, t_so = self._linear_solve()
+            total["iterations"] += its
+            total["assemble_s"] += t_as
+            total["solve_s"] += t_so
+            total["picard"] = sweep + 1
+            if sweeps == 1:
+                break
+            change = np.abs(self.u.x.array - self._u_adv.x.array).max(initial=0.0)
+            size = np.abs(self.u.x.array).max(initial=0.0)
+            change, size = (self.comm.allreduce(v, op=MPI.MAX) for v in (change, size))
+            self._u_adv.x.array[:] = self.u.x.array
+            if change <= self.terms.picard_tol * max(size, 1e-300):
+                break
+        else:
+            if sweeps > 1:
+                raise RuntimeError(f"Picard iterations did not converge in {sweeps} sweeps "
+                                   f"(last relative change {change / max(size, 1e-300):.2e} > "
+                                   f"picard_tol = {self.terms.picard_tol:g})")
+        return StepInfo(**total)
+
+    def _linear_solve(self):
+        from dolfinx import fem
+        import dolfinx.fem.petsc  # noqa: F401
+        import dolfinx_mpc
+        from petsc4py import PETSc
+
+        t0 = time.perf_counter()
+        if self._continuity is not None:
+            self._source_mean.value = self.comm.allreduce(fem.assemble_scalar(self._continuity[0]))
+        dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, A=self.A)
+        dolfinx_mpc.assemble_vector(self._L, self.mpc, b=self.b)
+        dolfinx_mpc.apply_lifting(self.b, [self._a], [self.bcs], self.mpc)
+        self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fem.petsc.set_bc(self.b, self.bcs)
+        self.nullspace.remove(self.b)
+        t1 = time.perf_counter()
+        self.ksp.setOperators(self.A)
+        x = petsc_vector(self._w)
+        self.ksp.solve(self.b, x)
+        reason = self.ksp.getConvergedReason()
+        if reason < 0:
+            raise RuntimeError(f"{self.prefix} linear solver diverged (PETSc reason {reason}); "
+                               f"its options prefix is '{self.prefix}'")
+        self._w.x.scatter_forward()
+        self.mpc.backsubstitution(x)
+        self._w.x.scatter_forward()
+        # the constrained space numbers like W (plus ghosts): copy out through W's collapse maps
+        self.u.x.array[:] = self._w.x.array[self._v_map]
+        self.p.x.array[:] = self._w.x.array[self._q_map]
+        self.u.x.scatter_forward()
+        self.p.x.scatter_forward()
+        return self.ksp.getIterationNumber(), t1 - t0, time.perf_counter() - t1
+
+    def write(self, xdmf, time_value):
+        """Velocity (as P1), pressure and porosity into a :class:`fesed.xdmf.FieldXDMF`."""
+        xdmf.write(time_value, velocity=self.u, pressure=self.p, porosity=self.eps)
+
+    def destroy(self):
+        for obj in (self.ksp, self.A, self.b, self._mode, self.nullspace):
+            obj.destroy()
