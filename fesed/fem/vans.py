@@ -141,11 +141,14 @@ class VANSSolver:
     (vector P1). Results: :attr:`u` (P2), :attr:`p` (P1), after :meth:`solve` or :meth:`step`.
     ``gravity`` [m/s^2] (3 numbers) adds eps rho g; ``source`` a UFL vector [N/m^3];
     ``mass_source`` a UFL scalar g [1/s] in continuity. UFL inputs may hold ``fem.Constant``
-    values the caller updates between steps (the forms are compiled once).
+    values the caller updates between steps (the forms are compiled once); ``source_degree``
+    caps the quadrature degree of those two (UFL's estimate for a trigonometric manufactured
+    forcing is ~20, hundreds of points per cell).
     """
 
     def __init__(self, mesh, facets, box, terms, gravity=None, source=None, mass_source=None,
-                 solver="iterative", petsc_options=None, options_prefix="fesed_fluid_", porosity_degree=1):
+                 solver="iterative", petsc_options=None, options_prefix="fesed_fluid_", porosity_degree=1,
+                 source_degree=None):
         import ufl
         from dolfinx import fem
         import dolfinx.fem.petsc  # noqa: F401  (registers fem.petsc)
@@ -199,18 +202,19 @@ class VANSSolver:
         if gravity is not None:
             g = fem.Constant(mesh, np.asarray(gravity, dtype=PETSc.ScalarType))
             rhs.append(eps * rho * ufl.inner(g, v) * ufl.dx)
+        dxs = ufl.dx if source_degree is None else ufl.dx(degree=source_degree)
         if source is not None:
-            rhs.append(ufl.inner(source, v) * ufl.dx)
-        continuity = 0
+            rhs.append(ufl.inner(source, v) * dxs)
+        continuity = 0                      # -div(eps u) = d(eps)/dt - g, tested with q
         if terms.porosity_source:
             continuity = self._inv_dt * (c[0] * self.eps + c[1] * self.eps_n + c[2] * self.eps_nn)
         if mass_source is not None:
-            continuity = continuity + mass_source
+            continuity = continuity - mass_source
         self._continuity = None
         if not isinstance(continuity, int):
             volume = comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ufl.dx(domain=mesh))))
-            self._continuity = (fem.form(continuity / volume * ufl.dx), )
-            rhs.append(q * (continuity - self._source_mean) * ufl.dx)
+            self._continuity = (fem.form(continuity / volume * dxs), )
+            rhs.append(q * (continuity - self._source_mean) * dxs)
         if not rhs:
             rhs.append(ufl.inner(fem.Constant(mesh, np.zeros(3, dtype=PETSc.ScalarType)), v) * ufl.dx)
         self._a = fem.form(a)
@@ -248,29 +252,28 @@ class VANSSolver:
         return bcs
 
     def _make_ksp(self, solver, prefix, options):
+        """The KSP, configured through the options table under its own prefix. The table is
+        global, so every key this solver sets is deleted again after its first solve (when
+        the fieldsplit blocks have read theirs); options given on the command line stay."""
         from petsc4py import PETSc
 
         ksp = PETSc.KSP().create(self.comm)
         ksp.setOperators(self.A)
         ksp.setOptionsPrefix(prefix)
-        opts = PETSc.Options()
         if solver == "mumps":
-            ksp.setType("preonly")
-            pc = ksp.getPC()
-            pc.setType("lu")
-            pc.setFactorSolverType("mumps")
-            pc.setFactorSetUpSolverType()
-            pc.getFactorMatrix().setMumpsIcntl(icntl=24, ival=1)
-            pc.getFactorMatrix().setMumpsIcntl(icntl=25, ival=0)
-            merged = dict(options)
+            base = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps",
+                    "mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0}  # null pivots: the constant pressure
         else:
-            merged = {**ITERATIVE, **options}
+            base = ITERATIVE
             fs = ksp.getPC()
             fs.setType("fieldsplit")
             fs.setFieldSplitIS(("u", self._owned_is(self._v_map)), ("p", self._owned_is(self._q_map)))
+        merged = {**base, **options}
+        opts = PETSc.Options()
         for key, value in merged.items():
             opts[prefix + key] = value
         ksp.setFromOptions()
+        self._set_options = [prefix + key for key in merged]
         self.solver, self.prefix = solver, prefix
         return ksp
 
@@ -369,6 +372,11 @@ class VANSSolver:
         self.ksp.setOperators(self.A)
         x = petsc_vector(self._w)
         self.ksp.solve(self.b, x)
+        if self._set_options:
+            opts = PETSc.Options()
+            for key in self._set_options:
+                opts.delValue(key)
+            self._set_options = []
         reason = self.ksp.getConvergedReason()
         if reason < 0:
             raise RuntimeError(f"{self.prefix} linear solver diverged (PETSc reason {reason}); "

@@ -1,0 +1,305 @@
+"""Volume-averaged NS (fesed.fem.vans): manufactured solutions with variable porosity, models A
+and B, the d(eps)/dt source, convection in time, free-slip top, solver behaviour, ranks."""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fesed.fem.compat import evaluate
+from fesed.fem.mesh import column_mesh, column_mesh_file
+from fesed.fem.vans import FluidTerms, VANSSolver
+
+BOX = (4e-3, 4e-3, 6e-3)
+MU, RHO = 8.9e-4, 1000.0
+KX, KY, KZ = 2 * np.pi / BOX[0], 2 * np.pi / BOX[1], np.pi / BOX[2]
+TIGHT = {"ksp_rtol": 1e-12}
+
+
+@pytest.fixture(scope="module")
+def mesh_dir(tmp_path_factory):
+    comm = MPI.COMM_WORLD
+    return comm.bcast(str(tmp_path_factory.mktemp("vans_meshes")) if comm.Get_rank() == 0 else None)
+
+
+def load(comm, h, directory):
+    path = column_mesh_file(BOX, h, (True, True, False), comm, directory=directory)
+    return column_mesh(comm, BOX, h, path=path)
+
+
+def norm(comm, expr, degree=8):
+    import ufl
+    from dolfinx import fem
+
+    return np.sqrt(comm.allreduce(fem.assemble_scalar(fem.form(expr * ufl.dx(degree=degree)))))
+
+
+def mean(comm, expr, degree=8):
+    import ufl
+    from dolfinx import fem
+
+    return comm.allreduce(fem.assemble_scalar(fem.form(expr * ufl.dx(degree=degree)))) / np.prod(BOX)
+
+
+def porosity_field(X):
+    return 0.7 + 0.2 * np.sin(KX * X[0]) * np.cos(KY * X[1]) * np.cos(KZ * X[2])
+
+
+def manufactured(comm, mesh, facets, model, convection, solver="iterative"):
+    r"""u_e, p_e smooth, periodic in x, y, u_e = 0 at z = 0, H; eps a P1 field (as the particle
+    projection makes it), beta variable, u_p uniform. The forcing f and the continuity source
+    g = div(eps_h u_e) are computed from eps_h itself: since eps_h is continuous, the fluxes
+    eps_h grad u_e . n are continuous, and (u_e, p_e) is the exact solution of the discrete
+    coefficient problem; what is left is the Taylor-Hood discretisation error alone."""
+    import ufl
+    from dolfinx import fem
+
+    from fesed.fem.compat import scalar_space, vector_space
+
+    U = 5e-4                                     # Re = rho U Lx / mu = 2.2: convection matters
+    x = ufl.SpatialCoordinate(mesh)
+    sz = ufl.sin(KZ * x[2])
+    ue = U * ufl.as_vector([ufl.sin(KX * x[0]) * ufl.cos(KY * x[1]) * sz,
+                            ufl.cos(KX * x[0]) * ufl.sin(KY * x[1]) * sz,
+                            ufl.sin(KX * x[0] + KY * x[1]) * sz])
+    pe = 10 * MU * U * KX * ufl.cos(KX * x[0]) * ufl.sin(KY * x[1]) * ufl.cos(KZ * x[2])
+    eps = fem.Function(scalar_space(mesh, 1))
+    eps.interpolate(porosity_field)
+    beta = fem.Function(scalar_space(mesh, 1))
+    beta.interpolate(lambda X: 30 * MU * KX**2 * (1 + 0.5 * np.cos(KX * X[0])))
+    up = fem.Function(vector_space(mesh, 1))
+    up.interpolate(lambda X: np.vstack([0 * X[0], 0 * X[0], -U + 0 * X[0]]))
+    k = beta if model == "A" else beta / eps
+    f = -ufl.div(eps * MU * ufl.grad(ue)) + k * (ue - up) + (eps * ufl.grad(pe) if model == "A" else ufl.grad(pe))
+    if convection != "none":
+        f += RHO * eps * ufl.dot(ufl.grad(ue), ue)
+    terms = FluidTerms(density=RHO, viscosity=MU, model=model, porosity=True, exchange=True,
+                       convection=convection, picard_tol=1e-7)
+    s = VANSSolver(mesh, facets, BOX, terms, source=f, mass_source=ufl.div(eps * ue), solver=solver,
+                   petsc_options=TIGHT if solver == "iterative" else None, source_degree=6)
+    s.eps.x.array[:] = eps.x.array
+    s.beta.x.array[:] = beta.x.array
+    s.particle_velocity.x.array[:] = up.x.array
+    info = s.solve()
+    eu = norm(comm, ufl.inner(s.u - ue, s.u - ue)) / norm(comm, ufl.inner(ue, ue))
+    eh = norm(comm, ufl.inner(ufl.grad(s.u - ue), ufl.grad(s.u - ue))) / norm(comm, ufl.inner(ufl.grad(ue), ufl.grad(ue)))
+    dp = s.p - mean(comm, s.p) - (pe - mean(comm, pe))
+    ep = norm(comm, dp * dp) / norm(comm, (pe - mean(comm, pe)) ** 2)
+    result = dict(dofs=s.dofs, u=eu, h1=eh, p=ep, picard=info.picard, iterations=info.iterations)
+    s.destroy()
+    return result
+
+
+@pytest.mark.parametrize("model, convection", [("A", "picard"), ("B", "none")])
+def test_manufactured_solution_with_variable_porosity_converges_at_taylor_hood_orders(comm, mesh_dir, model,
+                                                                                      convection):
+    rows = []
+    for h in (4e-4, 3.2e-4, 2.5e-4):
+        mesh, _, facets = load(comm, h, mesh_dir)
+        rows.append(manufactured(comm, mesh, facets, model, convection))
+    order = {key: [-3 * np.log(rows[i + 1][key] / rows[i][key]) / np.log(rows[i + 1]["dofs"] / rows[i]["dofs"])
+                   for i in range(len(rows) - 1)] for key in ("u", "h1", "p")}
+    if comm.Get_rank() == 0:
+        print(f"\nMMS model {model}, convection {convection}: dofs {[r['dofs'] for r in rows]}")
+        for key in ("u", "h1", "p"):
+            print(f"  {key}: errors {['%.3e' % r[key] for r in rows]}, orders {['%.2f' % o for o in order[key]]}")
+        print(f"  Picard sweeps {[r['picard'] for r in rows]}, Krylov iterations {[r['iterations'] for r in rows]}")
+    assert min(order["u"]) >= 2.8
+    assert min(order["h1"]) >= 1.8
+    assert min(order["p"]) >= 1.8
+
+
+def test_direct_and_iterative_agree_on_the_manufactured_problem(comm, mesh_dir):
+    mesh, _, facets = load(comm, 1e-3, mesh_dir)
+    direct = manufactured(comm, mesh, facets, "A", "picard", solver="mumps")
+    krylov = manufactured(comm, mesh, facets, "A", "picard", solver="iterative")
+    for key in ("u", "h1", "p"):
+        assert krylov[key] == pytest.approx(direct[key], rel=1e-6)
+
+
+@pytest.mark.parametrize("model", ["A", "B"])
+def test_hydrostatics_with_variable_porosity(comm, mesh_dir, model):
+    """Model A with gravity: eps grad p = eps rho g, so grad p = rho g for any eps;
+    model B with the mixture weight rho g written as a source: grad p = rho g."""
+    from dolfinx import fem
+
+    mesh, _, facets = load(comm, 1e-3, mesh_dir)
+    rho_g = RHO * 9.81
+    terms = FluidTerms(density=RHO, viscosity=MU, model=model, porosity=True)
+    kw = dict(gravity=(0.0, 0.0, -9.81)) if model == "A" else dict(source=fem.Constant(mesh, np.array([0, 0, -rho_g])))
+    s = VANSSolver(mesh, facets, BOX, terms, solver="mumps", **kw)
+    s.eps.interpolate(porosity_field)
+    s.solve()
+    assert comm.allreduce(np.abs(s.u.x.array).max(initial=0.0), op=MPI.MAX) <= 1e-10
+    pts = np.array([[1e-3, 2e-3, 1e-3], [1e-3, 2e-3, 5e-3], [2.5e-3, 0.3e-3, 3e-3], [2.5e-3, 0.3e-3, 4e-3]])
+    p = evaluate(s.p, pts, comm)[:, 0]
+    assert (p[0] - p[1]) / 4e-3 == pytest.approx(rho_g, rel=1e-8)
+    assert (p[2] - p[3]) / 1e-3 == pytest.approx(rho_g, rel=1e-8)
+    s.destroy()
+
+
+def test_free_slip_top_gives_the_half_channel_parabola(comm, mesh_dir):
+    """No-slip bottom, free-slip top: u = f z (2H - z) / (2 mu), in P2, so exact."""
+    import ufl
+    from dolfinx import fem
+
+    mesh, _, facets = load(comm, 1e-3, mesh_dir)
+    f, H = 10.0, BOX[2]
+    terms = FluidTerms(density=RHO, viscosity=MU, top="free-slip")
+    s = VANSSolver(mesh, facets, BOX, terms, source=fem.Constant(mesh, np.array([f, 0.0, 0.0])), solver="mumps")
+    s.solve()
+    x = ufl.SpatialCoordinate(mesh)
+    exact = ufl.as_vector([f / (2 * MU) * x[2] * (2 * H - x[2]), 0, 0])
+    assert norm(comm, ufl.inner(s.u - exact, s.u - exact)) <= 1e-8 * norm(comm, ufl.inner(exact, exact))
+    s.destroy()
+
+
+def test_uniform_porosity_change_is_made_solvable_by_the_mean_free_source(comm, mesh_dir):
+    """eps falling uniformly in a closed box has no solution (the box cannot lose fluid
+    volume); the mean-free source is zero and the fluid stays at rest, to round-off."""
+    mesh, _, facets = load(comm, 1e-3, mesh_dir)
+    terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, porosity=True, porosity_source=True)
+    s = VANSSolver(mesh, facets, BOX, terms, gravity=(0, 0, -9.81), solver="iterative", petsc_options=TIGHT)
+    s.eps.x.array[:] = 0.8
+    s.start_porosity()
+    for k in range(3):
+        s.eps.x.array[:] = 0.8 - 0.01 * (k + 1)
+        s.step(1e-3)
+    assert comm.allreduce(np.abs(s.u.x.array).max(initial=0.0), op=MPI.MAX) <= 1e-10       # the hydrostatic bound; the Krylov solver leaves 1.4e-11
+    s.destroy()
+
+
+def moving_layer(mesh, s, t, V, A=0.4, zc=3e-3, sigma=0.8e-3):
+    """eps(z, t) = 1 - A exp(-((z - zc - V t)/sigma)^2): a porous layer moving at V [m/s]."""
+    s.eps.interpolate(lambda X: 1 - A * np.exp(-(((X[2] - zc - V * t) / sigma) ** 2)))
+
+
+def test_moving_porous_layer_displaces_the_fluid(comm, mesh_dir):
+    """Continuity d(eps)/dt + d(eps w)/dz = 0 with eps(z - Vt): eps w = V (eps - 1), so the
+    fluid rises through a settling layer at w = V (eps - 1)/eps (at its centre V A/(A - 1)).
+    The porosity is a P1 field, so the error falls as h^2 (measured: 9.5 %, 5.2 %, 2.7 % of the
+    peak at h = 0.5, 0.35, 0.25 mm; the time error is below 0.1 %)."""
+    V, A, zc, dt, n = -1e-3, 0.4, 3e-3, 0.02, 5
+    errors = []
+    for h in (5e-4, 3.5e-4):
+        mesh, _, facets = load(comm, h, mesh_dir)
+        terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, porosity=True, porosity_source=True)
+        s = VANSSolver(mesh, facets, BOX, terms, solver="iterative", petsc_options=TIGHT)
+        moving_layer(mesh, s, 0.0, V, A, zc)
+        s.start_porosity()
+        for k in range(n):
+            moving_layer(mesh, s, (k + 1) * dt, V, A, zc)
+            s.step(dt)
+        t = n * dt
+        z = np.linspace(0.5e-3, 5.5e-3, 21)
+        xy = np.random.default_rng(3).uniform(0.2e-3, 3.8e-3, (6, 2))
+        pts = np.array([[x, y, zz] for zz in z for x, y in xy])
+        w = evaluate(s.u, pts, comm)[:, 2].reshape(len(z), len(xy)).mean(axis=1)
+        eps = 1 - A * np.exp(-(((z - zc - V * t) / 0.8e-3) ** 2))
+        peak = V * A / (A - 1)
+        errors.append(np.abs(w - V * (eps - 1) / eps).max() / peak)
+        s.destroy()
+    order = np.log(errors[0] / errors[1]) / np.log(5e-4 / 3.5e-4)
+    if comm.Get_rank() == 0:
+        print(f"\ndisplaced fluid: max error / peak {errors}, order {order:.2f}")
+    assert order >= 1.5
+    assert errors[1] <= 0.06
+
+
+def test_bdf2_with_convection_and_moving_porosity_is_second_order(comm, mesh_dir):
+    """Self-convergence in time on one mesh (the spatial error cancels; |u_n - u_2n| for n = 8, 16, 32): a settling porous layer
+    (d(eps)/dt source, w varying in z, so (u . grad) u != 0) and an oscillating horizontal
+    force; Oseen convection with the BDF2 extrapolation 2u^n - u^(n-1)."""
+    import ufl
+    from dolfinx import fem
+
+    mesh, _, facets = load(comm, 1e-3, mesh_dir)
+    T, V = 0.04, -1e-2                          # the layer moves 0.4 mm; w up to 0.7 cm/s, Re ~ 8
+    amp = fem.Constant(mesh, 0.0)
+    x = ufl.SpatialCoordinate(mesh)
+
+    def run(n):
+        terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, bdf_order=2, convection="oseen",
+                           porosity=True, porosity_source=True)
+        force = amp * ufl.as_vector([200.0 * ufl.sin(KZ * x[2]), 0, 0])
+        s = VANSSolver(mesh, facets, BOX, terms, source=force, solver="iterative", petsc_options=TIGHT)
+        moving_layer(mesh, s, 0.0, V)
+        s.start_porosity()
+        for k in range(n):
+            t = (k + 1) * T / n
+            amp.value = np.sin(np.pi * t / T)
+            moving_layer(mesh, s, t, V)
+            s.step(T / n)
+        u = fem.Function(s.V)
+        u.x.array[:] = s.u.x.array
+        s.destroy()
+        return u
+
+    runs = [run(n) for n in (8, 16, 32, 64)]
+    scale = norm(comm, ufl.inner(runs[-1], runs[-1]))
+    errors = [norm(comm, ufl.inner(a - b, a - b)) / scale for a, b in zip(runs, runs[1:])]
+    orders = [np.log2(errors[i] / errors[i + 1]) for i in range(2)]
+    if comm.Get_rank() == 0:
+        print(f"\nBDF2 + Oseen + d(eps)/dt: errors {['%.2e' % e for e in errors]}, orders {orders}")
+    assert min(orders) >= 1.8
+
+
+def test_iterations_stay_level_under_refinement(comm, mesh_dir):
+    """FGMRES + Schur fieldsplit + BoomerAMG on a time step with every term: iteration count
+    at 3.6k, 9.5k and 21k dofs."""
+    its = []
+    for h in (1e-3, 7e-4, 5e-4):
+        mesh, _, facets = load(comm, h, mesh_dir)
+        terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, convection="oseen", porosity=True,
+                           exchange=True)
+        s = VANSSolver(mesh, facets, BOX, terms, gravity=(0, 0, -9.81), solver="iterative")
+        s.eps.interpolate(porosity_field)
+        s.beta.x.array[:] = 1e4
+        s.start_porosity()
+        s.particle_velocity.interpolate(lambda X: np.vstack([0 * X[0], 0 * X[0], -1e-3 + 0 * X[0]]))
+        s.step(1e-3)
+        its.append(s.step(1e-3).iterations)
+        s.destroy()
+    if comm.Get_rank() == 0:
+        print(f"\niterations per solve {its}")
+    assert max(its) <= 1.3 * min(its) + 1
+
+
+def test_vans_two_ranks_equal_one_rank(comm, mesh_dir):
+    def solve(c):
+        mesh, _, facets = load(c, 1e-3, mesh_dir)
+        terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, convection="picard", porosity=True,
+                           exchange=True, porosity_source=True)
+        s = VANSSolver(mesh, facets, BOX, terms, gravity=(0, 0, -9.81), solver="mumps",
+                       options_prefix=f"ranks{c.Get_size()}_")
+        moving_layer(mesh, s, 0.0, -1e-2)
+        s.start_porosity()
+        s.beta.x.array[:] = 1e3
+        s.particle_velocity.interpolate(lambda X: np.vstack([1e-3 + 0 * X[0], 0 * X[0], -1e-3 + 0 * X[0]]))
+        for k in range(2):
+            moving_layer(mesh, s, (k + 1) * 1e-2, -1e-2)
+            s.step(1e-2)
+        pts = np.random.default_rng(5).uniform(0, 1, (40, 3)) * np.asarray(BOX)
+        vals = evaluate(s.u, pts, c), evaluate(s.p, pts, c)
+        s.destroy()
+        return vals
+
+    (up, pp), (us, ps) = solve(comm), solve(MPI.COMM_SELF)
+    assert np.abs(up - us).max() <= 1e-8 * np.abs(us).max()
+    dp = (pp - pp.mean()) - (ps - ps.mean())
+    assert np.abs(dp).max() <= 1e-8 * np.abs(ps - ps.mean()).max()
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("model", "C", "model"), ("convection", "upwind", "convection"), ("bdf_order", 3, "bdf_order"),
+    ("top", "open", "top"), ("density", 0.0, "density"), ("viscosity", -1.0, "viscosity"),
+])
+def test_fluid_terms_reject_bad_values_by_name(key, value, match):
+    with pytest.raises(ValueError, match=f"FluidTerms.{match} = "):
+        FluidTerms(**{"density": RHO, "viscosity": MU, key: value})
+
+
+def test_terms_that_need_others_say_so():
+    with pytest.raises(ValueError, match="inertia"):
+        FluidTerms(density=RHO, viscosity=MU, convection="oseen")
+    with pytest.raises(ValueError, match="porosity_source"):
+        FluidTerms(density=RHO, viscosity=MU, inertia=True, porosity_source=True)
