@@ -40,32 +40,56 @@ def petsc_vector(function):
     return function.vector
 
 
-def evaluate(function, points, comm):
+def evaluate(function, points, comm, tolerance=1e-10):
     """Values of ``function`` at ``points`` (n, 3), the same on every rank (collective).
 
     Each point is evaluated by the lowest rank owning a cell that contains it (points on
-    cell boundaries are found by several ranks); a point no rank finds is NaN.
+    cell boundaries are found by several ranks). ``compute_colliding_cells`` misses some
+    points lying exactly on mesh vertices or a round-off outside the boundary
+    (shared/PLATFORM.md), so a point no rank finds goes to the closest owned cell of any rank,
+    if that cell is within ``tolerance`` times the mesh extent; beyond that it is NaN.
     """
     import numpy as np
     from dolfinx import geometry
     from mpi4py import MPI
 
     mesh = function.function_space.mesh
+    tdim = mesh.topology.dim
     points = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
-    n_owned = mesh.topology.index_map(mesh.topology.dim).size_local
-    tree = geometry.BoundingBoxTree(mesh, mesh.topology.dim, np.arange(n_owned, dtype=np.int32))
+    n_owned = mesh.topology.index_map(tdim).size_local
+    owned = np.arange(n_owned, dtype=np.int32)
+    tree = geometry.BoundingBoxTree(mesh, tdim, owned)
     cells = geometry.compute_colliding_cells(mesh, geometry.compute_collisions(tree, points), points)
     width = int(np.prod(function.ufl_shape)) if function.ufl_shape else 1
     values = np.zeros((len(points), width))
-    owner = np.full(len(points), comm.Get_size(), dtype=np.int64)
+    size, rank = comm.Get_size(), comm.Get_rank()
+    owner = np.full(len(points), size, dtype=np.int64)
+    cell_of = np.full(len(points), -1, dtype=np.int32)
     for k in range(len(points)):
-        if len(cells.links(k)):
-            owner[k] = comm.Get_rank()
+        found = cells.links(k)
+        if len(found):
+            owner[k], cell_of[k] = rank, found[0]
     comm.Allreduce(MPI.IN_PLACE, owner, op=MPI.MIN)
-    for k in np.flatnonzero(owner == comm.Get_rank()):
-        values[k] = function.eval(points[k], cells.links(k)[:1])
+    missing = np.flatnonzero(owner == size)
+    if len(missing):
+        x = mesh.geometry.x
+        extent = comm.allreduce(float(np.ptp(x, axis=0).max()) if len(x) else 0.0, op=MPI.MAX)
+        distance = np.full(len(missing), np.inf)
+        if n_owned:
+            midpoints = geometry.create_midpoint_tree(mesh, tdim, owned)
+            closest = np.asarray(geometry.compute_closest_entity(tree, midpoints, mesh, points[missing]),
+                                 dtype=np.int32)
+            distance = np.sqrt(geometry.squared_distance(mesh, tdim, closest, points[missing]))
+        pairs = comm.allgather(distance)
+        best = np.argmin(np.vstack(pairs), axis=0)
+        near = np.min(np.vstack(pairs), axis=0) <= tolerance * extent
+        owner[missing[near]] = best[near]
+        mine = near & (best == rank)
+        cell_of[missing[mine]] = closest[mine]
+    for k in np.flatnonzero(owner == rank):
+        values[k] = function.eval(points[k], cell_of[k:k + 1])
     comm.Allreduce(MPI.IN_PLACE, values, op=MPI.SUM)
-    values[owner == comm.Get_size()] = np.nan
+    values[owner == size] = np.nan
     return values
 
 

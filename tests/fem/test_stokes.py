@@ -175,11 +175,20 @@ def test_field_xdmf_from_two_ranks_opens_in_paraview(comm, mesh_path, tmp_path_f
     from tests.test_cli import clean_env
 
     out = comm.bcast(str(tmp_path_factory.mktemp("fields")) if comm.Get_rank() == 0 else None)
-    mesh, sol = channel(comm, mesh_path)
+    from dolfinx import fem
+
+    from fesed.fem.vans import FluidTerms, VANSSolver
+
+    mesh, _, facets = column_mesh(comm, BOX, 1e-3, path=mesh_path)
+    s = VANSSolver(mesh, facets, BOX, FluidTerms(density=1.0, viscosity=MU, porosity=True),
+                   source=fem.Constant(mesh, np.array([10.0 * 0.5, 0.0, 0.0])), solver="mumps")
+    s.eps.x.array[:] = 0.5                                  # the same parabola as eps = 1
+    s.solve()
     w = FieldXDMF(out, mesh)
     for t in (0.0, 1.0):
-        w.write(t, velocity=sol.velocity, pressure=sol.pressure)
+        s.write(w, t)
     w.close()
+    s.destroy()
     comm.Barrier()
     n_vertices = mesh.topology.index_map(0).size_global
     if comm.Get_rank() != 0 or shutil.which("pvpython") is None:
@@ -210,7 +219,7 @@ print('PV', len(t), n, sorted(names), umax)
     assert line, p.stdout + p.stderr
     parts = line[0].split(" ", 3)
     assert int(parts[1]) == 2 and int(parts[2]) == n_vertices
-    assert "'pressure'" in parts[3] and "'velocity'" in parts[3]
+    assert "'pressure'" in parts[3] and "'velocity'" in parts[3] and "'porosity'" in parts[3]
     umax = float(parts[3].rsplit(" ", 1)[1])
     assert umax == pytest.approx(10.0 / (2 * MU) * (BOX[2] / 2) ** 2, rel=0.1)   # vertices near mid-height
 
