@@ -125,3 +125,18 @@ register(EffectSpec(
     "contacts", ContactParams,
     "linear spring-dashpot + Cundall-Strack friction between particles and with the walls",
     "fesed.dem.contact_laws:from_effect"))
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class FluidInertiaParams:
+    convection: str = param("oseen", rule=OneOf(("oseen", "picard", "none")),
+                            doc="convection: semi-implicit Oseen, Oseen + Picard sweeps, or none (unsteady Stokes)")
+    picard_iterations: int = param(20, rule=Interval(1, 1000, lo_closed=True, hi_closed=True),
+                                   doc="most Picard sweeps per fluid step")
+    picard_tol: float = param(1e-8, unit="-", rule=Interval(0.0, 1.0), doc="relative velocity change that ends the sweeps")
+
+
+register(EffectSpec(
+    "fluid_inertia", FluidInertiaParams,
+    "fluid inertia: the BDF time derivative of the fluid and its convection (a solved fluid only)",
+    "fesed.fem.terms:inertia_effect"))

@@ -172,3 +172,8 @@ def validate(case):
     if num.kernel_width > 0.5 * min(size):
         raise CaseError(file, "numerics.kernel_width", num.kernel_width,
                         f"must be at most half the smallest box side ({0.5 * min(size):g} m)")
+    if case.has("fluid_inertia"):
+        raise CaseError(file, "effects.fluid_inertia", dataclasses.asdict(case.effect("fluid_inertia")),
+                        "only with a solved fluid; this version runs one-way scenes (fluid at rest, "
+                        "not solved), where fluid inertia has nothing to act on",
+                        reason="two-way coupling (issue 5) is not available yet")

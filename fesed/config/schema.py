@@ -134,7 +134,12 @@ class Numerics:
                                  doc="DEM time step; default dt/dem_substeps")
     cell_size: float = param(5.0e-4, unit="m", rule=POSITIVE, doc="fluid mesh cell size")
     kernel_width: float = param(2.0e-4, unit="m", rule=POSITIVE, doc="coupling kernel width")
-    petsc: dict[str, str] = param(factory=dict, doc="extra PETSc options")
+    fluid_model: str = param("A", rule=OneOf(("A", "B")),
+                             doc="volume-averaged NS: A (-eps grad p, seed eq 2) or B (-grad p, beta/eps)")
+    fluid_solver: str = param("iterative", rule=OneOf(("iterative", "mumps")),
+                              doc="FGMRES + Schur fieldsplit + BoomerAMG, or MUMPS LU (small meshes)")
+    bdf_order: int = param(2, rule=OneOf((1, 2)), doc="BDF order of the fluid time stepping")
+    petsc: dict[str, str] = param(factory=dict, doc="extra PETSc options of the fluid solver (no prefix)")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

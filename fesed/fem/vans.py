@@ -27,7 +27,7 @@ solvable, and kernel smoothing does not make it vanish exactly.
 Every term is in the form only when :class:`FluidTerms` calls for it, so a scene without
 fluid inertia is solved as (Brinkman-)Stokes and a scene without particles as plain Stokes.
 
-Boundaries: no-slip at z = 0; at z = Lz no-slip or free-slip (w = 0, natural tangential
+Boundaries: at z = 0 and z = Lz each no-slip (the seed's bottom) or free-slip (w = 0, natural tangential
 traction); periodic in x and y through :mod:`fesed.fem.periodic`. The pressure null space of
 the closed column (1 on the non-slave pressure dofs of the constrained system) is attached to
 the matrix and removed from the right-hand side; MUMPS is told to expect it (ICNTL(24)).
@@ -47,14 +47,17 @@ from fesed.fem.periodic import periodic_constraint
 
 MODELS = ("A", "B")
 CONVECTION = ("none", "oseen", "picard")
-TOP_WALLS = ("no-slip", "free-slip")
+WALLS = ("no-slip", "free-slip")
 SOLVERS = ("iterative", "mumps")
 
-#: FGMRES + full Schur fieldsplit (selfp) + one BoomerAMG V-cycle per block (shared/PLATFORM.md:
-#: 10-11 iterations at 135k dofs, level under refinement). ksp_atol 0: SI residuals are ~1e-9.
-#: BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one aggressive level) on the velocity block.
+#: FGMRES + full Schur fieldsplit (selfp) + one BoomerAMG V-cycle per block (shared/PLATFORM.md).
+#: ksp_atol 0: SI residuals are ~1e-9, so an absolute tolerance would stop at once. rtol 1e-8
+#: leaves an algebraic error far below the discretisation error of any mesh here (tests that
+#: compare solvers to 1e-7 ask for 1e-12). BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one
+#: aggressive level) on the velocity block of a steady solve; a time step uses
+#: :data:`TIME_STEP_VELOCITY_PC` instead.
 ITERATIVE = {
-    "ksp_type": "fgmres", "ksp_rtol": 1e-10, "ksp_atol": 0.0, "ksp_max_it": 500,
+    "ksp_type": "fgmres", "ksp_rtol": 1e-8, "ksp_atol": 0.0, "ksp_max_it": 500,
     "ksp_gmres_restart": 200,
     "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur", "pc_fieldsplit_schur_fact_type": "full",
     "pc_fieldsplit_schur_precondition": "selfp",
@@ -69,6 +72,14 @@ ITERATIVE = {
     "fieldsplit_p_pc_hypre_type": "boomeramg",
 }
 
+#: Velocity block of a time step: one SSOR sweep (PETSc "sor", block Jacobi across ranks). With
+#: the mass term rho eps c0/dt on the diagonal, the FGMRES iteration count is set by the Schur
+#: approximation rather than by this block, and a sweep costs far less than a BoomerAMG
+#: V-cycle: at 135k dofs (1 core) 19 iterations and 2.4 s of solve against 24 and 3.9 s.
+#: (Point Jacobi was cheaper still, 1.7 s, but broke down with strong Oseen convection:
+#: hypre then failed on the pressure block of one rank.)
+TIME_STEP_VELOCITY_PC = {"fieldsplit_u_pc_type": "sor"}
+
 #: BDF coefficients (c0, c1, c2): du/dt ~ (c0 u^{n+1} + c1 u^n + c2 u^{n-1}) / dt.
 BDF = {1: (1.0, -1.0, 0.0), 2: (1.5, -2.0, 0.5)}
 
@@ -81,7 +92,8 @@ class FluidTerms:
     derivative (False: steady); ``convection`` "none", "oseen" or "picard" (needs inertia
     or, steady, "picard"); ``porosity`` makes eps a field (else eps = 1 and the porosity
     terms are not in the form); ``porosity_source`` adds -d(eps)/dt to continuity (needs
-    porosity and inertia); ``exchange`` adds beta (u - u_p).
+    porosity and inertia); ``exchange`` adds beta (u - u_p); ``bottom`` and ``top``:
+    "no-slip" (u = 0) or "free-slip" (w = 0, no tangential traction).
     """
 
     density: float
@@ -96,6 +108,7 @@ class FluidTerms:
     porosity_source: bool = False
     exchange: bool = False
     top: str = "no-slip"
+    bottom: str = "no-slip"
     periodic: tuple = (True, True, False)
 
     def __post_init__(self):
@@ -116,8 +129,10 @@ class FluidTerms:
             bad("convection", self.convection, "'picard' or 'none' for a steady problem (inertia = False)")
         if self.porosity_source and not (self.porosity and self.inertia):
             bad("porosity_source", self.porosity_source, "True only with porosity = True and inertia = True")
-        if self.top not in TOP_WALLS:
-            bad("top", self.top, TOP_WALLS)
+        if self.top not in WALLS:
+            bad("top", self.top, WALLS)
+        if self.bottom not in WALLS:
+            bad("bottom", self.bottom, WALLS)
         if not self.picard_iterations >= 1:
             bad("picard_iterations", self.picard_iterations, ">= 1")
 
@@ -217,6 +232,7 @@ class VANSSolver:
             rhs.append(q * (continuity - self._source_mean) * dxs)
         if not rhs:
             rhs.append(ufl.inner(fem.Constant(mesh, np.zeros(3, dtype=PETSc.ScalarType)), v) * ufl.dx)
+        self.forms = {"a": a, "L": sum(rhs[1:], rhs[0])}     # the UFL, to see which terms are in
         self._a = fem.form(a)
         self._L = fem.form(sum(rhs[1:], rhs[0]))
 
@@ -240,15 +256,17 @@ class VANSSolver:
 
         W = self.W
         V, _ = W.sub(0).collapse()
-        zero = fem.Function(V)
-        bottom, top = facets.find(FACETS["bottom"]), facets.find(FACETS["top"])
-        walls = bottom if self.terms.top == "free-slip" else np.concatenate([bottom, top])
-        bcs = [fem.dirichletbc(zero, fem.locate_dofs_topological((W.sub(0), V), 2, walls), W.sub(0))]
-        if self.terms.top == "free-slip":
-            Vz, _ = W.sub(0).sub(2).collapse()
-            zz = fem.Function(Vz)
-            dofs = fem.locate_dofs_topological((W.sub(0).sub(2), Vz), 2, top)
-            bcs.append(fem.dirichletbc(zz, dofs, W.sub(0).sub(2)))
+        Vz, _ = W.sub(0).sub(2).collapse()
+        walls = {"no-slip": [], "free-slip": []}
+        for side in ("bottom", "top"):
+            walls[getattr(self.terms, side)].append(facets.find(FACETS[side]))
+        bcs = []
+        if walls["no-slip"]:
+            dofs = fem.locate_dofs_topological((W.sub(0), V), 2, np.concatenate(walls["no-slip"]))
+            bcs.append(fem.dirichletbc(fem.Function(V), dofs, W.sub(0)))
+        if walls["free-slip"]:
+            dofs = fem.locate_dofs_topological((W.sub(0).sub(2), Vz), 2, np.concatenate(walls["free-slip"]))
+            bcs.append(fem.dirichletbc(fem.Function(Vz), dofs, W.sub(0).sub(2)))
         return bcs
 
     def _make_ksp(self, solver, prefix, options):
@@ -264,7 +282,7 @@ class VANSSolver:
             base = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps",
                     "mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0}  # null pivots: the constant pressure
         else:
-            base = ITERATIVE
+            base = {**ITERATIVE, **(TIME_STEP_VELOCITY_PC if self.terms.inertia else {})}
             fs = ksp.getPC()
             fs.setType("fieldsplit")
             fs.setFieldSplitIS(("u", self._owned_is(self._v_map)), ("p", self._owned_is(self._q_map)))

@@ -126,7 +126,7 @@ def test_iterative_solver_agrees_with_mumps(comm, mesh_path):
     kw = dict(porosity=0.8, beta=300.0)
     direct = solve_stokes(mesh, facets, BOX, MU, (10.0, 0.0, -9810.0), **kw)
     krylov = solve_stokes(mesh, facets, BOX, MU, (10.0, 0.0, -9810.0), solver="iterative",
-                          options_prefix="test_iter_", **kw)
+                          options_prefix="test_iter_", petsc_options={"ksp_rtol": 1e-12}, **kw)
     du = comm.allreduce(np.abs(direct.velocity.x.array - krylov.velocity.x.array).max(initial=0), op=MPI.MAX)
     scale = comm.allreduce(np.abs(direct.velocity.x.array).max(initial=0), op=MPI.MAX)
     assert du <= 1e-7 * scale

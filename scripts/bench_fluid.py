@@ -1,0 +1,184 @@
+#!/usr/bin/env python3
+"""Fluid solver cost: a volume-averaged NS time step against plain Taylor-Hood Stokes, same run.
+
+    .venv/bin/python scripts/bench_fluid.py [--sizes 1e-3,5e-4,2.5e-4] [--big 1.6e-4]
+                                            [--steps 3] [--solver iterative]
+
+For each cell size of the seed's 4 x 4 x 6 mm column (periodic x, y) on 1 and 2 ranks (the
+``--big`` size on 2 ranks only): Taylor-Hood dofs, assembly and solve wall time per step
+(median of ``--steps`` timed steps after one warm-up step), Krylov iterations per step,
+peak memory, and the same mesh solved as a plain Taylor-Hood Stokes time step (eps = 1, no
+convection, no exchange, same dt and BDF2) with the same solver, so the cost of the volume
+averaging is a ratio; the steady Stokes solve (no mass term, the hardest case for the Schur
+preconditioner) is reported beside it. The VANS step is the one
+the coupled runs take: model A, BDF2, Oseen convection, a variable porosity field (0.5-0.9),
+momentum exchange beta = 1e5 kg/(m^3 s) with a particle velocity field, gravity, dt = 1e-3 s.
+Each (size, ranks) point is its own mpirun process, so peak memory is that point's.
+Writes results/bench/bench_fluid.{json,md}; the targets of issue 4 are checked at the end.
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+OUT = REPO / "results" / "bench"
+BOX = (4e-3, 4e-3, 6e-3)
+
+
+def worker(h, steps, solver, steady_max_dofs):
+    """Run inside mpirun: time the VANS step and the Stokes solve; one JSON line on rank 0."""
+    import numpy as np
+    from dolfinx import fem
+    from mpi4py import MPI
+
+    from fesed.fem.mesh import column_mesh, column_mesh_file
+    from fesed.fem.vans import FluidTerms, VANSSolver
+
+    comm = MPI.COMM_WORLD
+    t0 = time.perf_counter()
+    path = column_mesh_file(BOX, h, (True, True, False), comm)
+    mesh, _, facets = column_mesh(comm, BOX, h, path=path)
+    t_mesh = time.perf_counter() - t0
+
+    def porosity(X):
+        return 0.7 + 0.2 * np.sin(2 * np.pi * X[0] / BOX[0]) * np.cos(2 * np.pi * X[1] / BOX[1]) \
+            * np.cos(np.pi * X[2] / BOX[2])
+
+    terms = FluidTerms(density=1000.0, viscosity=8.9e-4, inertia=True, bdf_order=2, convection="oseen",
+                       porosity=True, exchange=True)
+    vans = VANSSolver(mesh, facets, BOX, terms, gravity=(0.0, 0.0, -9.81), solver=solver,
+                      options_prefix="bench_vans_")
+    vans.eps.interpolate(porosity)
+    vans.start_porosity()
+    vans.beta.x.array[:] = 1e5
+    vans.particle_velocity.interpolate(lambda X: np.vstack([0 * X[0], 0 * X[0], -1e-3 + 0 * X[0]]))
+    infos = [vans.step(1e-3) for _ in range(steps + 1)][1:]
+    dofs = vans.dofs
+    vans.destroy()
+
+    plain = VANSSolver(mesh, facets, BOX, FluidTerms(density=1000.0, viscosity=8.9e-4, inertia=True),
+                       gravity=(0.0, 0.0, -9.81), source=fem.Constant(mesh, np.array([10.0, 0.0, 0.0])),
+                       solver=solver, options_prefix="bench_stokes_")
+    stokes = [plain.step(1e-3) for _ in range(steps + 1)][1:]
+    plain.destroy()
+    still = None
+    if dofs <= steady_max_dofs:
+        steady = VANSSolver(mesh, facets, BOX, FluidTerms(density=1000.0, viscosity=8.9e-4),
+                            source=fem.Constant(mesh, np.array([10.0, 0.0, -9810.0])), solver=solver,
+                            options_prefix="bench_steady_")
+        still = steady.solve()
+        steady.destroy()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    peak, total = comm.allreduce(rss, op=MPI.MAX), comm.allreduce(rss)
+    med = statistics.median
+    row = {"h": h, "ranks": comm.Get_size(), "dofs": dofs, "mesh_s": t_mesh,
+           "assemble_s": med(i.assemble_s for i in infos), "solve_s": med(i.solve_s for i in infos),
+           "iterations": med(i.iterations for i in infos),
+           "stokes_assemble_s": med(i.assemble_s for i in stokes), "stokes_solve_s": med(i.solve_s for i in stokes),
+           "stokes_iterations": med(i.iterations for i in stokes),
+           "steady_stokes_s": still.assemble_s + still.solve_s if still else float("nan"),
+           "steady_stokes_iterations": still.iterations if still else -1,
+           "peak_mb_per_rank": peak, "peak_mb_total": total}
+    row["step_s"] = row["assemble_s"] + row["solve_s"]
+    row["ratio_vs_stokes"] = row["step_s"] / (row["stokes_assemble_s"] + row["stokes_solve_s"])
+    if comm.Get_rank() == 0:
+        print("RESULT " + json.dumps(row), flush=True)
+
+
+def run_point(h, ranks, steps, solver, timeout, steady_max_dofs):
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1")
+    cmd = ["mpirun", "-n", str(ranks), sys.executable, __file__, "--worker", str(h),
+           "--steps", str(steps), "--solver", solver, "--steady-max-dofs", str(steady_max_dofs)]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO, timeout=timeout)
+    for line in out.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[7:])
+    raise RuntimeError(f"benchmark point h={h}, ranks={ranks} failed:\n{out.stdout[-2000:]}\n{out.stderr[-4000:]}")
+
+
+def exponent(rows, key, n0, n1):
+    import math
+
+    a, b = rows[n0], rows[n1]
+    return math.log(b[key] / a[key]) / math.log(b["dofs"] / a["dofs"])
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sizes", default="1e-3,5e-4,2.5e-4", help="cell sizes [m] for 1 and 2 ranks")
+    ap.add_argument("--big", default="1.6e-4", help="cell sizes [m] for 2 ranks only ('' for none)")
+    ap.add_argument("--steps", type=int, default=3, help="timed steps per point (after one warm-up)")
+    ap.add_argument("--solver", default="iterative", choices=("iterative", "mumps"))
+    ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per point")
+    ap.add_argument("--steady-max-dofs", type=int, default=200000,
+                    help="solve the steady Stokes comparison only up to this many dofs")
+    ap.add_argument("--worker", type=float, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.worker is not None:
+        return worker(args.worker, args.steps, args.solver, args.steady_max_dofs)
+
+    sizes = [float(s) for s in args.sizes.split(",") if s]
+    big = [float(s) for s in args.big.split(",") if s]
+    points = [(h, r) for r in (1, 2) for h in sizes] + [(h, 2) for h in big]
+    rows = []
+    print(f"{'ranks':>5} {'h [m]':>8} {'dofs':>8} {'assemble':>9} {'solve':>8} {'step':>8} {'its':>4} "
+          f"{'Stokes':>8} {'its':>4} {'ratio':>6} {'MB/rank':>8} {'steady':>8} {'its':>4}", flush=True)
+    for h, r in points:
+        row = run_point(h, r, args.steps, args.solver, args.timeout, args.steady_max_dofs)
+        rows.append(row)
+        stokes = row["stokes_assemble_s"] + row["stokes_solve_s"]
+        print(f"{r:>5} {h:>8.2e} {row['dofs']:>8} {row['assemble_s']:>8.2f}s {row['solve_s']:>7.2f}s "
+              f"{row['step_s']:>7.2f}s {row['iterations']:>4.0f} {stokes:>7.2f}s {row['stokes_iterations']:>4.0f} "
+              f"{row['ratio_vs_stokes']:>6.2f} {row['peak_mb_per_rank']:>8.0f} {row['steady_stokes_s']:>7.2f}s "
+              f"{row['steady_stokes_iterations']:>4}", flush=True)
+
+    by = {(r["ranks"], r["h"]): r for r in rows}
+    checks = []
+    one = by.get((1, 2.5e-4))
+    if one:
+        checks.append((f"step at {one['dofs']} dofs on 1 core <= 5 s", f"{one['step_s']:.2f} s", one["step_s"] <= 5.0))
+    two = by.get((2, 2.5e-4))
+    if one and two:
+        s = one["step_s"] / two["step_s"]
+        checks.append(("2-rank speed-up at 135k dofs >= 1.6", f"{s:.2f}", s >= 1.6))
+    two_rows = sorted((r for r in rows if r["ranks"] == 2), key=lambda r: r["dofs"])
+    small = [r for r in two_rows if r["dofs"] >= 15000]
+    if len(small) >= 2:
+        lo, hi = small[0], small[-1]
+        e = exponent({0: lo, 1: hi}, "solve_s", 0, 1)
+        checks.append((f"solve time ~ N^p from {lo['dofs']} to {hi['dofs']} dofs (2 ranks), p <= 1.15",
+                       f"p = {e:.2f}", e <= 1.15))
+    one_rows = sorted((r for r in rows if r["ranks"] == 1 and r["dofs"] >= 15000), key=lambda r: r["dofs"])
+    if len(one_rows) >= 2:
+        e = exponent({0: one_rows[0], 1: one_rows[-1]}, "solve_s", 0, 1)
+        checks.append((f"solve time ~ N^p from {one_rows[0]['dofs']} to {one_rows[-1]['dofs']} dofs (1 rank)",
+                       f"p = {e:.2f}", None))
+    print()
+    for name, value, ok in checks:
+        verdict = "" if ok is None else ("met" if ok else "NOT met")
+        print(f"  {name}: {value} {verdict}")
+
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "bench_fluid.json").write_text(json.dumps({"rows": rows, "checks": checks, "solver": args.solver,
+                                                      "date": time.strftime("%Y-%m-%d %H:%M")}, indent=1))
+    lines = ["| ranks | h [m] | dofs | assemble [s] | solve [s] | step [s] | iterations | Stokes step [s] | "
+             "VANS/Stokes | peak MB/rank | steady Stokes [s] (iterations) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['ranks']} | {r['h']:.2e} | {r['dofs']} | {r['assemble_s']:.2f} | {r['solve_s']:.2f} | "
+                     f"{r['step_s']:.2f} | {r['iterations']:.0f} | {r['stokes_assemble_s'] + r['stokes_solve_s']:.2f} | "
+                     f"{r['ratio_vs_stokes']:.2f} | {r['peak_mb_per_rank']:.0f} | "
+                     f"{r['steady_stokes_s']:.2f} ({r['steady_stokes_iterations']}) |")
+    (OUT / "bench_fluid.md").write_text("\n".join(lines) + "\n")
+    print(f"\nwrote {OUT / 'bench_fluid.md'}")
+
+
+if __name__ == "__main__":
+    main()
