@@ -6,7 +6,8 @@
 
 For each cell size of the seed's 4 x 4 x 6 mm column (periodic x, y) on 1 and 2 ranks (the
 ``--big`` size on 2 ranks only): Taylor-Hood dofs, assembly and solve wall time per step
-(median of ``--steps`` timed steps after one warm-up step), Krylov iterations per step,
+(median of ``--steps`` timed steps after one warm-up step; with ``--repeat`` the fastest of
+that many runs, since this machine's speed drifts by tens of percent), Krylov iterations per step,
 peak memory, and the same mesh solved as a plain Taylor-Hood Stokes time step (eps = 1, no
 convection, no exchange, same dt and BDF2) with the same solver, so the cost of the volume
 averaging is a ratio; the steady Stokes solve (no mass term, the hardest case for the Schur
@@ -93,8 +94,9 @@ def worker(h, steps, solver, steady_max_dofs):
 
 
 def run_point(h, ranks, steps, solver, timeout, steady_max_dofs):
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_rmaps_base_oversubscribe="1")
+    # no oversubscription flag: with it Open MPI does not bind ranks to cores, and a 2-rank step
+    # at 135k dofs measured 2.30 s instead of 1.87 s
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     cmd = ["mpirun", "-n", str(ranks), sys.executable, __file__, "--worker", str(h),
            "--steps", str(steps), "--solver", solver, "--steady-max-dofs", str(steady_max_dofs)]
     out = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO, timeout=timeout)
@@ -118,6 +120,8 @@ def main():
     ap.add_argument("--steps", type=int, default=3, help="timed steps per point (after one warm-up)")
     ap.add_argument("--solver", default="iterative", choices=("iterative", "mumps"))
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per point")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run each point this many times and keep the fastest (the machine's speed drifts)")
     ap.add_argument("--steady-max-dofs", type=int, default=200000,
                     help="solve the steady Stokes comparison only up to this many dofs")
     ap.add_argument("--worker", type=float, help=argparse.SUPPRESS)
@@ -132,7 +136,10 @@ def main():
     print(f"{'ranks':>5} {'h [m]':>8} {'dofs':>8} {'assemble':>9} {'solve':>8} {'step':>8} {'its':>4} "
           f"{'Stokes':>8} {'its':>4} {'ratio':>6} {'MB/rank':>8} {'steady':>8} {'its':>4}", flush=True)
     for h, r in points:
-        row = run_point(h, r, args.steps, args.solver, args.timeout, args.steady_max_dofs)
+        runs = [run_point(h, r, args.steps, args.solver, args.timeout, args.steady_max_dofs)
+                for _ in range(args.repeat)]
+        row = min(runs, key=lambda x: x["step_s"])
+        row["step_s_all"] = [x["step_s"] for x in runs]
         rows.append(row)
         stokes = row["stokes_assemble_s"] + row["stokes_solve_s"]
         print(f"{r:>5} {h:>8.2e} {row['dofs']:>8} {row['assemble_s']:>8.2f}s {row['solve_s']:>7.2f}s "
