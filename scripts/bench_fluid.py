@@ -106,10 +106,17 @@ def run_point(h, ranks, steps, solver, timeout, steady_max_dofs):
     raise RuntimeError(f"benchmark point h={h}, ranks={ranks} failed:\n{out.stdout[-2000:]}\n{out.stderr[-4000:]}")
 
 
-def exponent(rows, key, n0, n1):
+def steady(row, fmt, missing):
+    """The steady-Stokes columns of a row, or dashes where it was not solved."""
+    if row["steady_stokes_iterations"] < 0:
+        return missing.format("-", "").rstrip()
+    return fmt.format(row["steady_stokes_s"], row["steady_stokes_iterations"])
+
+
+def exponent(a, b, key):
+    """p in key ~ dofs^p between the rows a and b."""
     import math
 
-    a, b = rows[n0], rows[n1]
     return math.log(b[key] / a[key]) / math.log(b["dofs"] / a["dofs"])
 
 
@@ -144,8 +151,8 @@ def main():
         stokes = row["stokes_assemble_s"] + row["stokes_solve_s"]
         print(f"{r:>5} {h:>8.2e} {row['dofs']:>8} {row['assemble_s']:>8.2f}s {row['solve_s']:>7.2f}s "
               f"{row['step_s']:>7.2f}s {row['iterations']:>4.0f} {stokes:>7.2f}s {row['stokes_iterations']:>4.0f} "
-              f"{row['ratio_vs_stokes']:>6.2f} {row['peak_mb_per_rank']:>8.0f} {row['steady_stokes_s']:>7.2f}s "
-              f"{row['steady_stokes_iterations']:>4}", flush=True)
+              f"{row['ratio_vs_stokes']:>6.2f} {row['peak_mb_per_rank']:>8.0f} {steady(row, '{:>7.2f}s {:>4}', '{:>8} {:>4}')}",
+              flush=True)
 
     by = {(r["ranks"], r["h"]): r for r in rows}
     checks = []
@@ -160,12 +167,12 @@ def main():
     small = [r for r in two_rows if r["dofs"] >= 15000]
     if len(small) >= 2:
         lo, hi = small[0], small[-1]
-        e = exponent({0: lo, 1: hi}, "solve_s", 0, 1)
+        e = exponent(lo, hi, "solve_s")
         checks.append((f"solve time ~ N^p from {lo['dofs']} to {hi['dofs']} dofs (2 ranks), p <= 1.15",
                        f"p = {e:.2f}", e <= 1.15))
     one_rows = sorted((r for r in rows if r["ranks"] == 1 and r["dofs"] >= 15000), key=lambda r: r["dofs"])
     if len(one_rows) >= 2:
-        e = exponent({0: one_rows[0], 1: one_rows[-1]}, "solve_s", 0, 1)
+        e = exponent(one_rows[0], one_rows[-1], "solve_s")
         checks.append((f"solve time ~ N^p from {one_rows[0]['dofs']} to {one_rows[-1]['dofs']} dofs (1 rank)",
                        f"p = {e:.2f}", None))
     print()
@@ -182,7 +189,7 @@ def main():
         lines.append(f"| {r['ranks']} | {r['h']:.2e} | {r['dofs']} | {r['assemble_s']:.2f} | {r['solve_s']:.2f} | "
                      f"{r['step_s']:.2f} | {r['iterations']:.0f} | {r['stokes_assemble_s'] + r['stokes_solve_s']:.2f} | "
                      f"{r['ratio_vs_stokes']:.2f} | {r['peak_mb_per_rank']:.0f} | "
-                     f"{r['steady_stokes_s']:.2f} ({r['steady_stokes_iterations']}) |")
+                     f"{steady(r, '{:.2f} ({})', '{} {}')} |")
     (OUT / "bench_fluid.md").write_text("\n".join(lines) + "\n")
     print(f"\nwrote {OUT / 'bench_fluid.md'}")
 
