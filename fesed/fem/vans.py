@@ -228,13 +228,14 @@ class VANSSolver:
         self._continuity = None
         if not isinstance(continuity, int):
             volume = comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ufl.dx(domain=mesh))))
-            self._continuity = (fem.form(continuity / volume * dxs), )
+            self._continuity = fem.form(continuity / volume * dxs)
             rhs.append(q * (continuity - self._source_mean) * dxs)
         if not rhs:
             rhs.append(ufl.inner(fem.Constant(mesh, np.zeros(3, dtype=PETSc.ScalarType)), v) * ufl.dx)
-        self.forms = {"a": a, "L": sum(rhs[1:], rhs[0])}     # the UFL, to see which terms are in
+        L = sum(rhs[1:], rhs[0])
+        self.forms = {"a": a, "L": L}                       # the UFL, to see which terms are in
         self._a = fem.form(a)
-        self._L = fem.form(sum(rhs[1:], rhs[0]))
+        self._L = fem.form(L)
 
         self.A = dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs)
         self.b = dolfinx_mpc.assemble_vector(self._L, self.mpc)
@@ -254,9 +255,7 @@ class VANSSolver:
     def _wall_conditions(self, facets):
         from dolfinx import fem
 
-        W = self.W
-        V, _ = W.sub(0).collapse()
-        Vz, _ = W.sub(0).sub(2).collapse()
+        W, V = self.W, self.V
         walls = {"no-slip": [], "free-slip": []}
         for side in ("bottom", "top"):
             walls[getattr(self.terms, side)].append(facets.find(FACETS[side]))
@@ -265,6 +264,7 @@ class VANSSolver:
             dofs = fem.locate_dofs_topological((W.sub(0), V), 2, np.concatenate(walls["no-slip"]))
             bcs.append(fem.dirichletbc(fem.Function(V), dofs, W.sub(0)))
         if walls["free-slip"]:
+            Vz, _ = W.sub(0).sub(2).collapse()
             dofs = fem.locate_dofs_topological((W.sub(0).sub(2), Vz), 2, np.concatenate(walls["free-slip"]))
             bcs.append(fem.dirichletbc(fem.Function(Vz), dofs, W.sub(0).sub(2)))
         return bcs
@@ -364,11 +364,10 @@ class VANSSolver:
             self._u_adv.x.array[:] = self.u.x.array
             if change <= self.terms.picard_tol * max(size, 1e-300):
                 break
-        else:
-            if sweeps > 1:
-                raise RuntimeError(f"Picard iterations did not converge in {sweeps} sweeps "
-                                   f"(last relative change {change / max(size, 1e-300):.2e} > "
-                                   f"picard_tol = {self.terms.picard_tol:g})")
+        else:                                                # only Picard gets here
+            raise RuntimeError(f"Picard iterations did not converge in {sweeps} sweeps "
+                               f"(last relative change {change / max(size, 1e-300):.2e} > "
+                               f"picard_tol = {self.terms.picard_tol:g})")
         return StepInfo(**total)
 
     def _linear_solve(self):
@@ -379,7 +378,7 @@ class VANSSolver:
 
         t0 = time.perf_counter()
         if self._continuity is not None:
-            self._source_mean.value = self.comm.allreduce(fem.assemble_scalar(self._continuity[0]))
+            self._source_mean.value = self.comm.allreduce(fem.assemble_scalar(self._continuity))
         dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, A=self.A)
         dolfinx_mpc.assemble_vector(self._L, self.mpc, b=self.b)
         dolfinx_mpc.apply_lifting(self.b, [self._a], [self.bcs], self.mpc)
