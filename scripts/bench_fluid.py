@@ -59,7 +59,7 @@ def worker(h, steps, solver, steady_max_dofs):
     vans.eps.interpolate(porosity)
     vans.start_porosity()
     vans.beta.x.array[:] = 1e5
-    vans.particle_velocity.interpolate(lambda X: np.vstack([0 * X[0], 0 * X[0], -1e-3 + 0 * X[0]]))
+    vans.set_particle_velocity((0.0, 0.0, -1e-3))
     infos = [vans.step(1e-3) for _ in range(steps + 1)][1:]
     dofs = vans.dofs
     vans.destroy()

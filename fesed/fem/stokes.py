@@ -55,8 +55,7 @@ def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True,
     if beta is not None:
         s.beta.x.array[:] = beta
     if particle_velocity is not None:
-        s.particle_velocity.x.array[:] = np.tile(np.asarray(particle_velocity, dtype=float),
-                                                 len(s.particle_velocity.x.array) // 3)
+        s.set_particle_velocity(particle_velocity)
     info = s.solve()
     sol = StokesSolution(s.u, s.p, s.dofs, info.iterations)
     s.destroy()

@@ -4,12 +4,18 @@ Model A (seed eq 2, "set I" of Zhou et al., J. Fluid Mech. 661, 2010), non-conse
 (the conservative left side minus u times continuity):
 
 .. math:: \rho\varepsilon\Big(\frac{\partial u}{\partial t} + (a\cdot\nabla)u\Big)
-          = -\varepsilon\nabla p + \nabla\cdot(\varepsilon\mu\nabla u) + f - \beta(u - u_p),
+          = -\varepsilon\nabla p + \nabla\cdot(\varepsilon\mu\nabla u) + f - (\beta u - m),
           \qquad
           \nabla\cdot(\varepsilon u) = -\frac{\partial\varepsilon}{\partial t} + g.
 
+The exchange with the particles is implicit in u: beta [kg/(m^3 s)] and the particle
+momentum-exchange density :math:`m = \beta u_p` [N/m^3] are P1 fields. m is a field of its own
+(not beta times a u_p field) because the particle coupling deposits it directly: then
+:math:`\int m\,dx = \sum_j \gamma_j v_j` holds exactly and the momentum exchange balances
+(fesed/coupling/mesh.py). :meth:`VANSSolver.set_particle_velocity` fills m from a u_p.
+
 Model B ("set II"): the pressure gradient acts on the mixture, :math:`-\nabla p`, and the
-exchange becomes :math:`-(\beta/\varepsilon)(u - u_p)`; the rest is as model A.
+exchange becomes :math:`-(\beta u - m)/\varepsilon`; the rest is as model A.
 
 Units: u [m/s], p [Pa], rho [kg/m^3], mu [Pa s], beta [kg/(m^3 s)], f [N/m^3], g [1/s].
 With ``gravity`` given, f contains :math:`\varepsilon\rho g` written inside the form, which
@@ -92,7 +98,8 @@ class FluidTerms:
     derivative (False: steady); ``convection`` "none", "oseen" or "picard" (needs inertia
     or, steady, "picard"); ``porosity`` makes eps a field (else eps = 1 and the porosity
     terms are not in the form); ``porosity_source`` adds -d(eps)/dt to continuity (needs
-    porosity and inertia); ``exchange`` adds beta (u - u_p); ``bottom`` and ``top``:
+    porosity; without inertia :meth:`VANSSolver.step` is then a quasi-steady Stokes solve
+    with that source); ``exchange`` adds beta u - m; ``bottom`` and ``top``:
     "no-slip" (u = 0) or "free-slip" (w = 0, no tangential traction).
     """
 
@@ -127,8 +134,8 @@ class FluidTerms:
             bad("convection", self.convection, CONVECTION)
         if self.convection == "oseen" and not self.inertia:
             bad("convection", self.convection, "'picard' or 'none' for a steady problem (inertia = False)")
-        if self.porosity_source and not (self.porosity and self.inertia):
-            bad("porosity_source", self.porosity_source, "True only with porosity = True and inertia = True")
+        if self.porosity_source and not self.porosity:
+            bad("porosity_source", self.porosity_source, "True only with porosity = True")
         if self.top not in WALLS:
             bad("top", self.top, WALLS)
         if self.bottom not in WALLS:
@@ -148,12 +155,19 @@ class StepInfo:
     solve_s: float
 
 
+def _mpi_land():
+    from mpi4py import MPI
+
+    return MPI.LAND
+
+
 class VANSSolver:
     """Volume-averaged NS on one column mesh; see the module docstring for the equations.
 
     Fields the caller fills (P1 unless ``porosity_degree`` says otherwise): :attr:`eps`
-    (porosity, 1 by default), :attr:`beta` [kg/(m^3 s)], :attr:`particle_velocity` [m/s]
-    (vector P1). Results: :attr:`u` (P2), :attr:`p` (P1), after :meth:`solve` or :meth:`step`.
+    (porosity, 1 by default), :attr:`beta` [kg/(m^3 s)], :attr:`particle_momentum` [N/m^3]
+    (vector P1, beta u_p; or :meth:`set_particle_velocity`). Results: :attr:`u` (P2),
+    :attr:`p` (P1), after :meth:`solve` or :meth:`step`.
     ``gravity`` [m/s^2] (3 numbers) adds eps rho g; ``source`` a UFL vector [N/m^3];
     ``mass_source`` a UFL scalar g [1/s] in continuity. UFL inputs may hold ``fem.Constant``
     values the caller updates between steps (the forms are compiled once); ``source_degree``
@@ -187,7 +201,11 @@ class VANSSolver:
         for e in (self.eps, self.eps_n, self.eps_nn):
             e.x.array[:] = 1.0
         self.beta = fem.Function(scalar_space(mesh, 1), name="beta")
-        self.particle_velocity = fem.Function(vector_space(mesh, 1), name="particle_velocity")
+        self.particle_momentum = fem.Function(vector_space(mesh, 1), name="particle_momentum")
+        same = np.array_equal(self.beta.function_space.tabulate_dof_coordinates(),
+                              self.particle_momentum.function_space.tabulate_dof_coordinates())
+        if not comm.allreduce(same, op=_mpi_land()):     # m = beta u_p node by node needs one numbering
+            raise RuntimeError("scalar and vector P1 spaces number their dofs differently")
         self.u, self.u_n, self.u_nn, self._u_adv = (fem.Function(V, name="velocity") for _ in range(4))
         self.p = fem.Function(Q, name="pressure")
         self.t, self.steps = 0.0, 0
@@ -211,9 +229,9 @@ class VANSSolver:
         if terms.convection != "none":
             a += rho * eps * ufl.inner(ufl.dot(ufl.grad(u), self._u_adv), v) * ufl.dx
         if terms.exchange:
-            k = self.beta if terms.model == "A" else self.beta / eps
-            a += k * ufl.inner(u, v) * ufl.dx
-            rhs.append(k * ufl.inner(self.particle_velocity, v) * ufl.dx)
+            scale = 1.0 if terms.model == "A" else 1.0 / eps
+            a += scale * self.beta * ufl.inner(u, v) * ufl.dx
+            rhs.append(scale * ufl.inner(self.particle_momentum, v) * ufl.dx)
         if gravity is not None:
             g = fem.Constant(mesh, np.asarray(gravity, dtype=PETSc.ScalarType))
             rhs.append(eps * rho * ufl.inner(g, v) * ufl.dx)
@@ -312,14 +330,20 @@ class VANSSolver:
         self._u_adv.x.array[:] = self.u.x.array
         return self._nonlinear_solve()
 
+    def set_particle_velocity(self, velocity):
+        """m = beta u_p at the nodes, from 3 numbers or a vector P1 array [m/s] (set beta first)."""
+        up = np.broadcast_to(np.asarray(velocity, dtype=float).reshape(-1, 3), (len(self.beta.x.array), 3))
+        self.particle_momentum.x.array[:] = (self.beta.x.array[:, None] * up).ravel()
+
     def step(self, dt):
         """Advance by ``dt`` [s]: BDF1 on the first step, then ``terms.bdf_order``.
 
-        Set :attr:`eps` (and beta, u_p) to their values at the new time before calling;
-        eps at the old times is kept here.
+        Set :attr:`eps` (and beta, m) to their values at the new time before calling;
+        eps at the old times is kept here. Without inertia (a quasi-steady Stokes fluid) a
+        step is allowed when the porosity moves (``porosity_source``).
         """
-        if not self.terms.inertia:
-            raise RuntimeError("step(dt) needs inertia = True; use solve() for a steady problem")
+        if not (self.terms.inertia or self.terms.porosity_source):
+            raise RuntimeError("step(dt) needs inertia or porosity_source; use solve() for a steady problem")
         if not dt > 0:
             raise ValueError(f"dt = {dt!r} must be > 0 s")
         order = 1 if self.steps == 0 else self.terms.bdf_order

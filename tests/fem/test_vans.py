@@ -78,7 +78,7 @@ def manufactured(comm, mesh, facets, model, convection, solver="iterative"):
                    petsc_options=TIGHT if solver == "iterative" else None, source_degree=6)
     s.eps.x.array[:] = eps.x.array
     s.beta.x.array[:] = beta.x.array
-    s.particle_velocity.x.array[:] = up.x.array
+    s.set_particle_velocity(up.x.array)
     info = s.solve()
     eu = norm(comm, ufl.inner(s.u - ue, s.u - ue)) / norm(comm, ufl.inner(ue, ue))
     eh = norm(comm, ufl.inner(ufl.grad(s.u - ue), ufl.grad(s.u - ue))) / norm(comm, ufl.inner(ufl.grad(ue), ufl.grad(ue)))
@@ -255,7 +255,7 @@ def test_iterations_stay_level_under_refinement(comm, mesh_dir):
         s.eps.interpolate(porosity_field)
         s.beta.x.array[:] = 1e4
         s.start_porosity()
-        s.particle_velocity.interpolate(lambda X: np.vstack([0 * X[0], 0 * X[0], -1e-3 + 0 * X[0]]))
+        s.set_particle_velocity((0.0, 0.0, -1e-3))
         s.step(1e-3)
         its.append(s.step(1e-3).iterations)
         s.destroy()
@@ -274,7 +274,7 @@ def test_vans_two_ranks_equal_one_rank(comm, mesh_dir):
         moving_layer(mesh, s, 0.0, -1e-2)
         s.start_porosity()
         s.beta.x.array[:] = 1e3
-        s.particle_velocity.interpolate(lambda X: np.vstack([1e-3 + 0 * X[0], 0 * X[0], -1e-3 + 0 * X[0]]))
+        s.set_particle_velocity((1e-3, 0.0, -1e-3))
         for k in range(2):
             moving_layer(mesh, s, (k + 1) * 1e-2, -1e-2)
             s.step(1e-2)

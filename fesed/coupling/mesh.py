@@ -1,0 +1,165 @@
+r"""Particles <-> the fluid mesh: porosity, drag and pressure gradient, both ways, in parallel.
+
+Particle -> mesh (seed eq 3 with a smooth kernel instead of a delta), on the P1 nodes i:
+
+.. math:: 1 - \varepsilon_i = \sum_j V_j \frac{w_{ij}}{D_j}, \qquad
+          \beta_i = \sum_j \gamma_j \frac{w_{ij}}{D_j}, \qquad
+          m_i = \sum_j \gamma_j v_j \frac{w_{ij}}{D_j},
+
+with :math:`D_j = \sum_i M_i w_{ij}` (fesed/coupling/kernel.py), so that
+:math:`\int(1-\varepsilon_h)dx = \sum_j V_j`, :math:`\int\beta_h dx = \sum_j\gamma_j` and
+:math:`\int m_h dx = \sum_j \gamma_j v_j` hold to round-off. The fluid gets
+:math:`-(\beta_h u - m_h)` (fesed/fem/vans.py).
+
+Mesh -> particle, with the same weights (the adjoint of the deposit):
+
+.. math:: \bar u_j = \frac{1}{D_j}\sum_i w_{ij}\int\phi_i u_h\,dx, \qquad
+          \overline{\nabla p}_j = \frac{1}{D_j}\sum_i w_{ij}\int\phi_i\nabla p_h\,dx, \qquad
+          \bar\varepsilon_j = \frac{1}{D_j}\sum_i w_{ij} M_i\varepsilon_i .
+
+Then :math:`\sum_j\gamma_j(\bar u_j - v_j) = \int(\beta_h u_h - m_h)dx` exactly: the drag on
+the particles is minus the drag on the fluid; and :math:`\sum_j V_j\overline{\nabla p}_j =
+\int(1-\varepsilon_h)\nabla p_h dx`, so the pressure force on particles and the fluid's
+:math:`-\varepsilon\nabla p` (model A) add up to :math:`-\int\nabla p_h dx`.
+
+Parallel: each rank holds every particle (gathered by the caller, ordered by id), sums over
+the P1 nodes it owns, and the per-particle sums are added over ranks (one Allreduce per
+direction); nodal values are then sent to ghost copies. 1 and 2 ranks differ by summation
+order only.
+"""
+
+import numpy as np
+
+from fesed.coupling import kernel
+
+
+class MeshCoupling:
+    """The kernel exchange between the particles and one :class:`fesed.fem.vans.VANSSolver`.
+
+    ``radius``: kernel support radius [m]; ``porosity_floor``: the smallest porosity the
+    fluid is given (nodes below it are raised to it; :attr:`floored` counts them).
+    """
+
+    def __init__(self, fluid, box, periodic, radius, porosity_floor=0.05):
+        import ufl
+        from dolfinx import fem
+        import dolfinx.fem.petsc  # noqa: F401
+
+        self.fluid, self.comm = fluid, fluid.comm
+        self.box = np.asarray(box, float)
+        self.periodic = np.asarray(periodic, dtype=np.bool_)
+        self.radius, self.floor = float(radius), float(porosity_floor)
+        S = fluid.beta.function_space
+        if fluid.eps.function_space.ufl_element() != S.ufl_element():
+            raise ValueError("the particle coupling needs a P1 porosity (porosity_degree = 1)")
+        self.n_owned = S.dofmap.index_map.size_local
+        self.nodes = np.ascontiguousarray(S.tabulate_dof_coordinates()[: self.n_owned])
+        self.grid = kernel.node_search(self.nodes, self.box, self.radius)
+        self.lumped = self._assemble(fem.form(ufl.TestFunction(S) * ufl.dx)).reshape(-1, 1)
+        psi = ufl.TestFunction(fluid.particle_momentum.function_space)
+        self._velocity_form = fem.form(ufl.inner(fluid.u, psi) * ufl.dx)
+        self._gradp_form = fem.form(ufl.inner(ufl.grad(fluid.p), psi) * ufl.dx)
+        self.pairs = None
+        self.floored = 0
+
+    def _assemble(self, form):
+        """Owned entries of an assembled P1 load vector (ghost contributions added)."""
+        from dolfinx import fem
+        from petsc4py import PETSc
+
+        vec = fem.petsc.assemble_vector(form)
+        vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        out = vec.getArray(readonly=True).copy()
+        vec.destroy()
+        return out
+
+    def locate(self, positions):
+        """Kernel pairs of the (global) particle positions with the owned nodes, and D_j."""
+        x = np.ascontiguousarray(positions, dtype=float).reshape(-1, 3)
+        counts, start, order = self.grid
+        pairs = kernel.kernel_pairs(self.nodes, counts, start, order, self.box, self.periodic, self.radius, x)
+        norm = kernel.particle_sums(*pairs, self.lumped)[:, 0]
+        norm = self._sum(norm)
+        if np.any(norm <= 0.0):                                # the same on every rank
+            j = int(np.argmin(norm))
+            raise ValueError(f"particle {j} at {x[j].tolist()} reaches no mesh node: the kernel radius "
+                             f"{self.radius:g} m is too small for this mesh")
+        self.pairs, self.inverse_norm = pairs, 1.0 / norm
+        return self
+
+    def _sum(self, a):
+        from mpi4py import MPI
+
+        out = np.ascontiguousarray(a, dtype=float).copy()
+        if self.comm.Get_size() > 1:
+            self.comm.Allreduce(MPI.IN_PLACE, out, op=MPI.SUM)
+        return out
+
+    def deposit(self, charges):
+        """Nodal values (owned nodes) of sum_j charges_j w_ij / D_j; charges (N,) or (N, k)."""
+        q = np.ascontiguousarray(charges, dtype=float)
+        q2 = q.reshape(len(q), -1)
+        out = kernel.deposit(*self.pairs, self.inverse_norm, q2, self.n_owned)
+        return out[:, 0] if q.ndim == 1 else out
+
+    def average(self, nodal_integrals):
+        """Per-particle sum_i w_ij N_i / D_j (global, every rank) of owned nodal integrals N_i."""
+        n = np.ascontiguousarray(nodal_integrals, dtype=float)
+        n2 = n.reshape(self.n_owned, -1)
+        out = self._sum(kernel.particle_sums(*self.pairs, n2)) * self.inverse_norm[:, None]
+        return out[:, 0] if n.ndim == 1 else out
+
+    # -- particle -> mesh ------------------------------------------------------------------
+    def project(self, volume, gamma=None, velocity=None, porosity=True):
+        """Fill the fluid's eps (and beta, m when gamma is given) from the located particles.
+
+        Returns the solid volume deposited before the floor [m^3] (global).
+        """
+        f = self.fluid
+        n = self.n_owned
+        solid = self.deposit(volume)
+        deposited = float(self.comm.allreduce(float(np.dot(solid, self.lumped[:, 0]))))
+        if porosity:
+            eps = 1.0 - solid
+            low = eps < self.floor
+            self.floored = int(self.comm.allreduce(int(np.count_nonzero(low))))
+            eps[low] = self.floor
+            f.eps.x.array[:n] = eps
+            f.eps.x.scatter_forward()
+        if gamma is not None:
+            g = np.asarray(gamma, float)
+            f.beta.x.array[:n] = self.deposit(g)
+            f.particle_momentum.x.array[: 3 * n] = self.deposit(g[:, None] * np.asarray(velocity, float)).ravel()
+            f.beta.x.scatter_forward()
+            f.particle_momentum.x.scatter_forward()
+        return deposited
+
+    # -- mesh -> particle ------------------------------------------------------------------
+    def sample(self):
+        """(u_bar (N, 3) [m/s], eps_bar (N,), grad_p_bar (N, 3) [Pa/m]) at the located particles."""
+        n = self.n_owned
+        u_int = self._assemble(self._velocity_form).reshape(n, 3)
+        g_int = self._assemble(self._gradp_form).reshape(n, 3)
+        eps_int = self.fluid.eps.x.array[:n, None] * self.lumped
+        both = self.average(np.hstack([u_int, g_int, eps_int]))
+        return both[:, 0:3], both[:, 6], both[:, 3:6]
+
+    # -- diagnostics -----------------------------------------------------------------------
+    def fluid_exchange(self):
+        """-integral of (beta u - m) over the mesh [N]: the drag the particles put on the fluid."""
+        import ufl
+        from dolfinx import fem
+
+        f = self.fluid
+        out = np.zeros(3)
+        for k in range(3):
+            form = fem.form((f.beta * f.u[k] - f.particle_momentum[k]) * ufl.dx)
+            out[k] = -self.comm.allreduce(fem.assemble_scalar(form))
+        return out
+
+    def integral(self, function):
+        """integral of a scalar field over the mesh."""
+        import ufl
+        from dolfinx import fem
+
+        return float(self.comm.allreduce(fem.assemble_scalar(fem.form(function * ufl.dx))))
