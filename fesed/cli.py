@@ -1,4 +1,4 @@
-"""Command line: ``python -m fesed run CASE.toml [--set key=value ...] [--max-steps N] [--out DIR]``.
+"""Command line: ``python -m fesed run CASE.toml [--set key=value ...] [--one-way] [--max-steps N] [--out DIR]``.
 
 Works the same under ``mpirun -n 2``. A bad case ends every rank with one clear message
 (printed once, by rank 0) and exit status 2, before anything is written.
@@ -17,7 +17,11 @@ def _parser():
     r.add_argument("case", help="path to a case TOML file")
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a case key, e.g. --set effects.drag.law=di_felice (repeatable)")
-    r.add_argument("--max-steps", type=int, default=None, help="stop after N steps")
+    r.add_argument("--one-way", action="store_true",
+                   help="the same scene with the fluid at rest and not solved (drops two_way, pressure_gradient, "
+                        "fluid_inertia; buoyancy replaces the pressure-gradient force)")
+    r.add_argument("--max-steps", type=int, default=None,
+                   help="stop after N steps (DEM steps one-way, fluid steps two-way)")
     r.add_argument("--out", default=None, help="results folder (default results/<case name>)")
     sub.add_parser("list", help="list the registered effects and drag laws")
     return p
@@ -50,7 +54,7 @@ def main(argv=None):
             print(f"fesed: --max-steps = {args.max_steps} is not allowed: must be >= 0", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        case = load_case_collective(args.case, args.overrides, comm)
+        case = load_case_collective(args.case, args.overrides, comm, one_way=args.one_way)
     except CaseError as err:
         if comm.Get_rank() == 0:
             print(f"fesed: {err}", file=sys.stderr)

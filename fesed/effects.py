@@ -99,7 +99,7 @@ register(EffectSpec(
 register(EffectSpec(
     "buoyancy", NoParams,
     "Archimedes force -rho_f V g of a quiescent fluid (one-way scenes)",
-    "fesed.physics.body_forces:Buoyancy", requires=("gravity",)))
+    "fesed.physics.body_forces:Buoyancy", requires=("gravity",), excludes=("two_way",)))
 register(EffectSpec(
     "drag", DragParams, "fluid drag gamma (v_f - v_p) with the named law",
     "fesed.physics.body_forces:Drag"))
@@ -136,7 +136,24 @@ class FluidInertiaParams:
     picard_tol: float = param(1e-8, unit="-", rule=Interval(0.0, 1.0), doc="relative velocity change that ends the sweeps")
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TwoWayParams:
+    porosity_floor: float = param(0.05, unit="-", rule=Interval(0.0, 1.0),
+                                  doc="smallest porosity given to the fluid (lower nodes are raised, with a warning)")
+    self_correction: bool = param(False, doc="remove each particle's own disturbance from the fluid "
+                                             "velocity it sees (undisturbed-velocity correction)")
+
+
+register(EffectSpec(
+    "two_way", TwoWayParams,
+    "two-way DEM-CFD coupling: the fluid is solved with the particles' porosity and the reaction "
+    "of their drag, kernel-smoothed (numerics.kernel_width)",
+    "fesed.coupling.effects:two_way", requires=("drag",)))
+register(EffectSpec(
+    "pressure_gradient", NoParams,
+    "pressure-gradient force -V grad p of the solved fluid on every particle (carries buoyancy)",
+    "fesed.coupling.effects:pressure_gradient", requires=("two_way",), excludes=("buoyancy",)))
 register(EffectSpec(
     "fluid_inertia", FluidInertiaParams,
     "fluid inertia: the BDF time derivative of the fluid and its convection (a solved fluid only)",
-    "fesed.fem.terms:inertia_effect"))
+    "fesed.fem.terms:inertia_effect", requires=("two_way",)))

@@ -15,7 +15,7 @@ def world():
     return MPI.COMM_WORLD
 
 
-def load_case_collective(path, set_pairs=(), comm=None):
+def load_case_collective(path, set_pairs=(), comm=None, one_way=False):
     """Load and validate a case on every rank; all ranks raise the same :class:`CaseError`.
 
     Each rank reads the file itself (pure, deterministic); one ``allgather`` then makes the
@@ -25,7 +25,7 @@ def load_case_collective(path, set_pairs=(), comm=None):
     comm = comm or world()
     case, message = None, None
     try:
-        case = load_case(path, parse_overrides(set_pairs))
+        case = load_case(path, parse_overrides(set_pairs), one_way=one_way)
     except CaseError as err:
         message = str(err)
     messages = comm.allgather(message)

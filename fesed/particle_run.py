@@ -4,6 +4,9 @@ Gravity, buoyancy of the quiescent fluid, drag against it and contacts, each onl
 case names it. Time stepping: the DEM step is ``numerics.dt_dem``, else
 ``numerics.dt / numerics.dem_substeps`` with ``dt`` defaulting to tau_p/10 (seed section 3),
 and never above t_c / steps_per_collision when contacts are on.
+
+The pieces a coupled run shares (building the DEM, recording v(t) against the analytic
+reference, the terminal velocity on the plateau) are here too.
 """
 
 import math
@@ -17,8 +20,10 @@ from fesed.dem.simulation import DEMConfig, DEMSimulation, walls_of_box
 from fesed.results import Progress
 from fesed.xdmf import ParticleXDMF
 
-#: Terminal velocity "on the plateau": the relative change over the last tenth of the run.
+#: Terminal velocity "on the plateau": the relative spread over the last tenth of the run.
 PLATEAU_TOLERANCE = 1e-3
+#: The plateau: the last tenth of the simulated time.
+PLATEAU_FRACTION = 0.1
 
 
 def time_steps(case, contact):
@@ -34,75 +39,112 @@ def time_steps(case, contact):
     return dt, dt_dem
 
 
-def run_particles(case, comm, effects, folder, max_steps=None, log=print):
-    """Run the DEM for the scene; returns diagnostics for summary.json."""
-    rank = comm.Get_rank()
+def build_dem(case, comm, effects, dt_dem, fluid=None, drag=None):
+    """The DEM of the scene, particles added and set up; ``fluid`` samples a solved fluid."""
     contact = effects.get("contacts")
-    dt, dt_dem = time_steps(case, contact)
     box, periodic = case.domain.size, case.domain.periodic
     config = DEMConfig(box=box, periodic=periodic, dt=dt_dem, contact=contact,
                        walls=walls_of_box(box, periodic) if contact is not None else ())
     body = [effects[name] for name in ("gravity", "buoyancy") if name in effects]
-    sim = DEMSimulation(comm, config, body_forces=body, drag=effects.get("drag"))
+    sim = DEMSimulation(comm, config, body_forces=body, drag=drag or effects.get("drag"), fluid=fluid)
     pos, vel, blocks = initial_particles(case)
     sim.add_particles(pos, case.particles.diameter, case.particles.density, velocities=vel, blocks=blocks)
     sim.setup()
+    return sim
+
+
+class SettlingRecorder:
+    """v(t) of the particles into ``timeseries.csv`` (with eq 18 / the law's history for a
+    single particle), the particle XDMF, and the terminal velocity at the end."""
+
+    def __init__(self, case, folder, rank, sample_times, extra_columns=()):
+        from fesed.references import settling_history, settling_reference
+
+        self.case, self.rank = case, rank
+        single = type(case.particles.arrangement).__name__ == "Single"
+        self.ref = settling_reference(case)
+        self.history = None
+        if self.ref is not None and single:
+            times = np.asarray(sample_times, dtype=float)
+            self.history = iter(-settling_history(case, times) if times[-1] > 0 else np.zeros(len(times)))
+        columns = ["t [s]", "v_mean_z [m/s]", "kinetic_energy [J]"]
+        if self.history is not None:
+            columns += ["v_reference_z [m/s]", "relative_error [-]"]
+        self.extra = tuple(extra_columns)
+        self.series = folder.timeseries("timeseries.csv", columns + list(self.extra))
+        self.xdmf = ParticleXDMF(folder.path, rank) if case.output.xdmf else None
+        self.t, self.v = [], []
+
+    def sample(self, sim, extra=()):
+        g = sim.gather(("pid", "x", "v", "radius", "f", "gamma", "u_fluid"))
+        ke = sim.kinetic_energy()
+        vz = float(np.mean(g["v"][:, 2])) if len(g["v"]) else 0.0
+        row = [sim.time, vz, ke]
+        if self.history is not None:
+            v_ref = float(next(self.history))
+            row += [v_ref, abs(vz - v_ref) / abs(v_ref) if v_ref else 0.0]
+        self.series.append(*row, *extra)
+        self.t.append(sim.time)
+        self.v.append(vz)
+        if self.xdmf is not None:
+            self.xdmf.write(sim.time, g["x"], {"velocity": g["v"], "diameter": 2 * g["radius"], "id": g["pid"],
+                                               "force": g["f"] + g["gamma"][:, None] * (g["u_fluid"] - g["v"])})
+
+    def close(self):
+        self.series.close()
+        if self.xdmf is not None:
+            self.xdmf.close()
+
+    def terminal(self, log=print):
+        """Diagnostics of the settling velocity: the mean over the plateau (last tenth of the
+        run), its spread, and the error against the reference."""
+        if self.ref is None or not self.v:
+            return {}
+        t = np.asarray(self.t)
+        v = -np.asarray(self.v)
+        tail = v[t >= (1.0 - PLATEAU_FRACTION) * t[-1]]
+        v_end = float(np.mean(tail))
+        spread = float((tail.max() - tail.min()) / abs(v_end)) if v_end else math.inf
+        plateau = spread < PLATEAU_TOLERANCE
+        vt = self.ref["terminal_velocity"]
+        out = {"terminal_velocity": v_end, "terminal_velocity_reference": vt,
+               "terminal_velocity_error": abs(v_end - vt) / vt, "plateau_spread": spread,
+               "on_plateau": bool(plateau), "final_velocity": float(v[-1]), "reference": self.ref}
+        if self.rank == 0:
+            word = "terminal velocity" if plateau else "final velocity (not yet on the plateau)"
+            log(f"{word}: {v_end:.6e} m/s (mean of the last {100 * PLATEAU_FRACTION:.0f} % of the run, spread "
+                f"{100 * spread:.2g} %); analytic ({self.ref['kind']}, '{self.ref['drag_law']}'): "
+                f"{vt:.6e} m/s; error {100 * abs(v_end - vt) / vt:.3g} %")
+        return out
+
+
+def run_particles(case, comm, effects, folder, max_steps=None, log=print):
+    """Run the DEM for the scene; returns diagnostics for summary.json."""
+    rank = comm.Get_rank()
+    dt, dt_dem = time_steps(case, effects.get("contacts"))
+    sim = build_dem(case, comm, effects, dt_dem)
 
     n_steps = int(math.ceil(case.numerics.t_end / dt_dem - 1e-9))
     if max_steps is not None:
         n_steps = min(n_steps, max_steps)
     sample_every = max(1, int(round((case.output.sample_interval or dt or dt_dem) / dt_dem)))
     if rank == 0:
-        log(f"DEM: {len(pos)} particle(s), dt_dem = {dt_dem:.4e} s, {n_steps} steps, "
+        log(f"DEM: {sim.count()} particle(s), dt_dem = {dt_dem:.4e} s, {n_steps} steps, "
             f"one-way (quiescent fluid, not solved)")
-
-    ref = None
-    single = len(pos) == 1
-    if single and case.has("drag") and case.has("gravity"):
-        from fesed.references import settling_history, settling_reference
-
-        ref = settling_reference(case)
-        # the reference at every planned sample time, in one integration (not one per sample)
-        marks = sorted(set(range(0, n_steps + 1, sample_every)) | {n_steps})
-        times = np.array(marks, dtype=float) * dt_dem
-        v_reference = iter(-settling_history(case, times) if times[-1] > 0 else np.zeros(len(times)))
-    columns = ["t [s]", "v_mean_z [m/s]", "kinetic_energy [J]"]
-    if ref is not None:
-        columns += ["v_reference_z [m/s]", "relative_error [-]"]
-    series = folder.timeseries("timeseries.csv", columns)
-    xdmf = ParticleXDMF(folder.path, rank) if case.output.xdmf else None
+    marks = sorted(set(range(0, n_steps + 1, sample_every)) | {n_steps})
+    recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt_dem)
     progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
 
-    samples_t, samples_v = [], []
     start = time.perf_counter()
-
-    def sample():
-        g = sim.gather(("pid", "x", "v", "radius", "f", "gamma", "u_fluid"))
-        ke = sim.kinetic_energy()
-        vz = float(np.mean(g["v"][:, 2])) if len(g["v"]) else 0.0
-        row = [sim.time, vz, ke]
-        if ref is not None:
-            v_ref = float(next(v_reference))
-            row += [v_ref, abs(vz - v_ref) / abs(v_ref) if v_ref else 0.0]
-        series.append(*row)
-        samples_t.append(sim.time)
-        samples_v.append(vz)
-        if xdmf is not None:
-            xdmf.write(sim.time, g["x"], {"velocity": g["v"], "diameter": 2 * g["radius"],
-                                          "id": g["pid"],
-                                          "force": g["f"] + g["gamma"][:, None] * (g["u_fluid"] - g["v"])})
-
-    sample()
+    recorder.sample(sim)
     done = 0
     while done < n_steps:
         chunk = min(sample_every, n_steps - done)
         sim.step(chunk)
         done += chunk
-        sample()
+        recorder.sample(sim)
         progress.update(sim.time, done)
-    series.close()
-    if xdmf is not None:
-        xdmf.close()
+    recorder.close()
     wall = time.perf_counter() - start
 
     diag = {
@@ -116,20 +158,5 @@ def run_particles(case, comm, effects, folder, max_steps=None, log=print):
         "dem_wall_time": wall,
         "particle_steps_per_second": sim.count() * sim.counters["steps"] / wall if wall > 0 else None,
     }
-    if ref is not None:
-        v_end = -samples_v[-1]
-        tail = [-v for t, v in zip(samples_t, samples_v) if t >= 0.9 * samples_t[-1]]
-        plateau = (max(tail) - min(tail)) / abs(v_end) < PLATEAU_TOLERANCE if v_end else False
-        vt = ref["terminal_velocity"]
-        diag.update({
-            "terminal_velocity": v_end,
-            "terminal_velocity_reference": vt,
-            "terminal_velocity_error": abs(v_end - vt) / vt,
-            "on_plateau": bool(plateau),
-            "reference": ref,
-        })
-        if rank == 0:
-            word = "terminal velocity" if plateau else "final velocity (not yet on the plateau)"
-            log(f"{word}: {v_end:.6e} m/s; analytic ({ref['kind']}, '{ref['drag_law']}'): "
-                f"{vt:.6e} m/s; error {100 * abs(v_end - vt) / vt:.3g} %")
+    diag.update(recorder.terminal(log))
     return diag

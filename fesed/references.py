@@ -21,7 +21,7 @@ def settling_reference(case):
         return None
     p, f = case.particles, case.fluid
     g = case.effect("gravity").g
-    rho = f.density if case.has("buoyancy") else 0.0
+    rho = f.density if (case.has("buoyancy") or case.has("pressure_gradient")) else 0.0
     law = case.effect("drag").law
     arr = p.arrangement
     if isinstance(arr, Single):
@@ -48,7 +48,7 @@ def settling_history(case, t):
     """Reference downward speed v(t) [m/s] of a single particle released from rest."""
     p, f = case.particles, case.fluid
     g = case.effect("gravity").g
-    rho = f.density if case.has("buoyancy") else 0.0
+    rho = f.density if (case.has("buoyancy") or case.has("pressure_gradient")) else 0.0
     law = case.effect("drag").law
     if law == "stokes":
         return analytic.stokes_settling_velocity(t, p.diameter, p.density, rho, f.viscosity, g)

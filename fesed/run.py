@@ -1,8 +1,9 @@
 """Running a case: the orchestration behind ``python -m fesed run``.
 
-A run builds exactly the effects the case names and runs the DEM with the fluid at rest
-(one-way). The coupled fluid solvers (issues 5-6) are not written yet and no effect that
-needs a fluid solve is registered, so ``numerics.method`` does not change a run yet.
+A run builds exactly the effects the case names. With ``two_way`` the fluid is solved and
+coupled to the DEM (fesed/coupled_run.py, DEM-CFD); without it the fluid is at rest and never
+solved (one-way, fesed/particle_run.py), and summary.json's ``counters.fluid_solves`` says 0.
+SPH-DEM (``numerics.method = "sph-dem"``, issue 6) is not written yet.
 """
 
 import dataclasses
@@ -13,8 +14,7 @@ from fesed import __version__
 from fesed.effects import build_effects, describe_effects
 from fesed.results import ResultsFolder, versions
 
-ONE_WAY = ("fluid solvers (issues 4-6) are not written yet: the fluid is at rest and not solved "
-           "(one-way coupling); particles are simulated by the DEM")
+ONE_WAY = "one-way scene (no two_way effect): the fluid is at rest and not solved; particles by the DEM"
 
 
 def results_directory(case, out=None):
@@ -33,11 +33,19 @@ def run_case(case, comm, out=None, max_steps=None, log=print):
         say(f"  effect {line}")
     effects = build_effects(case)
 
-    say(f"NOTE: {ONE_WAY}")
-    from fesed.particle_run import run_particles
+    if case.numerics.method == "sph-dem":
+        raise NotImplementedError("numerics.method = 'sph-dem' (issue 6) is not available yet; use 'dem-cfd'")
+    if "two_way" in effects:
+        from fesed.coupled_run import run_coupled
 
-    diagnostics = run_particles(case, comm, effects, folder, max_steps=max_steps, log=say)
-    counters = {"fluid_solves": 0, "dem_steps": diagnostics["steps"]}
+        diagnostics = run_coupled(case, comm, effects, folder, max_steps=max_steps, log=say)
+        counters = {"fluid_solves": diagnostics["fluid_steps"], "dem_steps": diagnostics["steps"]}
+    else:
+        say(f"NOTE: {ONE_WAY}")
+        from fesed.particle_run import run_particles
+
+        diagnostics = run_particles(case, comm, effects, folder, max_steps=max_steps, log=say)
+        counters = {"fluid_solves": 0, "dem_steps": diagnostics["steps"]}
 
     summary = {
         "case": dataclasses.asdict(case),

@@ -39,8 +39,18 @@ def parse_overrides(pairs):
     return out
 
 
+#: What a two-way scene names that a one-way one cannot have (``--one-way``).
+TWO_WAY_ONLY = ("two_way", "pressure_gradient", "fluid_inertia")
+
+
 def _apply_overrides(raw, overrides, file):
+    """Set each dotted key; ``effects.NAME = false`` removes the effect NAME."""
     for parts, value in overrides.items():
+        if len(parts) == 2 and parts[0] == "effects" and value is False:
+            effects = raw.get("effects")
+            if isinstance(effects, dict):
+                effects.pop(parts[1], None)
+            continue
         table = raw
         for i, p in enumerate(parts[:-1]):
             nxt = table.setdefault(p, {})
@@ -70,13 +80,27 @@ def _complete_fluid(raw, file):
     fluid.setdefault("name", name)
 
 
-def parse_case(text, file="<case>", overrides=None, name=None):
-    """Build a validated :class:`Case` from TOML ``text``."""
+def _make_one_way(raw):
+    """The same scene with the fluid at rest: drop the two-way effects; the buoyancy of the
+    quiescent fluid replaces the pressure-gradient force."""
+    effects = raw.get("effects")
+    if not isinstance(effects, dict):
+        return
+    if "pressure_gradient" in effects:
+        effects.setdefault("buoyancy", {})
+    for name in TWO_WAY_ONLY:
+        effects.pop(name, None)
+
+
+def parse_case(text, file="<case>", overrides=None, name=None, one_way=False):
+    """Build a validated :class:`Case` from TOML ``text``; ``one_way``: see :func:`_make_one_way`."""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise CaseError(file, "", MISSING, "the file must be valid TOML", reason=f"malformed TOML: {err}") from None
     _apply_overrides(raw, overrides or {}, file)
+    if one_way:
+        _make_one_way(raw)
     raw.setdefault("name", name or pathlib.Path(file).stem)
     _complete_fluid(raw, file)
     case = build_dataclass(Case, raw, "", file)
@@ -85,7 +109,7 @@ def parse_case(text, file="<case>", overrides=None, name=None):
     return case
 
 
-def load_case(path, overrides=None):
+def load_case(path, overrides=None, one_way=False):
     """Read and validate the case file at ``path`` (``overrides`` from :func:`parse_overrides`)."""
     path = pathlib.Path(path)
     try:
@@ -95,7 +119,7 @@ def load_case(path, overrides=None):
     except (OSError, UnicodeDecodeError) as err:
         raise CaseError(path, "", MISSING, "the case file must be a readable UTF-8 text file",
                         reason=str(err)) from None
-    return parse_case(text, file=str(path), overrides=overrides)
+    return parse_case(text, file=str(path), overrides=overrides, one_way=one_way)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -161,6 +185,9 @@ def validate(case):
                             f"(this count gives {fraction:.3f}); enlarge the region or lower the count")
 
     num = case.numerics
+    if num.method == "sph-dem":
+        raise CaseError(file, "numerics.method", num.method, "must be 'dem-cfd' in this version",
+                        reason="SPH-DEM (issue 6) is not available yet")
     if num.dt is not None and num.dt > num.t_end:
         raise CaseError(file, "numerics.dt", num.dt, f"must not exceed numerics.t_end = {num.t_end:g} s")
     if num.dt_dem is not None and num.dt is not None and num.dt_dem > num.dt:
@@ -169,11 +196,18 @@ def validate(case):
         if num.cell_size > 0.5 * size[i]:
             raise CaseError(file, "numerics.cell_size", num.cell_size,
                             f"must be at most half the box (L{axes[i]}/2 = {0.5 * size[i]:g} m)")
-    if num.kernel_width > 0.5 * min(size):
+    if num.kernel_width is not None and num.kernel_width > 0.5 * min(size):
         raise CaseError(file, "numerics.kernel_width", num.kernel_width,
                         f"must be at most half the smallest box side ({0.5 * min(size):g} m)")
-    if case.has("fluid_inertia"):
-        raise CaseError(file, "effects.fluid_inertia", dataclasses.asdict(case.effect("fluid_inertia")),
-                        "only with a solved fluid; this version runs one-way scenes (fluid at rest, "
-                        "not solved), where fluid inertia has nothing to act on",
-                        reason="two-way coupling (issue 5) is not available yet")
+    if case.has("two_way") and periodic[2]:
+        raise CaseError(file, "domain.periodic", list(periodic),
+                        "two-way coupling solves the fluid in a column with walls at z = 0 and z = Lz: "
+                        "periodic z is not supported (use [true, true, false])")
+    if case.has("two_way") and num.kernel_width is not None and num.kernel_width < num.cell_size:
+        raise CaseError(file, "numerics.kernel_width", num.kernel_width,
+                        f"must be at least numerics.cell_size = {num.cell_size:g} m, so that every "
+                        "particle's kernel reaches mesh nodes (or leave it unset: 2 max(d, cell_size))")
+    if case.has("two_way") and num.kernel_width is None and case.kernel_radius > 0.5 * min(size):
+        raise CaseError(file, "numerics.cell_size", num.cell_size,
+                        f"gives the default kernel radius 2 max(d, cell_size) = {case.kernel_radius:g} m, more "
+                        f"than half the smallest box side ({0.5 * min(size):g} m); refine or set numerics.kernel_width")

@@ -133,7 +133,8 @@ class Numerics:
     dt_dem: float | None = param(None, unit="s", rule=POSITIVE,
                                  doc="DEM time step; default dt/dem_substeps")
     cell_size: float = param(5.0e-4, unit="m", rule=POSITIVE, doc="fluid mesh cell size")
-    kernel_width: float = param(2.0e-4, unit="m", rule=POSITIVE, doc="coupling kernel width")
+    kernel_width: float | None = param(None, unit="m", rule=POSITIVE,
+                                       doc="support radius of the coupling kernel; default 2 max(d, cell_size)")
     fluid_model: str = param("A", rule=OneOf(("A", "B")),
                              doc="volume-averaged NS: A (-eps grad p, seed eq 2) or B (-grad p, beta/eps)")
     fluid_solver: str = param("iterative", rule=OneOf(("iterative", "mumps")),
@@ -178,6 +179,12 @@ class Case:
             if name == effect:
                 return params
         raise KeyError(effect)
+
+    @property
+    def kernel_radius(self):
+        """The coupling kernel's support radius [m]: numerics.kernel_width or 2 max(d, h)."""
+        n = self.numerics
+        return n.kernel_width or 2.0 * max(self.particles.diameter, n.cell_size)
 
     @property
     def effect_names(self):

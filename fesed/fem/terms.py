@@ -26,7 +26,7 @@ def fluid_terms(case, coupled=False):
         convection=p.convection if inertia else "none",
         picard_iterations=p.picard_iterations if inertia else 1,
         picard_tol=p.picard_tol if inertia else 1e-8,
-        porosity=coupled, porosity_source=coupled and inertia, exchange=coupled,
+        porosity=coupled, porosity_source=coupled, exchange=coupled,
         top=case.domain.top, bottom=case.domain.bottom, periodic=tuple(case.domain.periodic))
 
 

@@ -1,0 +1,206 @@
+r"""A two-way DEM-CFD scene: the DEM and the volume-averaged fluid, exchanging through a kernel.
+
+One fluid step of :math:`\Delta t` (``numerics.dt``, default tau_p/10 as in the seed) is
+
+1. the DEM advances :math:`n_s` sub-steps (``numerics.dem_substeps``) with the fluid velocity,
+   porosity and pressure-gradient force sampled after the last fluid step; its drag is
+   integrated exactly for the frozen :math:`\gamma, \bar u` (fesed/dem/integrator.py), so any
+   :math:`\Delta t / \tau_p` is stable;
+2. the particles at the new time are smoothed onto the mesh (fesed/coupling/mesh.py):
+   porosity, :math:`\beta = \sum\gamma_j W_j` and :math:`m = \sum\gamma_j v_j W_j`, with
+   :math:`\gamma_j` from the drag law at the particle's slip and porosity;
+3. the fluid takes one BDF step with the exchange :math:`-(\beta u - m)` implicit in u and
+   :math:`\partial\varepsilon/\partial t` in continuity;
+4. the new fluid is read back at the particles with the same kernel, so the particle drag
+   :math:`\sum_j\gamma_j(\bar u_j - v_j)` is exactly minus the drag on the fluid.
+
+Particles feel gravity, drag with the case's law and, with the ``pressure_gradient`` effect,
+:math:`-V\nabla p` of the solved fluid (which carries buoyancy: there is no separate
+buoyancy in a two-way scene). The first DEM half-kick of a fluid step still uses the fluid of
+the step before (forces are evaluated at the end of each DEM step).
+"""
+
+import math
+import time
+
+import numpy as np
+
+from fesed.coupling.mesh import MeshCoupling
+from fesed.particle_run import SettlingRecorder, build_dem, time_steps
+from fesed.results import Progress
+
+
+class SampledFluid:
+    """The fluid the DEM sees between two fluid steps, per particle id: velocity [m/s],
+    porosity [-] and the pressure-gradient force [N] (the DEM's ``fluid`` hook)."""
+
+    def __init__(self, n, pressure_force):
+        self.u = np.zeros((n, 3))
+        self.eps = np.ones(n)
+        self.force = np.zeros((n, 3)) if pressure_force else None
+
+    def update(self, u, eps, force=None):
+        self.u[:], self.eps[:] = u, eps
+        if self.force is not None:
+            self.force[:] = force
+
+    def sample(self, state):
+        ids = state.pid[: state.n_real]
+        return self.u[ids], self.eps[ids], None if self.force is None else self.force[ids]
+
+
+def fluid_solver(case, comm):
+    """(VANSSolver, mesh) of the case's column, terms from its effects."""
+    from fesed.fem.mesh import column_mesh
+    from fesed.fem.terms import fluid_terms, solver_settings
+    from fesed.fem.vans import VANSSolver
+
+    d = case.domain
+    mesh, _, facets = column_mesh(comm, d.size, case.numerics.cell_size, d.periodic)
+    gravity = (0.0, 0.0, -case.effect("gravity").g) if case.has("gravity") else None
+    solver, options = solver_settings(case)
+    fluid = VANSSolver(mesh, facets, d.size, fluid_terms(case, coupled=True), gravity=gravity,
+                       solver=solver, petsc_options=options)
+    return fluid, mesh
+
+
+class Exchange:
+    """Steps 2 and 4 of the module docstring for one DEM and one fluid."""
+
+    def __init__(self, case, sim, fluid, effects):
+        self.case, self.sim, self.fluid = case, sim, fluid
+        params = case.effect("two_way")
+        self.coupling = MeshCoupling(fluid, case.domain.size, case.domain.periodic, case.kernel_radius,
+                                     params.porosity_floor)
+        self.drag = effects["drag"]
+        self.pressure = case.has("pressure_gradient")
+        self.sampled = sim.fluid
+        self.imbalance = 0.0
+        self.floored_max = 0
+
+    def particles(self):
+        return self.sim.gather(("pid", "x", "v", "volume", "radius"))
+
+    def deposit(self, first=False):
+        """Step 2: particles -> mesh at their current positions. Returns the deposited volume."""
+        g = self.particles()
+        self.coupling.locate(g["x"])
+        s = self.sampled
+        slip = np.linalg.norm(g["v"] - s.u, axis=1)
+        gamma = self.drag.coefficient(slip, s.eps, 2.0 * g["radius"])
+        self._last = (g, gamma)
+        volume = self.coupling.project(g["volume"], gamma, g["v"])
+        self.floored_max = max(self.floored_max, self.coupling.floored)
+        if first:
+            self.fluid.start_porosity()
+        return volume
+
+    def read_back(self, check=False):
+        """Step 4: mesh -> particles. ``check``: record the drag balance (costs 3 assemblies)."""
+        u, eps, gradp = self.coupling.sample()
+        g, gamma = self._last
+        force = -g["volume"][:, None] * gradp if self.pressure else None
+        self.sampled.update(u, eps, force)
+        if check:
+            on_particles = np.sum(gamma[:, None] * (u - g["v"]), axis=0)
+            on_fluid = self.coupling.fluid_exchange()
+            scale = max(np.abs(on_particles).max(), 1e-300)
+            self.imbalance = max(self.imbalance, float(np.abs(on_particles + on_fluid).max() / scale))
+        return u, eps, gradp
+
+
+def run_coupled(case, comm, effects, folder, max_steps=None, log=print):
+    """Run a two-way scene; returns diagnostics for summary.json. ``max_steps`` caps fluid steps."""
+    from fesed.xdmf import FieldXDMF
+
+    rank = comm.Get_rank()
+    dt, dt_dem = time_steps(case, effects.get("contacts"))
+    substeps = max(1, int(math.ceil(dt / dt_dem - 1e-9)))
+    dt_dem = dt / substeps
+    n_steps = int(math.ceil(case.numerics.t_end / dt - 1e-9))
+    if max_steps is not None:
+        n_steps = min(n_steps, max_steps)
+    sample_every = max(1, int(round((case.output.sample_interval or dt) / dt)))
+
+    t0 = time.perf_counter()
+    fluid, mesh = fluid_solver(case, comm)
+    from fesed.dem.arrangements import initial_particles
+
+    n_particles = len(initial_particles(case)[0])
+    sampled = SampledFluid(n_particles, case.has("pressure_gradient"))
+    sim = build_dem(case, comm, effects, dt_dem, fluid=sampled)
+    ex = Exchange(case, sim, fluid, effects)
+    if case.has("gravity"):                    # start from hydrostatic rest
+        rho, g, top = case.fluid.density, case.effect("gravity").g, case.domain.size[2]
+        fluid.p.interpolate(lambda X: rho * g * (top - X[2]))
+    volume = ex.deposit(first=True)
+    ex.read_back()
+    sim.setup()                                # forces with the sampled fluid
+    setup_s = time.perf_counter() - t0
+    if rank == 0:
+        log(f"DEM-CFD two-way: {n_particles} particle(s), fluid {fluid.dofs} dofs (h = {case.numerics.cell_size:g} m), "
+            f"kernel radius {case.kernel_radius:g} m, dt = {dt:.4e} s ({n_steps} steps), "
+            f"{substeps} DEM sub-steps of {dt_dem:.4e} s; solid volume on the mesh {volume:.6e} m^3")
+
+    marks = sorted(set(range(0, n_steps + 1, sample_every)) | {n_steps})
+    recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt,
+                                extra_columns=("fluid_krylov_iterations [-]",))
+    fields = FieldXDMF(folder.path, mesh) if case.output.xdmf else None
+    progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
+    clock = {"dem_s": 0.0, "coupling_s": 0.0, "fluid_s": 0.0}
+    iterations, last_its = 0, 0
+
+    def record():
+        recorder.sample(sim, (last_its,))
+        if fields is not None:
+            fluid.write(fields, sim.time)
+
+    record()
+    for k in range(1, n_steps + 1):
+        a = time.perf_counter()
+        sim.step(substeps)
+        b = time.perf_counter()
+        ex.deposit()
+        c = time.perf_counter()
+        info = fluid.step(dt)
+        d = time.perf_counter()
+        ex.read_back(check=(k in marks))
+        e = time.perf_counter()
+        clock["dem_s"] += b - a
+        clock["coupling_s"] += (c - b) + (e - d)
+        clock["fluid_s"] += d - c
+        iterations += info.iterations
+        last_its = info.iterations
+        if k in marks:
+            record()
+        progress.update(sim.time, k, f"fluid iterations {info.iterations}")
+    recorder.close()
+    if fields is not None:
+        fields.close()
+    if ex.floored_max and rank == 0:
+        log(f"WARNING: the porosity fell below two_way.porosity_floor = {case.effect('two_way').porosity_floor:g} "
+            f"at up to {ex.floored_max} mesh node(s); it was raised to the floor there (solid volume not conserved)")
+    wall = time.perf_counter() - t0
+    diag = {
+        "simulated": True,
+        "method": "dem-cfd (two-way)",
+        "particles": n_particles,
+        "dt_fluid": dt,
+        "dt_dem": dt_dem,
+        "dem_substeps": substeps,
+        "fluid_steps": n_steps,
+        "fluid_dofs": fluid.dofs,
+        "cell_size": case.numerics.cell_size,
+        "kernel_radius": case.kernel_radius,
+        "steps": sim.counters["steps"],
+        "fluid_krylov_iterations": iterations,
+        "momentum_exchange_imbalance": ex.imbalance,
+        "porosity_floored_nodes": ex.floored_max,
+        "solid_volume_on_mesh": volume,
+        "setup_s": setup_s,
+        **clock,
+        "wall_time": wall,
+    }
+    diag.update(recorder.terminal(log))
+    fluid.destroy()
+    return diag
