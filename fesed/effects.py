@@ -140,8 +140,6 @@ class FluidInertiaParams:
 class TwoWayParams:
     porosity_floor: float = param(0.05, unit="-", rule=Interval(0.0, 1.0),
                                   doc="smallest porosity given to the fluid (lower nodes are raised, with a warning)")
-    self_correction: bool = param(False, doc="remove each particle's own disturbance from the fluid "
-                                             "velocity it sees (undisturbed-velocity correction)")
 
 
 register(EffectSpec(

@@ -128,8 +128,9 @@ def run_particles(case, comm, effects, folder, max_steps=None, log=print):
     if max_steps is not None:
         n_steps = min(n_steps, max_steps)
     sample_every = max(1, int(round((case.output.sample_interval or dt or dt_dem) / dt_dem)))
+    count = sim.count()                        # collective: on every rank, before the rank-0 log
     if rank == 0:
-        log(f"DEM: {sim.count()} particle(s), dt_dem = {dt_dem:.4e} s, {n_steps} steps, "
+        log(f"DEM: {count} particle(s), dt_dem = {dt_dem:.4e} s, {n_steps} steps, "
             f"one-way (quiescent fluid, not solved)")
     marks = sorted(set(range(0, n_steps + 1, sample_every)) | {n_steps})
     recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt_dem)

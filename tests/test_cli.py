@@ -36,11 +36,12 @@ def rank0_only(comm):
 
 
 def test_run_writes_results(rank0_only, tmp_path):
-    p = fesed("run", CASES / "sps_water.toml", "--out", tmp_path / "out", "--max-steps", 25)
+    p = fesed("run", CASES / "sps_water.toml", "--one-way", "--out", tmp_path / "out", "--max-steps", 25)
     assert p.returncode == 0, p.stderr
     assert "one-way" in p.stdout and "error" in p.stdout           # it says what it did
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
-    assert summary["effects"] == ["gravity", "buoyancy", "drag"]
+    assert summary["effects"] == ["gravity", "drag", "buoyancy"]
+    assert summary["counters"]["fluid_solves"] == 0
     assert summary["ranks"] == 1 and summary["diagnostics"]["simulated"] is True
     assert summary["diagnostics"]["steps"] == 25
     assert summary["case"]["fluid"]["viscosity"] == 8.9e-4
@@ -52,7 +53,7 @@ def test_run_writes_results(rank0_only, tmp_path):
 
 
 def test_override_reaches_the_run(rank0_only, tmp_path):
-    p = fesed("run", CASES / "sps_water.toml", "--out", tmp_path, "--set", "effects.drag.law=di_felice",
+    p = fesed("run", CASES / "sps_water.toml", "--one-way", "--out", tmp_path, "--set", "effects.drag.law=di_felice",
               "--set", "fluid.name=air", "--max-steps", 1)
     assert p.returncode == 0, p.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -80,7 +81,7 @@ def test_missing_file_and_bad_flags(rank0_only, tmp_path):
 
 
 def test_two_ranks_run_and_agree(rank0_only, tmp_path):
-    p = fesed("run", CASES / "sps_water_glycerol.toml", "--out", tmp_path, "--max-steps", 3, ranks=2)
+    p = fesed("run", CASES / "sps_water_glycerol.toml", "--one-way", "--out", tmp_path, "--max-steps", 3, ranks=2)
     assert p.returncode == 0, p.stderr
     assert p.stdout.count("fesed 0.1.0: case") == 1                # rank 0 reports, once
     summary = json.loads((tmp_path / "summary.json").read_text())

@@ -1,4 +1,5 @@
-"""The main job: one-way single-particle sedimentation in the seed's three fluids."""
+"""One-way single-particle sedimentation in the seed's three fluids (the cases run with
+--one-way: the fluid at rest, not solved)."""
 
 import csv
 import json
@@ -17,7 +18,7 @@ FLUID_CASES = ["sps_water", "sps_air", "sps_water_glycerol"]
 
 def run(comm, tmp_path_factory, name, sets=()):
     out = comm.bcast(str(tmp_path_factory.mktemp(name)) if comm.Get_rank() == 0 else None)
-    case = load_case_collective(CASES / f"{name}.toml", ["output.xdmf=false", *sets], comm)
+    case = load_case_collective(CASES / f"{name}.toml", ["output.xdmf=false", *sets], comm, one_way=True)
     summary = run_case(case, comm, out=out, log=lambda *a, **k: None)
     comm.Barrier()
     return summary, out
@@ -51,6 +52,6 @@ def test_summary_records_the_run(comm, tmp_path_factory):
     summary, out = run(comm, tmp_path_factory, "sps_water", ["numerics.t_end=1e-3"])
     if comm.Get_rank() == 0:
         on_disk = json.load(open(f"{out}/summary.json"))
-        assert on_disk["effects"] == ["gravity", "buoyancy", "drag"]
+        assert on_disk["effects"] == ["gravity", "drag", "buoyancy"]
         assert on_disk["diagnostics"]["steps"] == 65            # ceil(1e-3 / 1.56e-5)
         assert on_disk["ranks"] == comm.Get_size()

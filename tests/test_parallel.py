@@ -36,11 +36,11 @@ def test_all_agree(comm):
 
 def test_run_case_on_all_ranks(comm, tmp_path_factory):
     out = comm.bcast(str(tmp_path_factory.mktemp("run")) if comm.Get_rank() == 0 else None)
-    case = load_case_collective(CASES / "sps_water.toml", ["numerics.t_end=1e-3"], comm)
+    case = load_case_collective(CASES / "sps_water.toml", ["numerics.t_end=1e-3"], comm, one_way=True)
     summary = run_case(case, comm, out=out, log=lambda *a, **k: None)
     assert summary["ranks"] == comm.Get_size()
     comm.Barrier()
     if comm.Get_rank() == 0:
         on_disk = json.loads(open(f"{out}/summary.json").read())
-        assert on_disk["effects"] == summary["effects"] == ["gravity", "buoyancy", "drag"]
+        assert on_disk["effects"] == summary["effects"] == ["gravity", "drag", "buoyancy"]
         assert on_disk["counters"]["fluid_solves"] == 0

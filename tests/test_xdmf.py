@@ -54,7 +54,7 @@ def test_writer_round_trip(tmp_path, comm):
 
 def test_run_output_is_complete_on_any_rank_count(comm, tmp_path_factory):
     out = comm.bcast(str(tmp_path_factory.mktemp("xdmf")) if comm.Get_rank() == 0 else None)
-    case = load_case_collective(CASES / "sps_water.toml", ["numerics.t_end=1e-3"], comm)
+    case = load_case_collective(CASES / "sps_water.toml", ["numerics.t_end=1e-3"], comm, one_way=True)
     run_case(case, comm, out=out, log=lambda *a, **k: None)
     comm.Barrier()
     if comm.Get_rank() != 0:

@@ -13,7 +13,7 @@ from tests.fem.test_vans import BOX, load
 
 def case_with(sets=(), inertia=None):
     case = parse_case(BASE, file="case.toml", overrides=parse_overrides(sets))
-    if inertia is not None:          # (one-way runs refuse fluid_inertia: attach it afterwards)
+    if inertia is not None:          # (fluid_inertia requires two_way: attach it afterwards)
         case = dataclasses.replace(case, effects=case.effects + (("fluid_inertia", inertia),))
     return case
 
@@ -53,5 +53,17 @@ def test_a_term_the_scene_does_not_name_is_not_in_the_form(comm, tmp_path_factor
 
 
 def test_one_way_scenes_refuse_fluid_inertia():
-    with pytest.raises(CaseError, match="effects.fluid_inertia"):
+    with pytest.raises(CaseError, match="effects.fluid_inertia.*requires effect 'two_way'"):
         case_with(["effects.fluid_inertia={}"])
+
+
+def test_one_way_switch_drops_the_solved_fluid_and_restores_buoyancy():
+    two = parse_case(BASE, file="case.toml", overrides=parse_overrides(
+        ["effects.buoyancy=false", "effects.two_way={}", "effects.pressure_gradient={}", "effects.fluid_inertia={}"]))
+    assert {"two_way", "pressure_gradient", "fluid_inertia"} <= set(two.effect_names)
+    assert "buoyancy" not in two.effect_names
+    one = parse_case(BASE, file="case.toml", one_way=True, overrides=parse_overrides(
+        ["effects.buoyancy=false", "effects.two_way={}", "effects.pressure_gradient={}", "effects.fluid_inertia={}"]))
+    assert set(one.effect_names) == set(two.effect_names) - {"two_way", "pressure_gradient", "fluid_inertia"} | {"buoyancy"}
+    with pytest.raises(CaseError, match="effect 'buoyancy' excludes effect 'two_way'"):
+        case_with(["effects.two_way={}", "effects.pressure_gradient={}"])

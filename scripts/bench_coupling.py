@@ -1,0 +1,128 @@
+"""Two-way DEM-CFD: error against wall time, mesh size and kernel radius (issue 5).
+
+For each single-particle case (two-way, Stokes drag) and each (cell size h, kernel radius R)
+this runs the case under ``mpirun -n RANKS`` and reads its summary.json: the terminal-velocity
+error against seed eq 18, the wall time, fluid dofs. The same scene one-way (``--one-way``)
+gives the one-way error and the speed ratio. Constant-porosity blocks run with --cpb.
+
+    .venv/bin/python scripts/bench_coupling.py [--cases sps_water,sps_water_glycerol]
+        [--cells 1e-3,5e-4] [--radii 1,2,4] [--ranks 2] [--cpb 0.6,0.7,0.8,0.9]
+
+``--radii`` are multiples of h. Writes results/bench/bench_coupling.{json,md} and error-vs-time
+plots (bench_coupling.png) when matplotlib is there.
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+SEED = {"sps_air": 0.05, "sps_water": 0.03, "sps_water_glycerol": 0.01}   # seed section 4.1
+
+
+def run(case, sets, ranks, one_way=False):
+    out = tempfile.mkdtemp(prefix="fesed_bench_")
+    cmd = ["mpirun", "-n", str(ranks), sys.executable, "-m", "fesed", "run", str(REPO / "cases" / f"{case}.toml"),
+           "--out", out, "--set", "output.xdmf=false", "--set", "output.progress_interval=0"]
+    for s in sets:
+        cmd += ["--set", s]
+    if one_way:
+        cmd.append("--one-way")
+    env = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO)
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}")
+    return json.loads((pathlib.Path(out) / "summary.json").read_text())
+
+
+def row(case, summary, h=None, radius=None):
+    d = summary["diagnostics"]
+    return {"case": case, "h": h, "radius": radius, "dofs": d.get("fluid_dofs"), "error": d["terminal_velocity_error"],
+            "terminal_velocity": d["terminal_velocity"], "reference": d["terminal_velocity_reference"],
+            "wall_s": summary["wall_time"], "fluid_solves": summary["counters"]["fluid_solves"],
+            "imbalance": d.get("momentum_exchange_imbalance")}
+
+
+def table(rows):
+    lines = ["| case | h [m] | R [m] | dofs | error [%] | seed [%] | wall [s] | fluid solves |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        seed = SEED.get(r["case"])
+        h = "one-way" if r["h"] is None else f"{r['h']:.2e}"
+        radius = "-" if r["radius"] is None else f"{r['radius']:.2e}"
+        lines.append(f"| {r['case']} | {h} | {radius} | "
+                     f"{r['dofs'] or '-'} | {100 * r['error']:.3f} | {'-' if seed is None else f'{100 * seed:g}'} | "
+                     f"{r['wall_s']:.1f} | {r['fluid_solves']} |")
+    return "\n".join(lines)
+
+
+def plot(rows, path):
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for case in sorted({r["case"] for r in rows}):
+        mine = [r for r in rows if r["case"] == case and r["h"] is not None]
+        ax.loglog([r["wall_s"] for r in mine], [100 * max(r["error"], 1e-6) for r in mine], "o-", label=case)
+        for r in mine:
+            ax.annotate(f"h={r['h'] * 1e3:g}mm R={r['radius'] * 1e3:g}mm", (r["wall_s"], 100 * max(r["error"], 1e-6)),
+                        fontsize=6)
+    ax.set_xlabel("wall time [s]")
+    ax.set_ylabel("terminal velocity error vs reference [%]")
+    ax.set_title("DEM-CFD two-way: accuracy against cost")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", default="sps_water,sps_water_glycerol")
+    ap.add_argument("--cells", default="1e-3,5e-4")
+    ap.add_argument("--radii", default="1,2,4", help="kernel radius in units of h")
+    ap.add_argument("--ranks", type=int, default=2)
+    ap.add_argument("--cpb", default="", help="block porosities to run (cases cpb_0XX), e.g. 0.6,0.9")
+    args = ap.parse_args(argv)
+    rows = []
+    for case in filter(None, args.cases.split(",")):
+        one = run(case, [], args.ranks, one_way=True)
+        rows.append(row(case, one))
+        print(f"{case} one-way: error {100 * rows[-1]['error']:.4f} %, wall {rows[-1]['wall_s']:.2f} s", flush=True)
+        for h in map(float, args.cells.split(",")):
+            for k in map(float, args.radii.split(",")):
+                radius = k * h
+                if radius > 2e-3 + 1e-12:           # at most half the 4 mm period
+                    continue
+                s = run(case, [f"numerics.cell_size={h}", f"numerics.kernel_width={radius}"], args.ranks)
+                rows.append(row(case, s, h, radius))
+                r = rows[-1]
+                print(f"{case} h={h:g} R={radius:g}: dofs {r['dofs']}, error {100 * r['error']:.3f} %, "
+                      f"wall {r['wall_s']:.1f} s ({r['wall_s'] / one['wall_time']:.0f}x one-way)", flush=True)
+    for eps in filter(None, args.cpb.split(",")):
+        name = f"cpb_{round(100 * float(eps)):03d}"
+        s = run(name, [], args.ranks)
+        d = s["diagnostics"]
+        rows.append(row(name, s, d["cell_size"], d["kernel_radius"]))
+        print(f"{name}: error {100 * rows[-1]['error']:.2f} %, wall {rows[-1]['wall_s']:.1f} s", flush=True)
+    out = REPO / "results" / "bench"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench_coupling.json").write_text(json.dumps(rows, indent=1))
+    md = table(rows)
+    (out / "bench_coupling.md").write_text(md + "\n")
+    print(md)
+    png = plot(rows, out / "bench_coupling.png")
+    if png:
+        print(f"plot: {png}")
+
+
+if __name__ == "__main__":
+    main()

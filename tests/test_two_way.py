@@ -1,0 +1,82 @@
+"""Two-way DEM-CFD single-particle sedimentation (fesed.coupled_run) on a coarse column.
+
+The reference is seed eq 18. The tests run the seed's cases on the coarsest mesh
+(h = 1 mm, 3.6k dofs, default kernel radius 2 h = 2 mm) so that they fit in the default suite;
+the default resolution of the cases (h = 0.5 mm) is measured by scripts/bench_coupling.py.
+"""
+
+import csv
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fesed.parallel import load_case_collective
+from fesed.run import run_case
+
+from tests.conftest import CASES
+
+COARSE = ["numerics.cell_size=1e-3", "output.xdmf=false", "output.progress_interval=0"]
+
+
+def run(comm, tmp_path_factory, name, sets=(), one_way=False, tag=None):
+    world = MPI.COMM_WORLD
+    out = world.bcast(str(tmp_path_factory.mktemp(tag or name)) if world.Get_rank() == 0 else None)
+    if comm.Get_size() < world.Get_size():                # serial copies on every rank: own folders
+        out = f"{out}/rank{world.Get_rank()}"
+    case = load_case_collective(CASES / f"{name}.toml", [*COARSE, *sets], comm, one_way=one_way)
+    summary = run_case(case, comm, out=out, log=lambda *a, **k: None)
+    comm.Barrier()
+    rows = list(csv.DictReader(open(f"{out}/timeseries.csv")))
+    t = np.array([float(r["t [s]"]) for r in rows])
+    v = -np.array([float(r["v_mean_z [m/s]"]) for r in rows])
+    return summary, t, v
+
+
+#: A tight Krylov tolerance, so that 1 and 2 ranks differ by round-off only (the default
+#: rtol 1e-8 leaves partition-dependent differences of 5e-6 relative in v on this case).
+EXACT = ["numerics.t_end=1.56e-3", "numerics.petsc={ksp_rtol='1e-13'}"]
+
+
+@pytest.fixture(scope="module")
+def glycerol(comm, tmp_path_factory):
+    return run(comm, tmp_path_factory, "sps_water_glycerol", EXACT)
+
+
+def test_two_way_water_glycerol_terminal_velocity_within_one_percent_of_eq18(glycerol):
+    summary, t, v = glycerol
+    d = summary["diagnostics"]
+    assert summary["counters"]["fluid_solves"] == 100 and d["method"] == "dem-cfd (two-way)"
+    assert d["terminal_velocity_error"] <= 0.01, d["terminal_velocity_error"]
+    assert d["momentum_exchange_imbalance"] <= 1e-10
+    assert abs(d["solid_volume_on_mesh"] - np.pi / 6 * 1e-12) <= 1e-10 * np.pi / 6 * 1e-12
+    # the disturbance the particle leaves in the fluid only ever speeds it up (it drags fluid along)
+    ref = summary["diagnostics"]["reference"]["terminal_velocity"]
+    assert np.all(v[1:] > 0) and v[-1] >= ref * (1 - np.exp(-t[-1] / d["reference"]["relaxation_time"])) * 0.999
+
+
+def test_two_ranks_agree_with_one_rank(comm, tmp_path_factory, glycerol):
+    if comm.Get_size() == 1:
+        pytest.skip("needs 2 ranks")
+    alone, _, v1 = run(MPI.COMM_SELF, tmp_path_factory, "sps_water_glycerol", EXACT, tag="alone")
+    _, _, v2 = glycerol
+    assert np.abs(v1 - v2).max() <= 1e-6 * np.abs(v2).max()
+
+
+def test_one_way_run_solves_no_fluid(comm, tmp_path_factory):
+    summary, t, v = run(comm, tmp_path_factory, "sps_water_glycerol", ["numerics.t_end=1.56e-3"], one_way=True)
+    assert summary["counters"]["fluid_solves"] == 0
+    assert summary["diagnostics"]["method"].startswith("dem (one-way")
+    assert "two_way" not in summary["effects"] and "buoyancy" in summary["effects"]
+
+
+def test_fluid_step_of_ten_relaxation_times_reaches_the_same_terminal_velocity(comm, tmp_path_factory):
+    """Water, fluid step 10 tau_p (10 DEM sub-steps of tau_p) against tau_p / 5, both to 40 tau_p."""
+    tau = 1.56e-3
+    big, tb, vb = run(comm, tmp_path_factory, "sps_water", [f"numerics.t_end={40 * tau}", f"numerics.dt={10 * tau}",
+                                                            f"output.sample_interval={10 * tau}"], tag="big")
+    small, ts, vs = run(comm, tmp_path_factory, "sps_water", [f"numerics.t_end={40 * tau}", f"numerics.dt={tau / 5}",
+                                                              f"output.sample_interval={10 * tau}"], tag="small")
+    assert len(vb) == len(vs) == 5 and np.allclose(tb, ts)
+    assert abs(vb[-1] - vs[-1]) <= 0.01 * vs[-1]
+    assert np.all(np.diff(vb) >= 0)                      # no overshoot, no oscillation
