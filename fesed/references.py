@@ -44,6 +44,16 @@ def settling_reference(case):
     }
 
 
+#: What the seed reports for its DEM-CFD / SPH-DEM runs (section 4, conclusions), by scene.
+SEED_REPORTED_ERROR = {("single", "air"): 0.05, ("single", "water"): 0.03, ("single", "water-glycerol"): 0.01,
+                       ("block", "water"): 0.08}
+
+
+def seed_reported_error(case):
+    """The seed's reported terminal-velocity error for this scene and fluid, or None."""
+    return SEED_REPORTED_ERROR.get((case.particles.arrangement.type, case.fluid.name))
+
+
 def settling_history(case, t):
     """Reference downward speed v(t) [m/s] of a single particle released from rest."""
     p, f = case.particles, case.fluid

@@ -33,8 +33,6 @@ def run_case(case, comm, out=None, max_steps=None, log=print):
         say(f"  effect {line}")
     effects = build_effects(case)
 
-    if case.numerics.method == "sph-dem":
-        raise NotImplementedError("numerics.method = 'sph-dem' (issue 6) is not available yet; use 'dem-cfd'")
     if "two_way" in effects:
         from fesed.coupled_run import run_coupled
 

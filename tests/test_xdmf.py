@@ -101,3 +101,47 @@ def test_paraview_opens_a_two_rank_run(comm, tmp_path_factory):
     _, n_times, n_points, n_cells, names = line[0].split()
     assert (int(n_times), int(n_points), int(n_cells)) == (4, 500, 500)    # t = 0 + 3 outputs
     assert names.split(",") == ["diameter", "force", "id", "velocity"]
+
+
+PV_BOTH = """
+import sys
+from paraview import servermanager
+from paraview.simple import XDMFReader
+for path in sys.argv[1:]:
+    r = XDMFReader(FileNames=[path])
+    times = list(r.TimestepValues)
+    r.UpdatePipeline(times[-1])
+    d = servermanager.Fetch(r)
+    blocks = []
+    if d.IsA("vtkCompositeDataSet"):           # dolfinx writes one grid per function
+        it = d.NewIterator()
+        it.InitTraversal()
+        while not it.IsDoneWithTraversal():
+            blocks.append(it.GetCurrentDataObject())
+            it.GoToNextItem()
+    else:
+        blocks = [d]
+    names = sorted({b.GetPointData().GetArrayName(i) for b in blocks for i in range(b.GetPointData().GetNumberOfArrays())})
+    print("PV", ",".join("%.6e" % t for t in times), max(b.GetNumberOfPoints() for b in blocks), ",".join(names))
+"""
+
+
+@pytest.mark.skipif(shutil.which("pvpython") is None, reason="ParaView (python3-paraview) not installed")
+def test_paraview_opens_fluid_and_particles_of_a_two_way_run_at_the_same_times(comm, tmp_path_factory):
+    out = comm.bcast(str(tmp_path_factory.mktemp("pv2")) if comm.Get_rank() == 0 else None)
+    case = load_case_collective(CASES / "sps_water_glycerol.toml", ["numerics.cell_size=1e-3",
+                                                                    "output.sample_interval=3.12e-5"], comm)
+    run_case(case, comm, out=out, max_steps=4, log=lambda *a, **k: None)
+    comm.Barrier()
+    if comm.Get_rank() != 0:
+        return
+    script = pathlib.Path(out) / "read.py"
+    script.write_text(PV_BOTH)
+    p = subprocess.run(["pvpython", str(script), f"{out}/fluid.xdmf", f"{out}/particles.xdmf"], capture_output=True,
+                       text=True, env=clean_env(), timeout=180)
+    lines = [ln.split() for ln in p.stdout.splitlines() if ln.startswith("PV ")]
+    assert len(lines) == 2, p.stdout + p.stderr
+    (_, fluid_times, fluid_points, fluid_names), (_, particle_times, particle_points, particle_names) = lines
+    assert fluid_times == particle_times and len(fluid_times.split(",")) == 3      # t = 0, 2 dt, 4 dt
+    assert fluid_names.split(",") == ["porosity", "pressure", "velocity"] and int(fluid_points) > 100
+    assert int(particle_points) == 1 and "velocity" in particle_names.split(",")

@@ -1,0 +1,47 @@
+"""Two-way constant-porosity block (seed section 4.2) in a narrow periodic column.
+
+The block spans the periodic cross-section, so the flow is one-dimensional and a 1 x 1 mm
+cross-section gives the same block velocity as the seed's 4 x 4 mm (the lattice tiles both;
+measured 4.8 % and 5.1 % error at eps = 0.6). The kernel smooths the block's top and bottom
+edges over about R, where particles see a higher porosity and less drag (Di Felice's
+eps^-(1+xi), xi ~ 3.7), so the block settles faster than seed eq 20 by an amount that scales
+with R/H: halving R must at least roughly halve the error.
+"""
+
+import numpy as np
+import pytest
+
+from fesed.parallel import load_case_collective
+from fesed.run import run_case
+
+from tests.conftest import CASES
+
+NARROW = ["domain.size=[1e-3, 1e-3, 6e-3]", "particles.arrangement.center=[5e-4, 5e-4, 3e-3]",
+          "particles.arrangement.extent=[1e-3, 1e-3, 4e-3]", "numerics.t_end=3.12e-3",
+          "output.xdmf=false", "output.progress_interval=0", "numerics.cell_size=2.5e-4"]
+
+
+def block(comm, tmp_path_factory, radius):
+    out = comm.bcast(str(tmp_path_factory.mktemp("block")) if comm.Get_rank() == 0 else None)
+    case = load_case_collective(CASES / "cpb_060.toml", [*NARROW, f"numerics.kernel_width={radius}"], comm)
+    return run_case(case, comm, out=out, log=lambda *a, **k: None)["diagnostics"]
+
+
+@pytest.fixture(scope="module")
+def blocks(comm, tmp_path_factory):
+    return {r: block(comm, tmp_path_factory, r) for r in (5e-4, 2.5e-4)}
+
+
+def test_block_conserves_solid_and_exchange(blocks):
+    for d in blocks.values():
+        n, vol = d["particles"], np.pi / 6 * 1e-12
+        assert abs(d["solid_volume_on_mesh"] - n * vol) <= 1e-10 * n * vol
+        assert d["momentum_exchange_imbalance"] <= 1e-10 and d["porosity_floored_nodes"] == 0
+
+
+def test_block_error_is_the_smoothed_edge_and_shrinks_with_the_kernel(blocks):
+    wide, narrow = blocks[5e-4], blocks[2.5e-4]
+    for d in (wide, narrow):                          # faster than eq 20: the edges see less drag
+        assert d["terminal_velocity"] > d["terminal_velocity_reference"]
+        assert d["plateau_spread"] < 0.01
+    assert narrow["terminal_velocity_error"] < 0.7 * wide["terminal_velocity_error"]
