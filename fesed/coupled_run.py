@@ -31,6 +31,14 @@ from fesed.references import seed_reported_error
 from fesed.results import Progress
 
 
+#: The pressure block of a coupled run takes PETSc's GAMG instead of hypre's BoomerAMG: in
+#: two-way runs on the 3.6k-dof column, BoomerAMG failed at random ("Error in HYPRE solver,
+#: error code 1" on rank 0, in 5 of about 40 runs of 129 steps, at different steps of the
+#: same deterministic run; the other rank then waits forever). GAMG: 29 instead of 26 Krylov
+#: iterations and 0.61 instead of 0.43 s per fluid step at 21k dofs. numerics.petsc overrides it.
+COUPLED_PETSC = {"fieldsplit_p_pc_type": "gamg"}
+
+
 class SampledFluid:
     """The fluid the DEM sees between two fluid steps, per particle id: velocity [m/s],
     porosity [-] and the pressure-gradient force [N] (the DEM's ``fluid`` hook)."""
@@ -61,7 +69,7 @@ def fluid_solver(case, comm):
     gravity = (0.0, 0.0, -case.effect("gravity").g) if case.has("gravity") else None
     solver, options = solver_settings(case)
     fluid = VANSSolver(mesh, facets, d.size, fluid_terms(case, coupled=True), gravity=gravity,
-                       solver=solver, petsc_options=options)
+                       solver=solver, petsc_options={**COUPLED_PETSC, **options})
     return fluid, mesh
 
 

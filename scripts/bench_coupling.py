@@ -21,6 +21,7 @@ import sys
 import tempfile
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
+TIMEOUT_S = 400
 SEED = {"sps_air": 0.05, "sps_water": 0.03, "sps_water_glycerol": 0.01}   # seed section 4.1
 
 
@@ -33,7 +34,11 @@ def run(case, sets, ranks, one_way=False):
     if one_way:
         cmd.append("--one-way")
     env = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
-    p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO)
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO, timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired as err:
+        print(f"TIMEOUT after {TIMEOUT_S} s: {' '.join(cmd)}\n{(err.stderr or b'')[-3000:]}", flush=True)
+        return None
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}")
     return json.loads((pathlib.Path(out) / "summary.json").read_text())
@@ -95,6 +100,8 @@ def main(argv=None):
     rows = []
     for case in filter(None, args.cases.split(",")):
         one = run(case, [], args.ranks, one_way=True)
+        if one is None:
+            continue
         rows.append(row(case, one))
         print(f"{case} one-way: error {100 * rows[-1]['error']:.4f} %, wall {rows[-1]['wall_s']:.2f} s", flush=True)
         for h in map(float, args.cells.split(",")):
@@ -103,6 +110,8 @@ def main(argv=None):
                 if radius > 2e-3 + 1e-12:           # at most half the 4 mm period
                     continue
                 s = run(case, [f"numerics.cell_size={h}", f"numerics.kernel_width={radius}"], args.ranks)
+                if s is None:
+                    continue
                 rows.append(row(case, s, h, radius))
                 r = rows[-1]
                 print(f"{case} h={h:g} R={radius:g}: dofs {r['dofs']}, error {100 * r['error']:.3f} %, "
@@ -110,6 +119,8 @@ def main(argv=None):
     for eps in filter(None, args.cpb.split(",")):
         name = f"cpb_{round(100 * float(eps)):03d}"
         s = run(name, [], args.ranks)
+        if s is None:
+            continue
         d = s["diagnostics"]
         rows.append(row(name, s, d["cell_size"], d["kernel_radius"]))
         print(f"{name}: error {100 * rows[-1]['error']:.2f} %, wall {rows[-1]['wall_s']:.1f} s", flush=True)

@@ -11,6 +11,7 @@ cd "$root"
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 export OMPI_MCA_rmaps_base_oversubscribe=1
 export PYTHONDONTWRITEBYTECODE=1
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}   # hypre is built with OpenMP: one thread per rank
 mkdir -p results/test-logs
 log=results/test-logs/rank1.log
 rm -f "$log"
