@@ -1,4 +1,8 @@
-"""Every case file in cases/ loads and runs a few steps (smoke test with a step limit)."""
+"""Every case file in cases/ loads and runs a few steps (smoke test with a step limit).
+
+Two-way cases run 2 fluid steps on the coarsest column (h = 1 mm, R = 2 mm): their own resolution is
+measured by scripts/bench_coupling.py and tests/test_two_way.py, tests/test_block.py.
+"""
 
 import json
 
@@ -14,9 +18,15 @@ from tests.conftest import CASES
 def test_case_runs_with_a_step_limit(comm, tmp_path_factory, path):
     out = comm.bcast(str(tmp_path_factory.mktemp(path.stem)) if comm.Get_rank() == 0 else None)
     case = load_case_collective(path, (), comm)
-    summary = run_case(case, comm, out=out, max_steps=20, log=lambda *a, **k: None)
-    assert summary["diagnostics"]["steps"] == 20
+    two_way = case.has("two_way")
+    if two_way:
+        case = load_case_collective(path, ("numerics.cell_size=1e-3", "numerics.kernel_width=2e-3"), comm)
+    steps = 2 if two_way else 20
+    summary = run_case(case, comm, out=out, max_steps=steps, log=lambda *a, **k: None)
+    dem_steps = steps * summary["diagnostics"]["dem_substeps"] if two_way else steps
+    assert summary["diagnostics"]["steps"] == dem_steps
+    assert summary["counters"]["fluid_solves"] == (steps if two_way else 0)
     assert summary["effects"] == list(case.effect_names)
     comm.Barrier()
     if comm.Get_rank() == 0:
-        assert json.load(open(f"{out}/summary.json"))["counters"]["dem_steps"] == 20
+        assert json.load(open(f"{out}/summary.json"))["counters"]["dem_steps"] == dem_steps

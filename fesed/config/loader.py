@@ -205,8 +205,8 @@ def validate(case):
                         "periodic z is not supported (use [true, true, false])")
     if case.has("two_way") and num.kernel_width is not None and num.kernel_width < num.cell_size:
         raise CaseError(file, "numerics.kernel_width", num.kernel_width,
-                        f"must be at least numerics.cell_size = {num.cell_size:g} m, so that every "
-                        "particle's kernel reaches mesh nodes (or leave it unset: 2 max(d, cell_size))")
+                        f"must be at least numerics.cell_size = {num.cell_size:g} m, so that kernels reach "
+                        "mesh nodes (or leave it unset: 2 max(d, cell_size); one that reaches none stops the run)")
     if case.has("two_way") and num.kernel_width is None and case.kernel_radius > 0.5 * min(size):
         raise CaseError(file, "numerics.cell_size", num.cell_size,
                         f"gives the default kernel radius 2 max(d, cell_size) = {case.kernel_radius:g} m, more "
