@@ -135,9 +135,10 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print):
     fluid, mesh = fluid_solver(case, comm)
     from fesed.dem.arrangements import initial_particles
 
-    n_particles = len(initial_particles(case)[0])
+    particles = initial_particles(case)
+    n_particles = len(particles[0])
     sampled = SampledFluid(n_particles, case.has("pressure_gradient"))
-    sim = build_dem(case, comm, effects, dt_dem, fluid=sampled)
+    sim = build_dem(case, comm, effects, dt_dem, fluid=sampled, particles=particles)
     ex = Exchange(case, sim, fluid, effects)
     if case.has("gravity"):                    # start from hydrostatic rest
         rho, g, top = case.fluid.density, case.effect("gravity").g, case.domain.size[2]
@@ -152,6 +153,7 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print):
             f"{substeps} DEM sub-steps of {dt_dem:.4e} s; solid volume on the mesh {volume:.6e} m^3")
 
     marks = sorted(set(range(0, n_steps + 1, sample_every)) | {n_steps})
+    sampled_steps = set(marks)
     recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt,
                                 extra_columns=("fluid_krylov_iterations [-]",))
     fields = FieldXDMF(folder.path, mesh) if case.output.xdmf else None
@@ -173,14 +175,14 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print):
         c = time.perf_counter()
         info = fluid.step(dt)
         d = time.perf_counter()
-        ex.read_back(check=(k in marks))
+        ex.read_back(check=(k in sampled_steps))
         e = time.perf_counter()
         clock["dem_s"] += b - a
         clock["coupling_s"] += (c - b) + (e - d)
         clock["fluid_s"] += d - c
         iterations += info.iterations
         last_its = info.iterations
-        if k in marks:
+        if k in sampled_steps:
             record()
         progress.update(sim.time, k, f"fluid iterations {info.iterations}")
     recorder.close()

@@ -39,15 +39,16 @@ def time_steps(case, contact):
     return dt, dt_dem
 
 
-def build_dem(case, comm, effects, dt_dem, fluid=None, drag=None):
-    """The DEM of the scene, particles added and set up; ``fluid`` samples a solved fluid."""
+def build_dem(case, comm, effects, dt_dem, fluid=None, drag=None, particles=None):
+    """The DEM of the scene, particles added and set up; ``fluid`` samples a solved fluid;
+    ``particles``: the case's :func:`initial_particles`, if the caller has made them."""
     contact = effects.get("contacts")
     box, periodic = case.domain.size, case.domain.periodic
     config = DEMConfig(box=box, periodic=periodic, dt=dt_dem, contact=contact,
                        walls=walls_of_box(box, periodic) if contact is not None else ())
     body = [effects[name] for name in ("gravity", "buoyancy") if name in effects]
     sim = DEMSimulation(comm, config, body_forces=body, drag=drag or effects.get("drag"), fluid=fluid)
-    pos, vel, blocks = initial_particles(case)
+    pos, vel, blocks = particles or initial_particles(case)
     sim.add_particles(pos, case.particles.diameter, case.particles.density, velocities=vel, blocks=blocks)
     sim.setup()
     return sim

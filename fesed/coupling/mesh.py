@@ -59,6 +59,8 @@ class MeshCoupling:
         psi = ufl.TestFunction(fluid.particle_momentum.function_space)
         self._velocity_form = fem.form(ufl.inner(fluid.u, psi) * ufl.dx)
         self._gradp_form = fem.form(ufl.inner(ufl.grad(fluid.p), psi) * ufl.dx)
+        self._exchange_forms = [fem.form((fluid.beta * fluid.u[k] - fluid.particle_momentum[k]) * ufl.dx)
+                                for k in range(3)]
         self.pairs = None
         self.floored = 0
 
@@ -147,15 +149,9 @@ class MeshCoupling:
     # -- diagnostics -----------------------------------------------------------------------
     def fluid_exchange(self):
         """-integral of (beta u - m) over the mesh [N]: the drag the particles put on the fluid."""
-        import ufl
         from dolfinx import fem
 
-        f = self.fluid
-        out = np.zeros(3)
-        for k in range(3):
-            form = fem.form((f.beta * f.u[k] - f.particle_momentum[k]) * ufl.dx)
-            out[k] = -self.comm.allreduce(fem.assemble_scalar(form))
-        return out
+        return -np.array([self.comm.allreduce(fem.assemble_scalar(form)) for form in self._exchange_forms])
 
     def integral(self, function):
         """integral of a scalar field over the mesh."""
