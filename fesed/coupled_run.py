@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from fesed.coupling.mesh import MeshCoupling
-from fesed.particle_run import SettlingRecorder, build_dem, time_steps
+from fesed.particle_run import SettlingRecorder, build_dem, sample_steps, time_steps
 from fesed.references import seed_reported_error
 from fesed.results import Progress
 
@@ -138,21 +138,21 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print):
     particles = initial_particles(case)
     n_particles = len(particles[0])
     sampled = SampledFluid(n_particles, case.has("pressure_gradient"))
-    sim = build_dem(case, comm, effects, dt_dem, fluid=sampled, particles=particles)
+    sim = build_dem(case, comm, effects, dt_dem, fluid=sampled, particles=particles, setup=False)
     ex = Exchange(case, sim, fluid, effects)
     if case.has("gravity"):                    # start from hydrostatic rest
         rho, g, top = case.fluid.density, case.effect("gravity").g, case.domain.size[2]
         fluid.p.interpolate(lambda X: rho * g * (top - X[2]))
     volume = ex.deposit(first=True)
     ex.read_back()
-    sim.setup()                                # forces with the sampled fluid
+    sim.setup()                # once, with the sampled fluid: each force call advances contact springs
     setup_s = time.perf_counter() - t0
     if rank == 0:
         log(f"DEM-CFD two-way: {n_particles} particle(s), fluid {fluid.dofs} dofs (h = {case.numerics.cell_size:g} m), "
             f"kernel radius {case.kernel_radius:g} m, dt = {dt:.4e} s ({n_steps} steps), "
             f"{substeps} DEM sub-steps of {dt_dem:.4e} s; solid volume on the mesh {volume:.6e} m^3")
 
-    marks = sorted(set(range(0, n_steps + 1, sample_every)) | {n_steps})
+    marks = sample_steps(n_steps, sample_every)
     sampled_steps = set(marks)
     recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt,
                                 extra_columns=("fluid_krylov_iterations [-]",))

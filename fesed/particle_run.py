@@ -39,9 +39,9 @@ def time_steps(case, contact):
     return dt, dt_dem
 
 
-def build_dem(case, comm, effects, dt_dem, fluid=None, drag=None, particles=None):
-    """The DEM of the scene, particles added and set up; ``fluid`` samples a solved fluid;
-    ``particles``: the case's :func:`initial_particles`, if the caller has made them."""
+def build_dem(case, comm, effects, dt_dem, fluid=None, drag=None, particles=None, setup=True):
+    """The DEM of the scene, particles added and (unless ``setup`` is False) set up; ``fluid``
+    samples a solved fluid; ``particles``: the case's :func:`initial_particles`, if made."""
     contact = effects.get("contacts")
     box, periodic = case.domain.size, case.domain.periodic
     config = DEMConfig(box=box, periodic=periodic, dt=dt_dem, contact=contact,
@@ -50,8 +50,14 @@ def build_dem(case, comm, effects, dt_dem, fluid=None, drag=None, particles=None
     sim = DEMSimulation(comm, config, body_forces=body, drag=drag or effects.get("drag"), fluid=fluid)
     pos, vel, blocks = particles or initial_particles(case)
     sim.add_particles(pos, case.particles.diameter, case.particles.density, velocities=vel, blocks=blocks)
-    sim.setup()
+    if setup:
+        sim.setup()
     return sim
+
+
+def sample_steps(n_steps, every):
+    """The steps at which a run records: 0, every, 2 every, ..., and the last."""
+    return sorted(set(range(0, n_steps + 1, every)) | {n_steps})
 
 
 class SettlingRecorder:
@@ -62,7 +68,7 @@ class SettlingRecorder:
         from fesed.references import settling_history, settling_reference
 
         self.case, self.rank = case, rank
-        single = type(case.particles.arrangement).__name__ == "Single"
+        single = case.particles.arrangement.type == "single"
         self.ref = settling_reference(case)
         self.history = None
         if self.ref is not None and single:
@@ -133,7 +139,7 @@ def run_particles(case, comm, effects, folder, max_steps=None, log=print):
     if rank == 0:
         log(f"DEM: {count} particle(s), dt_dem = {dt_dem:.4e} s, {n_steps} steps, "
             f"one-way (quiescent fluid, not solved)")
-    marks = sorted(set(range(0, n_steps + 1, sample_every)) | {n_steps})
+    marks = sample_steps(n_steps, sample_every)
     recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt_dem)
     progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
 
