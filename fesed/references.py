@@ -44,14 +44,19 @@ def settling_reference(case):
     }
 
 
-#: What the seed reports for its DEM-CFD / SPH-DEM runs (section 4, conclusions), by scene.
+#: What the seed reports for its DEM-CFD runs (section 4, conclusions), by scene and fluid.
 SEED_REPORTED_ERROR = {("single", "air"): 0.05, ("single", "water"): 0.03, ("single", "water-glycerol"): 0.01,
                        ("block", "water"): 0.08}
+#: SPH-DEM where the seed reports it differently (conclusions: blocks "5 % for SPH-DEM").
+SEED_REPORTED_ERROR_SPH = {("block", "water"): 0.05}
 
 
 def seed_reported_error(case):
-    """The seed's reported terminal-velocity error for this scene and fluid, or None."""
-    return SEED_REPORTED_ERROR.get((case.particles.arrangement.type, case.fluid.name))
+    """The seed's reported terminal-velocity error for this scene, fluid and method, or None."""
+    key = (case.particles.arrangement.type, case.fluid.name)
+    if case.numerics.method == "sph-dem" and key in SEED_REPORTED_ERROR_SPH:
+        return SEED_REPORTED_ERROR_SPH[key]
+    return SEED_REPORTED_ERROR.get(key)
 
 
 def settling_history(case, t):

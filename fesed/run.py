@@ -3,7 +3,8 @@
 A run builds exactly the effects the case names. With ``two_way`` the fluid is solved and
 coupled to the DEM (fesed/coupled_run.py, DEM-CFD); without it the fluid is at rest and never
 solved (one-way, fesed/particle_run.py), and summary.json's ``counters.fluid_solves`` says 0.
-SPH-DEM (``numerics.method = "sph-dem"``, issue 6) is not written yet.
+With ``numerics.method = "sph-dem"`` a two-way scene's fluid is SPH instead (fesed/sph_run.py);
+a one-way scene is the same DEM run for both methods.
 """
 
 import dataclasses
@@ -33,7 +34,12 @@ def run_case(case, comm, out=None, max_steps=None, log=print):
         say(f"  effect {line}")
     effects = build_effects(case)
 
-    if "two_way" in effects:
+    if "two_way" in effects and case.numerics.method == "sph-dem":
+        from fesed.sph_run import run_sph
+
+        diagnostics = run_sph(case, comm, effects, folder, max_steps=max_steps, log=say)
+        counters = {"fluid_solves": diagnostics["fluid_steps"], "dem_steps": diagnostics["steps"]}
+    elif "two_way" in effects:
         from fesed.coupled_run import run_coupled
 
         diagnostics = run_coupled(case, comm, effects, folder, max_steps=max_steps, log=say)

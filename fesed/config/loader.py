@@ -185,9 +185,9 @@ def validate(case):
                             f"(this count gives {fraction:.3f}); enlarge the region or lower the count")
 
     num = case.numerics
-    if num.method == "sph-dem":
-        raise CaseError(file, "numerics.method", num.method, "must be 'dem-cfd' in this version",
-                        reason="SPH-DEM (issue 6) is not available yet")
+    sph = num.method == "sph-dem"
+    if sph and case.has("two_way"):
+        _validate_sph(case, file, size, periodic, axes)
     if num.dt is not None and num.dt > num.t_end:
         raise CaseError(file, "numerics.dt", num.dt, f"must not exceed numerics.t_end = {num.t_end:g} s")
     if num.dt_dem is not None and num.dt is not None and num.dt_dem > num.dt:
@@ -199,6 +199,8 @@ def validate(case):
     if num.kernel_width is not None and num.kernel_width > 0.5 * min(size):
         raise CaseError(file, "numerics.kernel_width", num.kernel_width,
                         f"must be at most half the smallest box side ({0.5 * min(size):g} m)")
+    if sph:
+        return
     if case.has("two_way") and periodic[2]:
         raise CaseError(file, "domain.periodic", list(periodic),
                         "two-way coupling solves the fluid in a column with walls at z = 0 and z = Lz: "
@@ -211,3 +213,23 @@ def validate(case):
         raise CaseError(file, "numerics.cell_size", num.cell_size,
                         f"gives the default kernel radius 2 max(d, cell_size) = {case.kernel_radius:g} m, more "
                         f"than half the smallest box side ({0.5 * min(size):g} m); refine or set numerics.kernel_width")
+
+
+def _validate_sph(case, file, size, periodic, axes):
+    """What a two-way SPH-DEM scene needs beyond the common checks."""
+    num = case.numerics
+    if not case.has("fluid_inertia"):
+        raise CaseError(file, "effects", list(case.effect_names),
+                        "must name fluid_inertia with numerics.method = 'sph-dem': SPH always solves "
+                        "the fluid's inertia (it moves with the fluid), so a scene without it cannot be run by SPH")
+    spacing = case.sph_spacing
+    support = 2.0 * num.sph.smoothing_factor * spacing
+    for i in range(3):
+        if periodic[i] and support >= 0.5 * size[i]:
+            key = "numerics.sph.spacing" if num.sph.spacing else "numerics.cell_size"
+            raise CaseError(file, key, spacing,
+                            f"gives the SPH kernel support 2 h = {support:g} m, which must be below half the "
+                            f"periodic length L{axes[i]}/2 = {0.5 * size[i]:g} m; refine the spacing")
+    if num.sph.hydrostatic == "solved" and periodic[2]:
+        raise CaseError(file, "numerics.sph.hydrostatic", num.sph.hydrostatic,
+                        "must be 'analytic' in a column periodic in z (there is no bottom to carry the weight)")

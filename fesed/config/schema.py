@@ -122,6 +122,24 @@ def _effects(raw, key, file):
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
+class SPHNumerics:
+    """Settings of the SPH fluid (``numerics.method = "sph-dem"``); see fesed/sph/fluid.py."""
+
+    spacing: float | None = param(None, unit="m", rule=POSITIVE,
+                                  doc="initial SPH particle spacing; default numerics.cell_size")
+    sound_speed: float | None = param(None, unit="m/s", rule=POSITIVE,
+                                      doc="artificial sound speed c; default 10 x the largest expected "
+                                          "velocity (settling velocity, sqrt of the supported pressure over rho_f)")
+    hydrostatic: str = param("analytic", rule=OneOf(("analytic", "solved")),
+                             doc="carry the fluid's hydrostatic pressure analytically (SPH pressure = the "
+                                 "disturbance) or solve it by SPH (a walled column only)")
+    smoothing_factor: float = param(1.5, unit="-", rule=Interval(1.0, 2.5, lo_closed=True, hi_closed=True),
+                                    doc="h = smoothing_factor (m/rho)^(1/3) (seed: 1.5)")
+    cfl: float = param(0.25, unit="-", rule=Interval(0.0, 0.5, hi_closed=True),
+                       doc="sound-speed Courant number: dt <= cfl h / (c + |u|max)")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class Numerics:
     """Method, time stepping and resolution."""
 
@@ -141,6 +159,7 @@ class Numerics:
                               doc="FGMRES + Schur fieldsplit + BoomerAMG, or MUMPS LU (small meshes)")
     bdf_order: int = param(2, rule=OneOf((1, 2)), doc="BDF order of the fluid time stepping")
     petsc: dict[str, str] = param(factory=dict, doc="extra PETSc options of the fluid solver (no prefix)")
+    sph: SPHNumerics = param(factory=SPHNumerics, doc="SPH fluid settings (method sph-dem)")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -185,6 +204,11 @@ class Case:
         """The coupling kernel's support radius [m]: numerics.kernel_width or 2 max(d, h)."""
         n = self.numerics
         return n.kernel_width or 2.0 * max(self.particles.diameter, n.cell_size)
+
+    @property
+    def sph_spacing(self):
+        """Initial SPH particle spacing [m]: numerics.sph.spacing or numerics.cell_size."""
+        return self.numerics.sph.spacing or self.numerics.cell_size
 
     @property
     def effect_names(self):

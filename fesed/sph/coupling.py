@@ -1,0 +1,202 @@
+r"""SPH <-> DEM exchange of SPH-DEM (seed eqs 4 and 8; Robinson et al. 2014, section 3).
+
+- Porosity at fluid particle a, seed eq 4: :math:`\varepsilon_a = 1 - \sum_j V_j W(r_{aj}, h_a)`.
+- Fluid at DEM particle j, with the fluid particles' volumes :math:`V_b = m_b/\rho_b`:
+  :math:`S_j = \sum_b V_b W(r_{jb}, h_b)` (the correction of eq 8), Shepard averages
+  :math:`\tilde u_j = \sum_b V_b u_b W_{jb}/S_j` and :math:`\tilde\varepsilon_j` likewise, and the
+  pressure gradient by a first-order weighted least-squares fit of :math:`P_b` over the same
+  neighbours (exact for a linear pressure; the plain SPH gradient is not, near walls or in
+  a thin kernel sum).
+- Force of the fluid on particle j: drag :math:`\gamma_j(\tilde u_j - v_j)` with the case's law
+  and, with the ``pressure_gradient`` effect, :math:`-V_j\nabla P_j`; the fluid particles
+  receive the opposite of the drag and SPH-pressure part by eq 8,
+  :math:`f_a = (m_a/\rho_a)\sum_j (f^{fluid}_j/S_j) W(r_{aj}, h_a)`, so
+  :math:`\sum_a f_a = -\sum_j f_j` to round-off (the same weights, kernel and h in both sums).
+
+The work is split like the fluid's: each rank evaluates its own range of fluid particles and
+of DEM particles (the DEM state is gathered on every rank each fluid step).
+"""
+
+import numba
+import numpy as np
+
+from fesed.sph import kernel
+from fesed.sph.fluid import _ranges
+from fesed.sph.neighbours import neighbour_lists, separation
+
+
+@numba.njit(cache=True)
+def _porosity(lo, start, index, x, h, X, vol, box, per, floor, eps):
+    floored = 0
+    for i in range(start.shape[0] - 1):
+        a = lo + i
+        s = 0.0
+        for n in range(start[i], start[i + 1]):
+            j = index[n]
+            s += vol[j] * kernel.w(separation(x[a], X[j], box, per)[3], h[a])
+        e = 1.0 - s
+        if e < floor:
+            e = floor
+            floored += 1
+        eps[a] = e
+    return floored
+
+
+@numba.njit(cache=True)
+def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G):
+    A = np.empty((4, 4))
+    rhs = np.empty(4)
+    for i in range(start.shape[0] - 1):
+        j = jlo + i
+        A[:, :] = 0.0
+        rhs[:] = 0.0
+        s = 0.0
+        su = np.zeros(3)
+        se = 0.0
+        for n in range(start[i], start[i + 1]):
+            b = index[n]
+            d0, d1, d2, r = separation(x[b], X[j], box, per)
+            wt = m[b] / rho[b] * kernel.w(r, h[b])
+            if wt == 0.0:
+                continue
+            s += wt
+            su[0] += wt * u[b, 0]
+            su[1] += wt * u[b, 1]
+            su[2] += wt * u[b, 2]
+            se += wt * eps[b]
+            row = (1.0, d0, d1, d2)
+            for k in range(4):
+                rhs[k] += wt * row[k] * p[b]
+                for l in range(4):
+                    A[k, l] += wt * row[k] * row[l]
+        S[j] = s
+        if s > 0.0:
+            U[j, 0], U[j, 1], U[j, 2] = su[0] / s, su[1] / s, su[2] / s
+            E[j] = se / s
+            # scale the fit to unit lengths so the normal matrix is well conditioned
+            scale = np.sqrt(max(A[1, 1] + A[2, 2] + A[3, 3], 1e-300) / s)
+            for k in range(1, 4):
+                rhs[k] /= scale
+                for l in range(4):
+                    A[k, l] /= scale
+                    A[l, k] /= scale
+            try:
+                sol = np.linalg.solve(A, rhs)
+                G[j, 0], G[j, 1], G[j, 2] = sol[1] / scale, sol[2] / scale, sol[3] / scale
+            except Exception:
+                G[j, :] = 0.0
+        else:
+            U[j, :] = 0.0
+            E[j] = 1.0
+            G[j, :] = 0.0
+
+
+@numba.njit(cache=True)
+def _reaction(lo, start, index, x, m, rho, h, X, f_over_s, g_over_s, box, per, extra, rate):
+    for i in range(start.shape[0] - 1):
+        a = lo + i
+        f0 = f1 = f2 = 0.0
+        rr = 0.0
+        for n in range(start[i], start[i + 1]):
+            j = index[n]
+            wt = kernel.w(separation(x[a], X[j], box, per)[3], h[a])
+            f0 += f_over_s[j, 0] * wt
+            f1 += f_over_s[j, 1] * wt
+            f2 += f_over_s[j, 2] * wt
+            rr += g_over_s[j] * wt
+        va = m[a] / rho[a]
+        extra[a, 0], extra[a, 1], extra[a, 2] = va * f0, va * f1, va * f2
+        rate[a] = rr / rho[a]
+
+
+class DEMExchange:
+    """The exchange between one :class:`~fesed.sph.fluid.SPHFluid` and a set of DEM spheres.
+
+    ``drag``: the case's drag effect (``coefficient(slip, eps, d)`` -> gamma [kg/s]);
+    ``volume``, ``diameter``: per DEM particle (pid order); ``pressure_force``: whether the
+    particles feel -V grad P; ``mean_gradient``: the analytically carried part of grad p
+    [Pa/m] (the hydrostatic pressure of fesed/sph_run.py), added to the particles' pressure
+    force only (the fluid carries it in its body force).
+    """
+
+    def __init__(self, fluid, drag, volume, diameter, pressure_force, mean_gradient=(0.0, 0.0, 0.0),
+                 porosity_floor=0.05):
+        self.fluid = fluid
+        self.drag = drag
+        self.vol = np.ascontiguousarray(volume, float)
+        self.diam = np.ascontiguousarray(diameter, float)
+        self.n = len(self.vol)
+        self.pressure_force = pressure_force
+        self.mean_gradient = np.asarray(mean_gradient, float)
+        self.floor = porosity_floor
+        self.ranges = _ranges(self.n, fluid.size)
+        self.S = np.zeros(self.n)
+        self.U = np.zeros((self.n, 3))
+        self.E = np.ones(self.n)
+        self.G = np.zeros((self.n, 3))
+        self.gamma = np.zeros(self.n)
+        self.on_particles = np.zeros((self.n, 3))    # coupling force on each particle [N]
+        self.rate = np.zeros(fluid.n)                # drag relaxation rate of fluid particles [1/s]
+        self.floored = 0
+
+    def locate(self, X):
+        """Lists between the fluid and the DEM particles at X (n, 3); porosity of owned fluid."""
+        fl = self.fluid
+        self.X = np.ascontiguousarray(X, float)
+        cut = fl.cutoff()
+        lo, hi = fl.owned
+        jlo, jhi = self.ranges[fl.rank]
+        self._fluid_lists = neighbour_lists(fl.x, self.X, fl.box, fl.per, cut, lo, hi)
+        self._dem_lists = neighbour_lists(self.X, fl.x[: fl.nf], fl.box, fl.per, cut, jlo, jhi)
+        s, i = self._fluid_lists
+        floored = _porosity(lo, s, i, fl.x, fl.h, self.X, self.vol, fl.box, fl.per, self.floor, fl.eps)
+        self.floored = fl.comm.allreduce(floored)
+
+    def sample(self, V):
+        """Fluid at the particles (after the fluid's pressures), the drag coefficients and the
+        coupling forces on the particles; returns (u, eps, pressure force or None) per particle."""
+        fl = self.fluid
+        s, i = self._dem_lists
+        jlo, _ = self.ranges[fl.rank]
+        _sample(jlo, s, i, self.X, fl.x, fl.m, fl.rho, fl.h, fl.u, fl.eps, fl.p, fl.box, fl.per,
+                self.S, self.U, self.E, self.G)
+        fl.share((self.S, self.U, self.E, self.G), self.ranges)
+        if self.n and np.any(self.S <= 0.0):
+            raise RuntimeError(f"{int(np.sum(self.S <= 0))} DEM particle(s) have no SPH fluid particle "
+                               "within their kernel (outside the fluid?)")
+        self.V = np.ascontiguousarray(V, float)
+        slip = np.linalg.norm(self.V - self.U, axis=1)
+        self.gamma = self.drag.coefficient(slip, self.E, self.diam)
+        self.on_particles = self.gamma[:, None] * (self.U - self.V)
+        pressure = None
+        if self.pressure_force:
+            disturbance = -self.vol[:, None] * self.G
+            self.on_particles += disturbance
+            pressure = disturbance - self.vol[:, None] * self.mean_gradient
+        return self.U, self.E, pressure
+
+    def react(self):
+        """Eq 8: the opposite of the particles' coupling forces onto owned fluid particles."""
+        fl = self.fluid
+        s, i = self._fluid_lists
+        lo, _ = fl.owned
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f_over_s = np.where(self.S[:, None] > 0, -self.on_particles / self.S[:, None], 0.0)
+            g_over_s = np.where(self.S > 0, self.gamma / self.S, 0.0)
+        _reaction(lo, s, i, fl.x, fl.m, fl.rho, fl.h, self.X, np.ascontiguousarray(f_over_s),
+                  np.ascontiguousarray(g_over_s), fl.box, fl.per, fl.extra, self.rate)
+
+    def balance(self):
+        """(sum of the forces on owned fluid + on all particles, scale) [N], collective."""
+        fl = self.fluid
+        lo, hi = fl.owned
+        on_fluid = fl.comm.allreduce(np.sum(fl.extra[lo:hi], axis=0))
+        total = np.sum(self.on_particles, axis=0)
+        return on_fluid + total, float(np.abs(self.on_particles).sum(axis=0).max())
+
+    def max_rate(self):
+        fl = self.fluid
+        lo, hi = fl.owned
+        from mpi4py import MPI
+
+        return fl.comm.allreduce(float(self.rate[lo:hi].max()) if hi > lo else 0.0, op=MPI.MAX)

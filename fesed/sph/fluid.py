@@ -1,0 +1,405 @@
+r"""Weakly compressible SPH on the locally averaged Navier-Stokes equations (seed section 2.2;
+Robinson, Luding & Ramaioli 2014, Int. J. Multiphase Flow 59).
+
+Each fluid particle a carries a constant mass :math:`m_a` [kg], velocity :math:`u_a` [m/s] and
+*superficial* density :math:`\rho_a = \varepsilon_a\rho_f` [kg/m^3]. Its smoothing length is
+:math:`h_a = 1.5\,(m_a/\rho_a)^{1/3}` (seed, after eq 9), so it grows where the porosity falls.
+
+- Continuity, seed eqs 5-6: :math:`D\rho_a/Dt = \Omega_a^{-1}\sum_b m_b\,u_{ab}\cdot\nabla_a W_{ab}(h_a)`,
+  :math:`\Omega_a = 1 + \frac{h_a}{3\rho_a}\sum_b m_b\,\partial W_{ab}(h_a)/\partial h` (since
+  :math:`\partial h/\partial\rho = -h/(3\rho)`).
+- Momentum, seed eq 7 with the viscous term of Morris, Fox & Zhu (1997), J. Comput. Phys. 136:
+
+  .. math:: \frac{Du_a}{Dt} = -\sum_b m_b\Big[\frac{P_a}{\Omega_a\rho_a^2}\nabla_a W_{ab}(h_a)
+     + \frac{P_b}{\Omega_b\rho_b^2}\nabla_a W_{ab}(h_b)\Big]
+     + \sum_b m_b\,\frac{\nu(\rho_a+\rho_b)}{\rho_a\rho_b}\,
+       \frac{x_{ab}\cdot\bar\nabla_a W_{ab}}{r_{ab}^2 + 0.01\bar h^2}\,u_{ab} + \frac{f_a}{m_a} + b,
+
+  the superficial dynamic viscosity :math:`\rho\nu`. Morris's term, not Monaghan's artificial
+  viscosity: it is a consistent discretisation of the laminar viscous stress, so the settling
+  drag, the channel flows and the Stokes regime of the seed's cases come out at the fluid's
+  own viscosity, with no free coefficient to tune (artificial viscosity's effective
+  viscosity :math:`\alpha h c/10` depends on resolution and sound speed).
+- Equation of state, seed eq 9 (Tait, :math:`\gamma = 7`, :math:`B = \rho_f c^2/\gamma`):
+  :math:`P_a = B[(\rho_a/(\varepsilon_a\rho_f))^\gamma - 1]`.
+- Walls (no-slip and free-slip): layers of fixed boundary particles after Adami, Hu & Adams
+  (2012), J. Comput. Phys. 231: pressure extrapolated from the fluid with the hydrostatic term,
+  :math:`P_w = [\sum_f P_f W_{wf} + (b - a_w)\cdot\sum_f\rho_f x_{wf}W_{wf}]/\sum_f W_{wf}`,
+  density from the inverse equation of state, and in the viscous term the velocity
+  :math:`2u_{wall} - \tilde u_w` (no-slip) or the mirrored normal component (free-slip).
+- Time stepping: symplectic Euler (kick with the rates at the current state, then drift).
+
+The body acceleration b of the fluid is :math:`g - \nabla p_h/\rho_f`: the caller may carry the
+hydrostatic pressure :math:`p_h` analytically (then b = 0 in a walled column and the SPH
+pressure is the disturbance only), see fesed/sph_run.py.
+
+Parallel layout: the particle state is replicated on every rank; each rank computes the
+sums and integrates only its own contiguous range of fluid particles and of wall particles
+(slabs along x of the initial lattice), and the ranges are exchanged with ``Allgatherv``
+after each phase. Every per-particle sum runs over the same neighbour order on every rank,
+so any number of ranks gives bitwise the same result as one.
+"""
+
+import dataclasses
+import math
+
+import numba
+import numpy as np
+
+from fesed.sph import kernel
+from fesed.sph.neighbours import neighbour_lists, separation
+
+NO_SLIP, FREE_SLIP = 1, 2
+WALL_KINDS = {"no-slip": NO_SLIP, "free-slip": FREE_SLIP}
+
+
+@dataclasses.dataclass(frozen=True)
+class SPHConfig:
+    """An SPH fluid in the box [0, L]^3 (SI units)."""
+
+    box: tuple                    # (Lx, Ly, Lz) [m]
+    periodic: tuple               # (bool, bool, bool)
+    spacing: float                # initial particle spacing [m]
+    density: float                # intrinsic fluid density rho_f [kg/m^3]
+    viscosity: float              # dynamic viscosity mu [Pa s]
+    sound_speed: float            # c [m/s]
+    body: tuple = (0.0, 0.0, 0.0)  # body acceleration b of the fluid [m/s^2]
+    walls: tuple = ("no-slip", "no-slip")  # (bottom, top) of a walled z; x, y walls are no-slip
+    eos_exponent: float = 7.0     # gamma of seed eq 9
+    h_factor: float = 1.5         # h = h_factor (m / rho)^(1/3)
+    wall_layers: int = 4          # boundary layers (support 2h = 3 spacings at h = 1.5 dx)
+    cfl: float = 0.25             # dt <= cfl h / (c + |u|max)
+
+    @property
+    def stiffness(self):
+        """B = rho_f c^2 / gamma [Pa]."""
+        return self.density * self.sound_speed**2 / self.eos_exponent
+
+    @property
+    def kinematic_viscosity(self):
+        return self.viscosity / self.density
+
+
+def lattice(config):
+    """Fluid and wall particle positions of a cubic lattice over the box.
+
+    Returns (positions (n, 3), spacing (3,), nf, wall_kind (n - nf,), wall_axis (n - nf,)):
+    fluid particles first, at cell centres; along each walled axis ``wall_layers`` layers
+    beyond each end. Spacing per axis is L / round(L / spacing).
+    """
+    box = np.asarray(config.box, float)
+    counts = np.maximum(1, np.rint(box / config.spacing)).astype(int)
+    dx = box / counts
+    axes = []
+    for k in range(3):
+        lo = 0 if config.periodic[k] else -config.wall_layers
+        hi = counts[k] if config.periodic[k] else counts[k] + config.wall_layers
+        axes.append((np.arange(lo, hi) + 0.5) * dx[k])
+    g = np.meshgrid(*axes, indexing="ij")
+    pos = np.stack([a.ravel() for a in g], axis=1)
+    outside = np.zeros(len(pos), bool)
+    axis = -np.ones(len(pos), int)
+    for k in range(3):
+        if not config.periodic[k]:
+            out_k = (pos[:, k] < 0) | (pos[:, k] > box[k])
+            axis[out_k & ~outside] = k
+            outside |= out_k
+    fluid, walls = pos[~outside], pos[outside]
+    wall_axis = axis[outside]
+    kind = np.full(len(walls), NO_SLIP, np.int64)
+    if not config.periodic[2]:
+        low = walls[:, 2] < 0
+        z_walls = wall_axis == 2
+        kind[z_walls & low] = WALL_KINDS[config.walls[0]]
+        kind[z_walls & ~low] = WALL_KINDS[config.walls[1]]
+    return np.concatenate([fluid, walls]), dx, len(fluid), kind, wall_axis
+
+
+def eos_pressure(rho, eps, rho0, stiffness, exponent):
+    """Seed eq 9 [Pa]."""
+    return stiffness * ((rho / (eps * rho0)) ** exponent - 1.0)
+
+
+def eos_density(p, eps, rho0, stiffness, exponent):
+    """The inverse of seed eq 9: the superficial density [kg/m^3] at pressure p [Pa]."""
+    return eps * rho0 * np.maximum(1.0 + p / stiffness, 1e-6) ** (1.0 / exponent)
+
+
+# -- the sums (Numba; each over one range of query particles and its compressed lists) ------
+
+
+@numba.njit(cache=True)
+def _omega_pressure(lo, start, index, x, m, rho, h, eps, box, per, rho0, stiff, gam, omega, p):
+    """Variable-h correction Omega_a (seed eq 6) and pressure (eq 9) of fluid particles."""
+    for i in range(start.shape[0] - 1):
+        a = lo + i
+        s = 0.0
+        for n in range(start[i], start[i + 1]):
+            b = index[n]
+            r = separation(x[a], x[b], box, per)[3]
+            s += m[b] * kernel.dw_dh(r, h[a])
+        om = 1.0 + h[a] / (3.0 * rho[a]) * s
+        omega[a] = min(max(om, 0.5), 2.0)
+        p[a] = stiff * ((rho[a] / (eps[a] * rho0)) ** gam - 1.0)
+
+
+@numba.njit(cache=True)
+def _walls(lo, start, index, nf, x, rho, h, u, p, box, per, accel, kind, axis, rho0, stiff, gam,
+           p_out, rho_out, uw_out):
+    """Adami et al. (2012) wall pressure, density and viscous velocity from the fluid nearby."""
+    for i in range(start.shape[0] - 1):
+        w = lo + i
+        sw = 0.0
+        sp = 0.0
+        sr = 0.0
+        su0 = 0.0
+        su1 = 0.0
+        su2 = 0.0
+        for n in range(start[i], start[i + 1]):
+            f = index[n]
+            if f >= nf:
+                continue
+            d0, d1, d2, r = separation(x[w], x[f], box, per)
+            wt = kernel.w(r, h[w])
+            sw += wt
+            sp += p[f] * wt
+            sr += rho[f] * (accel[0] * d0 + accel[1] * d1 + accel[2] * d2) * wt
+            su0 += u[f, 0] * wt
+            su1 += u[f, 1] * wt
+            su2 += u[f, 2] * wt
+        if sw > 0.0:
+            pw = (sp + sr) / sw
+            ut0, ut1, ut2 = su0 / sw, su1 / sw, su2 / sw
+        else:
+            pw = 0.0
+            ut0 = ut1 = ut2 = 0.0
+        p_out[w] = pw
+        rho_out[w] = rho0 * max(1.0 + pw / stiff, 1e-6) ** (1.0 / gam)
+        if kind[w - nf] == 1:                       # no-slip: 2 u_wall - u~ with u_wall = 0
+            uw_out[w, 0], uw_out[w, 1], uw_out[w, 2] = -ut0, -ut1, -ut2
+        else:                                       # free-slip: mirror the normal component
+            uw_out[w, 0], uw_out[w, 1], uw_out[w, 2] = ut0, ut1, ut2
+            k = axis[w - nf]
+            uw_out[w, k] = -uw_out[w, k]
+
+
+@numba.njit(cache=True)
+def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, box, per, nu, body, extra,
+           drho, acc):
+    """Continuity (seed eq 5) and momentum (eq 7 + Morris viscosity) of fluid particles."""
+    for i in range(start.shape[0] - 1):
+        a = lo + i
+        pa = p[a] / (omega[a] * rho[a] * rho[a])
+        dr = 0.0
+        a0 = body[0] + extra[a, 0] / m[a]
+        a1 = body[1] + extra[a, 1] / m[a]
+        a2 = body[2] + extra[a, 2] / m[a]
+        for n in range(start[i], start[i + 1]):
+            b = index[n]
+            if b == a:
+                continue
+            d0, d1, d2, r = separation(x[a], x[b], box, per)
+            if r == 0.0:
+                continue
+            dwa = kernel.dw_dr(r, h[a])
+            dwb = kernel.dw_dr(r, h[b])
+            if b < nf:
+                v0, v1, v2 = u[b, 0], u[b, 1], u[b, 2]
+                c0, c1, c2 = v0, v1, v2
+            else:                                   # walls: at rest for continuity
+                v0, v1, v2 = 0.0, 0.0, 0.0
+                c0, c1, c2 = uw[b, 0], uw[b, 1], uw[b, 2]
+            e0, e1, e2 = d0 / r, d1 / r, d2 / r
+            dr += m[b] * ((u[a, 0] - v0) * e0 + (u[a, 1] - v1) * e1 + (u[a, 2] - v2) * e2) * dwa
+            pb = p[b] / (omega[b] * rho[b] * rho[b])
+            fp = m[b] * (pa * dwa + pb * dwb)
+            a0 -= fp * e0
+            a1 -= fp * e1
+            a2 -= fp * e2
+            hb = 0.5 * (h[a] + h[b])
+            visc = m[b] * nu * (rho[a] + rho[b]) / (rho[a] * rho[b]) * (r * 0.5 * (dwa + dwb)) \
+                / (r * r + 0.01 * hb * hb)
+            a0 += visc * (u[a, 0] - c0)
+            a1 += visc * (u[a, 1] - c1)
+            a2 += visc * (u[a, 2] - c2)
+        drho[a] = dr / omega[a]
+        acc[a, 0], acc[a, 1], acc[a, 2] = a0, a1, a2
+
+
+#: Verlet skin of the neighbour lists, as a fraction of the kernel support 2 h_max.
+LIST_SKIN = 0.15
+
+
+@numba.njit(cache=True)
+def _max_displacement(x, x_ref, box, per):
+    out = 0.0
+    for i in range(x.shape[0]):
+        r = separation(x[i], x_ref[i], box, per)[3]
+        if r > out:
+            out = r
+    return out
+
+
+def _ranges(n, size):
+    """Contiguous split of range(n) over ``size`` ranks: (lo, hi) per rank."""
+    edges = [(n * r) // size for r in range(size + 1)]
+    return [(edges[r], edges[r + 1]) for r in range(size)]
+
+
+class SPHFluid:
+    """The fluid and wall particles of one SPH run on ``comm``, with their neighbour lists."""
+
+    def __init__(self, comm, config, porosity=None, hydrostatic=None):
+        """``porosity``: callable x -> eps at the initial positions (default 1); ``hydrostatic``:
+        callable z -> initial pressure [Pa] (default 0: the fluid starts at P = 0)."""
+        self.comm, self.config = comm, config
+        self.rank, self.size = comm.Get_rank(), comm.Get_size()
+        c = config
+        pos, dx, nf, kind, axis = lattice(config)
+        self.nf, self.n = nf, len(pos)
+        self.dx = dx
+        self.volume0 = float(np.prod(dx))
+        self.x = pos
+        self.u = np.zeros((self.n, 3))
+        self.box = np.asarray(c.box, float)
+        self.per = np.asarray(c.periodic, np.bool_)
+        self.rho0, self.B, self.gam = c.density, c.stiffness, c.eos_exponent
+        self.nu = c.kinematic_viscosity
+        self.body = np.asarray(c.body, float)
+        self.wall_kind, self.wall_axis = kind, axis
+        eps = np.ones(self.n)
+        if porosity is not None and nf:
+            eps[:nf] = porosity(pos[:nf])
+        p0 = np.zeros(self.n) if hydrostatic is None else hydrostatic(pos[:, 2])
+        self.rho = eos_density(p0, eps, self.rho0, self.B, self.gam)
+        self.rho[nf:] = eos_density(p0[nf:], 1.0, self.rho0, self.B, self.gam)
+        self.m = self.rho * self.volume0          # so m/rho = dx^3 and h = 1.5 dx at the start
+        self.m[nf:] = self.rho0 * self.volume0
+        self.h = c.h_factor * (self.m / self.rho) ** (1.0 / 3.0)
+        self.h_wall = c.h_factor * self.volume0 ** (1.0 / 3.0)
+        self.h[nf:] = self.h_wall
+        self.eps = eps
+        self.p = p0.copy()
+        self.omega = np.ones(self.n)
+        self.uw = np.zeros((self.n, 3))
+        self.drho = np.zeros(self.n)
+        self.acc = np.zeros((self.n, 3))
+        self.extra = np.zeros((self.n, 3))        # coupling force on each fluid particle [N]
+        self.fluid_ranges = _ranges(nf, self.size)
+        self.wall_ranges = [(nf + a, nf + b) for a, b in _ranges(self.n - nf, self.size)]
+        self.time = 0.0
+        self.steps = 0
+        self.rebuilds = 0
+        self._lists = None
+
+    # -- ownership and exchange -----------------------------------------------------------
+    @property
+    def owned(self):
+        return self.fluid_ranges[self.rank]
+
+    @property
+    def owned_walls(self):
+        return self.wall_ranges[self.rank]
+
+    def share(self, arrays, ranges):
+        """Every rank's rows of ``arrays`` (in its ``ranges``) to every rank (Allgatherv)."""
+        if self.size == 1:
+            return
+        from mpi4py import MPI
+
+        for arr in arrays:
+            width = int(np.prod(arr.shape[1:])) if arr.ndim > 1 else 1
+            counts = [(hi - lo) * width for lo, hi in ranges]
+            displs = [lo * width for lo, _ in ranges]
+            self.comm.Allgatherv(MPI.IN_PLACE, [arr, counts, displs, MPI.DOUBLE])
+
+    # -- one step in phases -----------------------------------------------------------------
+    def cutoff(self):
+        return kernel.SUPPORT * float(self.h.max())
+
+    def update_lists(self):
+        """Smoothing lengths from the densities, then (when the particles have moved or the
+        smoothing lengths grown by more than the skin allows) the owned particles' Verlet lists:
+        every pair within 2 h_max (1 + LIST_SKIN), so a list stays valid while
+        2 h_max + 2 max|x - x_list| is below its cut-off."""
+        nf = self.nf
+        self.h[:nf] = self.config.h_factor * (self.m[:nf] / self.rho[:nf]) ** (1.0 / 3.0)
+        need = self.cutoff()
+        if self._lists is not None:
+            moved = _max_displacement(self.x[:nf], self._x_list, self.box, self.per) if nf else 0.0
+            if need + 2.0 * moved <= self._list_cut:
+                return self._list_cut
+        cut = need * (1.0 + LIST_SKIN)
+        lo, hi = self.owned
+        wlo, whi = self.owned_walls
+        self._lists = (neighbour_lists(self.x, self.x, self.box, self.per, cut, lo, hi),
+                       neighbour_lists(self.x, self.x[:nf], self.box, self.per, cut, wlo, whi))
+        self._list_cut = cut
+        self._x_list = self.x[:nf].copy()
+        self.rebuilds += 1
+        return cut
+
+    def pressures(self):
+        """Omega and P of the fluid (porosity ``self.eps`` set by the caller), then the walls."""
+        (fs, fi), (ws, wi) = self._lists
+        lo, hi = self.owned
+        _omega_pressure(lo, fs, fi, self.x, self.m, self.rho, self.h, self.eps, self.box, self.per,
+                        self.rho0, self.B, self.gam, self.omega, self.p)
+        self.share((self.omega, self.p, self.eps), self.fluid_ranges)
+        wlo, _ = self.owned_walls
+        _walls(wlo, ws, wi, self.nf, self.x, self.rho, self.h, self.u, self.p, self.box, self.per,
+               self.body, self.wall_kind, self.wall_axis, self.rho0, self.B, self.gam,
+               self.p, self.rho, self.uw)
+        self.share((self.p, self.rho, self.uw), self.wall_ranges)
+
+    def rates(self):
+        """D rho/Dt and Du/Dt of owned fluid particles (``self.extra``: coupling forces [N])."""
+        (fs, fi), _ = self._lists
+        lo, _ = self.owned
+        _rates(lo, fs, fi, self.nf, self.x, self.u, self.uw, self.m, self.rho, self.h, self.p,
+               self.omega, self.box, self.per, self.nu, self.body, self.extra, self.drho, self.acc)
+
+    def advance(self, dt):
+        """Symplectic Euler for owned fluid particles, then everyone's new state to every rank."""
+        lo, hi = self.owned
+        self.u[lo:hi] += dt * self.acc[lo:hi]
+        self.rho[lo:hi] += dt * self.drho[lo:hi]
+        self.x[lo:hi] += dt * self.u[lo:hi]
+        for k in range(3):
+            if self.per[k]:
+                self.x[lo:hi, k] = np.mod(self.x[lo:hi, k], self.box[k])
+        self.share((self.x, self.u, self.rho), self.fluid_ranges)
+        if not np.all(np.isfinite(self.rho[: self.nf])) or np.any(self.rho[: self.nf] <= 0):
+            raise FloatingPointError("SPH density became non-finite or non-positive: the time step is "
+                                     "too large for the sound speed or the coupling (see fesed check)")
+        self.time += dt
+        self.steps += 1
+
+    def step(self, dt):
+        """One step of a fluid without particles."""
+        self.update_lists()
+        self.pressures()
+        self.rates()
+        self.advance(dt)
+
+    # -- limits and diagnostics -------------------------------------------------------------
+    def time_step_limits(self, extra_rate=0.0):
+        """The explicit limits [s] (name -> value): sound-speed CFL (Monaghan 1992),
+        viscous (Morris et al. 1997), body force (Monaghan 1992), drag relaxation."""
+        c = self.config
+        h = float(self.h[: self.nf].min()) if self.nf else self.h_wall
+        umax = float(np.abs(self.u[: self.nf]).max()) if self.nf else 0.0
+        out = {"sound_speed": c.cfl * h / (c.sound_speed + umax),
+               "viscous": 0.125 * h * h / self.nu}
+        b = float(np.linalg.norm(self.body))
+        if b > 0:
+            out["body_force"] = 0.25 * math.sqrt(h / b)
+        if extra_rate > 0:
+            out["drag_relaxation"] = 0.5 / extra_rate
+        return out
+
+    def kinetic_energy(self):
+        return float(0.5 * np.sum(self.m[: self.nf] * np.sum(self.u[: self.nf] ** 2, axis=1)))
+
+    def momentum(self):
+        return np.sum(self.m[: self.nf, None] * self.u[: self.nf], axis=0)

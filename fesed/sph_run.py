@@ -1,0 +1,261 @@
+r"""A two-way SPH-DEM scene: the DEM and a weakly compressible SPH fluid (seed section 2.2).
+
+The case is the same as for DEM-CFD; ``numerics.method = "sph-dem"`` is the only difference.
+One SPH step of :math:`\Delta t` (chosen automatically, below) is
+
+1. the fluid rates at the current state (continuity, momentum with the coupling forces of
+   eq 8 from the last exchange); the DEM advances :math:`n_s` sub-steps
+   (``numerics.dem_substeps``) with the fluid sampled at the same state, drag integrated
+   exactly for the frozen :math:`\gamma, \tilde u` (so :math:`\Delta t > \tau_p` is stable);
+2. the fluid takes a symplectic-Euler step;
+3. exchange at the new state (fesed/sph/coupling.py): porosity (eq 4), pressures, fluid at the
+   particles, coupling forces, their reaction on the fluid (eq 8).
+
+Hydrostatics (``numerics.sph.hydrostatic``): by default the hydrostatic pressure
+:math:`p_h` with :math:`\nabla p_h = G` is carried analytically. The fluid's body
+acceleration becomes :math:`g - G/\rho_f` and the particles feel :math:`-V_j G` in their
+pressure-gradient force, so the SPH pressure is the disturbance the particles cause, and the
+sound speed only has to exceed the flow's velocities, not :math:`\sqrt{gH}`. In a walled
+column :math:`G = \rho_f g` (the fluid's weight rests on the bottom); in a column periodic in z
+(air: the particle falls through it) :math:`G` balances the total weight,
+:math:`G\,(M_f/\rho_f + V_p) = (M_f + M_p)\,g` — with :math:`V_p` only when the particles feel
+the pressure gradient — so the mixture's momentum stays zero. With ``"solved"`` the SPH
+pressure carries the fluid's weight itself (walled columns only).
+
+Time step: the smallest of the sound-speed CFL, viscous, body-force and drag-relaxation
+limits (fesed/sph/fluid.py :meth:`time_step_limits`) and ``numerics.dt`` if the case sets it;
+the DEM sub-step also obeys the collision time when contacts are on. The sound speed
+defaults to 10 times the largest of the expected settling velocity, :math:`\sqrt{\Delta p/\rho_f}`
+for the pressure :math:`\Delta p` the fluid must carry under the suspended particles (their
+net weight over the cross-section, or one particle's over :math:`4\pi h^2`), and, when the
+hydrostatics are solved, :math:`\sqrt{g L_z}` — so the density varies by about 1 %.
+"""
+
+import math
+import time
+
+import numpy as np
+
+from fesed.analytic import particle_volume
+from fesed.coupled_run import SampledFluid
+from fesed.dem.arrangements import initial_particles
+from fesed.particle_run import SettlingRecorder, build_dem, sample_steps
+from fesed.references import seed_reported_error, settling_reference
+from fesed.results import Progress
+from fesed.sph.coupling import DEMExchange
+from fesed.sph.fluid import SPHConfig, SPHFluid, eos_density
+
+
+def sound_speed(case, n_particles, g):
+    """The default artificial sound speed [m/s] of the module docstring."""
+    s, f, p = case.numerics.sph, case.fluid, case.particles
+    if s.sound_speed:
+        return s.sound_speed
+    ref = settling_reference(case)
+    v = ref["terminal_velocity"] if ref else 0.0
+    size = case.domain.size
+    net = particle_volume(p.diameter) * abs(p.density - f.density) * g
+    h = s.smoothing_factor * case.sph_spacing
+    dp = max(n_particles * net / (size[0] * size[1]), net / (4.0 * math.pi * h * h))
+    speeds = [v, math.sqrt(dp / f.density)]
+    if s.hydrostatic == "solved":
+        speeds.append(math.sqrt(g * size[2]))
+    c = 10.0 * max(speeds)
+    if c <= 0.0:
+        raise ValueError("no velocity scale for the SPH sound speed in this scene: set numerics.sph.sound_speed")
+    return c
+
+
+class SPHDEM:
+    """The fluid, the DEM and their exchange for one scene (set up, not yet stepped)."""
+
+    def __init__(self, case, comm, effects):
+        self.case, self.comm = case, comm
+        d, f, num = case.domain, case.fluid, case.numerics
+        g = case.effect("gravity").g if case.has("gravity") else 0.0
+        gvec = np.array([0.0, 0.0, -g])
+        pos, vel, blocks = initial_particles(case)
+        n = len(pos)
+        self.n_particles = n
+        vol = np.full(n, particle_volume(case.particles.diameter))
+        diam = np.full(n, case.particles.diameter)
+        pressure = case.has("pressure_gradient")
+        solved = num.sph.hydrostatic == "solved"
+        c = sound_speed(case, n, g)
+        config = SPHConfig(box=tuple(d.size), periodic=tuple(d.periodic), spacing=case.sph_spacing,
+                           density=f.density, viscosity=f.viscosity, sound_speed=c,
+                           body=tuple(gvec) if solved else (0.0, 0.0, 0.0), walls=(d.bottom, d.top),
+                           h_factor=num.sph.smoothing_factor, cfl=num.sph.cfl)
+        top = d.size[2]
+        hydro = (lambda z: f.density * g * (top - z)) if solved else None
+        fluid = SPHFluid(comm, config, hydrostatic=hydro)
+        ex = DEMExchange(fluid, effects["drag"], vol, diam, pressure,
+                         porosity_floor=case.effect("two_way").porosity_floor)
+        # porosity of eq 4 at the start; superficial density eps rho_f (x hydrostatic factor),
+        # masses eps rho_f dx^3: the fluid starts at rest with P = p_h (seed, issue 6)
+        fluid.update_lists()
+        ex.locate(pos)
+        p0 = fluid.p[: fluid.nf]
+        fluid.rho[: fluid.nf] = eos_density(p0, fluid.eps[: fluid.nf], f.density, fluid.B, fluid.gam)
+        fluid.m[: fluid.nf] = fluid.rho[: fluid.nf] * fluid.volume0
+        # the analytically carried hydrostatic gradient G and the fluid's body acceleration
+        if solved or g == 0.0:
+            G = np.zeros(3)
+        elif d.periodic[2]:
+            m_fluid = float(np.sum(fluid.m[: fluid.nf]))
+            m_part = float(np.sum(vol)) * case.particles.density
+            G = (m_fluid + m_part) * gvec / (m_fluid / f.density + (float(np.sum(vol)) if pressure else 0.0))
+        else:
+            G = f.density * gvec
+        fluid.body = gvec - G / f.density if not solved else gvec
+        ex.mean_gradient = G
+        self.mean_gradient = G
+        self.fluid, self.ex = fluid, ex
+        self.exchange(vel)
+        # time steps
+        limits = fluid.time_step_limits(extra_rate=ex.max_rate())
+        if num.dt is not None:
+            limits["numerics.dt"] = num.dt
+        self.limits = limits
+        self.binding = min(limits, key=limits.get)
+        self.dt = limits[self.binding]
+        contact = effects.get("contacts")
+        dt_dem = num.dt_dem or self.dt / num.dem_substeps
+        if contact is not None:
+            m = case.particles.density * particle_volume(case.particles.diameter)
+            dt_dem = min(dt_dem, contact.contact_time(0.5 * m) / case.effect("contacts").steps_per_collision)
+        self.substeps = max(1, int(math.ceil(self.dt / dt_dem - 1e-9)))
+        self.dt_dem = self.dt / self.substeps
+        self.sampled = SampledFluid(n, pressure)
+        self.sampled.update(*self._sampled)
+        self.sim = build_dem(case, comm, effects, self.dt_dem, fluid=self.sampled,
+                             particles=(pos, vel, blocks), setup=False)
+        self.sim.setup()
+        self.imbalance = 0.0
+        self._check_balance()
+
+    def exchange(self, velocities):
+        """Step 3 of the module docstring at the fluid's current state and the given particle
+        velocities (positions from the last :meth:`locate`)."""
+        fl, ex = self.fluid, self.ex
+        fl.pressures()
+        self._sampled = ex.sample(velocities)
+        ex.react()
+
+    def _check_balance(self):
+        resid, scale = self.ex.balance()
+        if scale > 0:
+            self.imbalance = max(self.imbalance, float(np.abs(resid).max() / scale))
+
+    def step(self, check=False):
+        """One SPH step and its DEM sub-steps; returns seconds (sph, dem, coupling)."""
+        fl, ex = self.fluid, self.ex
+        a = time.perf_counter()
+        fl.rates()
+        fl.advance(self.dt)
+        b = time.perf_counter()
+        self.sampled.update(*self._sampled)
+        self.sim.step(self.substeps)
+        c = time.perf_counter()
+        g = self.sim.gather(("pid", "x", "v"))
+        fl.update_lists()
+        ex.locate(g["x"])
+        self.exchange(g["v"])
+        if check:
+            self._check_balance()
+        d = time.perf_counter()
+        return b - a, c - b, d - c
+
+
+def run_sph(case, comm, effects, folder, max_steps=None, log=print):
+    """Run a two-way SPH-DEM scene; returns diagnostics for summary.json."""
+    from fesed.xdmf import ParticleXDMF
+
+    rank = comm.Get_rank()
+    t0 = time.perf_counter()
+    run = SPHDEM(case, comm, effects)
+    fl, dt = run.fluid, run.dt
+    setup_s = time.perf_counter() - t0
+    n_steps = int(math.ceil(case.numerics.t_end / dt - 1e-9))
+    if max_steps is not None:
+        n_steps = min(n_steps, max_steps)
+    sample_every = max(1, int(round((case.output.sample_interval or dt) / dt)))
+    if rank == 0:
+        lim = ", ".join(f"{k} {v:.3e}" for k, v in sorted(run.limits.items(), key=lambda kv: kv[1]))
+        log(f"SPH-DEM two-way: {run.n_particles} particle(s), {fl.nf} SPH fluid + {fl.n - fl.nf} wall particles "
+            f"(spacing {case.sph_spacing:g} m, h = {fl.h_wall:.3g} m), sound speed {fl.config.sound_speed:.3g} m/s; "
+            f"dt = {dt:.4e} s set by {run.binding} (limits [s]: {lim}); {n_steps} steps, "
+            f"{run.substeps} DEM sub-steps of {run.dt_dem:.4e} s")
+    marks = sample_steps(n_steps, sample_every)
+    sampled_steps = set(marks)
+    recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt,
+                                extra_columns=("sph_density_deviation [-]",))
+    cloud = ParticleXDMF(folder.path, rank, name="sph") if case.output.xdmf else None
+    progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
+    clock = {"sph_s": 0.0, "dem_s": 0.0, "coupling_s": 0.0}
+    deviation = {"max": 0.0}
+    floored = 0
+
+    def record():
+        nf = fl.nf
+        dev = float(np.abs(fl.rho[:nf] / (fl.eps[:nf] * fl.rho0) - 1.0).max()) if nf else 0.0
+        deviation["max"] = max(deviation["max"], dev)
+        recorder.sample(run.sim, (dev,))
+        if cloud is not None:
+            cloud.write(run.sim.time, fl.x, {"velocity": fl.u, "density": fl.rho, "pressure": fl.p,
+                                             "porosity": fl.eps, "smoothing_length": fl.h,
+                                             "wall": (np.arange(fl.n) >= nf).astype(np.int64)})
+
+    record()
+    for k in range(1, n_steps + 1):
+        s, dm, cp = run.step(check=(k in sampled_steps))
+        clock["sph_s"] += s
+        clock["dem_s"] += dm
+        clock["coupling_s"] += cp
+        floored = max(floored, run.ex.floored)
+        if k in sampled_steps:
+            record()
+        progress.update(run.sim.time, k)
+    recorder.close()
+    if cloud is not None:
+        cloud.close()
+    if floored and rank == 0:
+        log(f"WARNING: the porosity fell below two_way.porosity_floor = {case.effect('two_way').porosity_floor:g} "
+            f"at up to {floored} SPH particle(s); it was raised to the floor there")
+    wall = time.perf_counter() - t0
+    diag = {
+        "simulated": True,
+        "method": "sph-dem (two-way)",
+        "particles": run.n_particles,
+        "sph_fluid_particles": fl.nf,
+        "sph_wall_particles": fl.n - fl.nf,
+        "sph_spacing": case.sph_spacing,
+        "smoothing_length": fl.h_wall,
+        "sound_speed": fl.config.sound_speed,
+        "hydrostatic": case.numerics.sph.hydrostatic,
+        "mean_pressure_gradient": run.mean_gradient.tolist(),
+        "dt_fluid": dt,
+        "dt_limits": run.limits,
+        "dt_binding": run.binding,
+        "dt_dem": run.dt_dem,
+        "dem_substeps": run.substeps,
+        "fluid_steps": n_steps,
+        "steps": run.sim.counters["steps"],
+        "neighbour_rebuilds": fl.rebuilds,
+        "momentum_exchange_imbalance": run.imbalance,
+        "porosity_floored_particles": floored,
+        "density_deviation_max": deviation["max"],
+        "fluid_particle_steps_per_second": fl.nf * n_steps / clock["sph_s"] if clock["sph_s"] > 0 else None,
+        "setup_s": setup_s,
+        **clock,
+        "wall_time": wall,
+    }
+    diag.update(recorder.terminal(log))
+    seed = seed_reported_error(case)
+    if seed is not None and "terminal_velocity_error" in diag:
+        diag["seed_reported_error"] = seed
+        if rank == 0:
+            kind = "single particle" if case.particles.arrangement.type == "single" else "block"
+            log(f"seed (Ebrahimi et al., SPH-DEM, {kind} in {case.fluid.name}): up to {100 * seed:g} % error; "
+                f"fesed: {100 * diag['terminal_velocity_error']:.3g} %")
+    return diag
