@@ -85,7 +85,8 @@ class SPHDEM:
         config = SPHConfig(box=tuple(d.size), periodic=tuple(d.periodic), spacing=case.sph_spacing,
                            density=f.density, viscosity=f.viscosity, sound_speed=c,
                            body=tuple(gvec) if solved else (0.0, 0.0, 0.0), walls=(d.bottom, d.top),
-                           h_factor=num.sph.smoothing_factor, cfl=num.sph.cfl)
+                           h_factor=num.sph.smoothing_factor, cfl=num.sph.cfl,
+                           density_diffusion=num.sph.density_diffusion)
         top = d.size[2]
         hydro = (lambda z: f.density * g * (top - z)) if solved else None
         fluid = SPHFluid(comm, config, hydrostatic=hydro)

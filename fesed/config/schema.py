@@ -137,6 +137,9 @@ class SPHNumerics:
                                     doc="h = smoothing_factor (m/rho)^(1/3) (seed: 1.5)")
     cfl: float = param(0.25, unit="-", rule=Interval(0.0, 0.5, hi_closed=True),
                        doc="sound-speed Courant number: dt <= cfl h / (c + |u|max)")
+    density_diffusion: float = param(0.1, unit="-", rule=Interval(0.0, 1.0, lo_closed=True, hi_closed=True),
+                                     doc="delta of delta-SPH density diffusion (Molteni & Colagrossi 2009) "
+                                         "on rho/eps; 0 turns it off")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

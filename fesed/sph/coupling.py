@@ -21,7 +21,7 @@ import numba
 import numpy as np
 
 from fesed.sph import kernel
-from fesed.sph.fluid import _ranges
+from fesed.sph.fluid import LIST_SKIN, _max_displacement, _ranges
 from fesed.sph.neighbours import neighbour_lists, separation
 
 
@@ -43,6 +43,34 @@ def _porosity(lo, start, index, x, h, X, vol, box, per, floor, eps):
 
 
 @numba.njit(cache=True)
+def _solve4(A, b):
+    """Gaussian elimination with partial pivoting, in place (solution in b); False if singular."""
+    n = 4
+    for k in range(n):
+        piv = k
+        for r in range(k + 1, n):
+            if abs(A[r, k]) > abs(A[piv, k]):
+                piv = r
+        if abs(A[piv, k]) < 1e-12 * (abs(A[0, 0]) + 1e-300):
+            return False
+        if piv != k:
+            for c in range(n):
+                A[k, c], A[piv, c] = A[piv, c], A[k, c]
+            b[k], b[piv] = b[piv], b[k]
+        for r in range(k + 1, n):
+            f = A[r, k] / A[k, k]
+            for c in range(k, n):
+                A[r, c] -= f * A[k, c]
+            b[r] -= f * b[k]
+    for k in range(n - 1, -1, -1):
+        t = b[k]
+        for c in range(k + 1, n):
+            t -= A[k, c] * b[c]
+        b[k] = t / A[k, k]
+    return True
+
+
+@numba.njit(cache=True)
 def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G):
     A = np.empty((4, 4))
     rhs = np.empty(4)
@@ -51,7 +79,7 @@ def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G)
         A[:, :] = 0.0
         rhs[:] = 0.0
         s = 0.0
-        su = np.zeros(3)
+        su0 = su1 = su2 = 0.0
         se = 0.0
         for n in range(start[i], start[i + 1]):
             b = index[n]
@@ -60,18 +88,22 @@ def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G)
             if wt == 0.0:
                 continue
             s += wt
-            su[0] += wt * u[b, 0]
-            su[1] += wt * u[b, 1]
-            su[2] += wt * u[b, 2]
+            su0 += wt * u[b, 0]
+            su1 += wt * u[b, 1]
+            su2 += wt * u[b, 2]
             se += wt * eps[b]
             row = (1.0, d0, d1, d2)
             for k in range(4):
-                rhs[k] += wt * row[k] * p[b]
-                for l in range(4):
-                    A[k, l] += wt * row[k] * row[l]
+                wk = wt * row[k]
+                rhs[k] += wk * p[b]
+                for l in range(k, 4):
+                    A[k, l] += wk * row[l]
         S[j] = s
+        for k in range(4):
+            for l in range(k):
+                A[k, l] = A[l, k]
         if s > 0.0:
-            U[j, 0], U[j, 1], U[j, 2] = su[0] / s, su[1] / s, su[2] / s
+            U[j, 0], U[j, 1], U[j, 2] = su0 / s, su1 / s, su2 / s
             E[j] = se / s
             # scale the fit to unit lengths so the normal matrix is well conditioned
             scale = np.sqrt(max(A[1, 1] + A[2, 2] + A[3, 3], 1e-300) / s)
@@ -80,10 +112,9 @@ def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G)
                 for l in range(4):
                     A[k, l] /= scale
                     A[l, k] /= scale
-            try:
-                sol = np.linalg.solve(A, rhs)
-                G[j, 0], G[j, 1], G[j, 2] = sol[1] / scale, sol[2] / scale, sol[3] / scale
-            except Exception:
+            if _solve4(A, rhs):
+                G[j, 0], G[j, 1], G[j, 2] = rhs[1] / scale, rhs[2] / scale, rhs[3] / scale
+            else:
                 G[j, :] = 0.0
         else:
             U[j, :] = 0.0
@@ -138,17 +169,33 @@ class DEMExchange:
         self.on_particles = np.zeros((self.n, 3))    # coupling force on each particle [N]
         self.rate = np.zeros(fluid.n)                # drag relaxation rate of fluid particles [1/s]
         self.floored = 0
+        self.rebuilds = 0
+        self._lists_at = None
 
     def locate(self, X):
-        """Lists between the fluid and the DEM particles at X (n, 3); porosity of owned fluid."""
+        """Lists between the fluid and the DEM particles at X (n, 3) — Verlet lists with the
+        fluid's skin, rebuilt when the particles of either side have moved too far — and the
+        porosity of the owned fluid particles (eq 4)."""
         fl = self.fluid
         self.X = np.ascontiguousarray(X, float)
-        cut = fl.cutoff()
-        lo, hi = fl.owned
-        jlo, jhi = self.ranges[fl.rank]
-        self._fluid_lists = neighbour_lists(fl.x, self.X, fl.box, fl.per, cut, lo, hi)
-        self._dem_lists = neighbour_lists(self.X, fl.x[: fl.nf], fl.box, fl.per, cut, jlo, jhi)
+        need = fl.cutoff()
+        if self._lists_at is not None:
+            x_ref, X_ref, cut = self._lists_at
+            moved = _max_displacement(fl.x[: fl.nf], x_ref, fl.box, fl.per) if fl.nf else 0.0
+            if self.n:
+                moved += _max_displacement(self.X, X_ref, fl.box, fl.per)
+            if need + 2.0 * moved > cut:
+                self._lists_at = None
+        if self._lists_at is None:
+            cut = need * (1.0 + LIST_SKIN)
+            lo, hi = fl.owned
+            jlo, jhi = self.ranges[fl.rank]
+            self._fluid_lists = neighbour_lists(fl.x, self.X, fl.box, fl.per, cut, lo, hi)
+            self._dem_lists = neighbour_lists(self.X, fl.x[: fl.nf], fl.box, fl.per, cut, jlo, jhi)
+            self._lists_at = (fl.x[: fl.nf].copy(), self.X.copy(), cut)
+            self.rebuilds += 1
         s, i = self._fluid_lists
+        lo, _ = fl.owned
         floored = _porosity(lo, s, i, fl.x, fl.h, self.X, self.vol, fl.box, fl.per, self.floor, fl.eps)
         self.floored = fl.comm.allreduce(floored)
 

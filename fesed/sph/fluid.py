@@ -69,6 +69,7 @@ class SPHConfig:
     h_factor: float = 1.5         # h = h_factor (m / rho)^(1/3)
     wall_layers: int = 4          # boundary layers (support 2h = 3 spacings at h = 1.5 dx)
     cfl: float = 0.25             # dt <= cfl h / (c + |u|max)
+    density_diffusion: float = 0.0  # delta of delta-SPH (Molteni & Colagrossi 2009); 0: none
 
     @property
     def stiffness(self):
@@ -184,8 +185,8 @@ def _walls(lo, start, index, nf, x, rho, h, u, p, box, per, accel, kind, axis, r
 
 
 @numba.njit(cache=True)
-def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, box, per, nu, body, extra,
-           drho, acc):
+def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, eps, box, per, nu, body, extra,
+           diffusion, drho, acc):
     """Continuity (seed eq 5) and momentum (eq 7 + Morris viscosity) of fluid particles."""
     for i in range(start.shape[0] - 1):
         a = lo + i
@@ -211,6 +212,9 @@ def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, box, per, nu, bo
                 c0, c1, c2 = uw[b, 0], uw[b, 1], uw[b, 2]
             e0, e1, e2 = d0 / r, d1 / r, d2 / r
             dr += m[b] * ((u[a, 0] - v0) * e0 + (u[a, 1] - v1) * e1 + (u[a, 2] - v2) * e2) * dwa
+            if diffusion > 0.0 and b < nf:          # delta-SPH on the intrinsic density rho / eps
+                dr += diffusion * h[a] * 2.0 * (rho[b] / eps[b] - rho[a] / eps[a]) * eps[a] \
+                    * m[b] / rho[b] * (-r * dwa) / (r * r + 0.01 * h[a] * h[a])
             pb = p[b] / (omega[b] * rho[b] * rho[b])
             fp = m[b] * (pa * dwa + pb * dwb)
             a0 -= fp * e0
@@ -357,7 +361,8 @@ class SPHFluid:
         (fs, fi), _ = self._lists
         lo, _ = self.owned
         _rates(lo, fs, fi, self.nf, self.x, self.u, self.uw, self.m, self.rho, self.h, self.p,
-               self.omega, self.box, self.per, self.nu, self.body, self.extra, self.drho, self.acc)
+               self.omega, self.eps, self.box, self.per, self.nu, self.body, self.extra,
+               self.config.density_diffusion * self.config.sound_speed, self.drho, self.acc)
 
     def advance(self, dt):
         """Symplectic Euler for owned fluid particles, then everyone's new state to every rank."""
