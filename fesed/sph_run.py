@@ -97,7 +97,7 @@ class SPHDEM:
         fluid.update_lists()
         ex.locate(pos)
         p0 = fluid.p[: fluid.nf]
-        fluid.rho[: fluid.nf] = eos_density(p0, fluid.eps[: fluid.nf], f.density, fluid.B, fluid.gam)
+        fluid.rho[: fluid.nf] = eos_density(p0, fluid.eps[: fluid.nf], f.density, fluid.B, fluid.gam, fluid.pbg)
         fluid.m[: fluid.nf] = fluid.rho[: fluid.nf] * fluid.volume0
         # the analytically carried hydrostatic gradient G and the fluid's body acceleration
         if solved or g == 0.0:

@@ -223,12 +223,13 @@ def _validate_sph(case, file, size, periodic, axes):
                         "must name fluid_inertia with numerics.method = 'sph-dem': SPH always solves "
                         "the fluid's inertia (it moves with the fluid), so a scene without it cannot be run by SPH")
     spacing = case.sph_spacing
-    support = 2.0 * num.sph.smoothing_factor * spacing
+    lattice = max(size[i] / max(1, round(size[i] / spacing)) for i in range(3))
+    support = 2.0 * num.sph.smoothing_factor * lattice
     for i in range(3):
         if periodic[i] and support >= 0.5 * size[i]:
             key = "numerics.sph.spacing" if num.sph.spacing else "numerics.cell_size"
             raise CaseError(file, key, spacing,
-                            f"gives the SPH kernel support 2 h = {support:g} m, which must be below half the "
+                            f"gives (as the lattice spacing {lattice:.4g} m that tiles the box) the SPH kernel support 2 h = {support:.4g} m, which must be below half the "
                             f"periodic length L{axes[i]}/2 = {0.5 * size[i]:g} m; refine the spacing")
     if num.sph.hydrostatic == "solved" and periodic[2]:
         raise CaseError(file, "numerics.sph.hydrostatic", num.sph.hydrostatic,

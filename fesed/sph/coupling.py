@@ -21,7 +21,7 @@ import numba
 import numpy as np
 
 from fesed.sph import kernel
-from fesed.sph.fluid import LIST_SKIN, _max_displacement, _ranges
+from fesed.sph.fluid import _max_displacement, _ranges
 from fesed.sph.neighbours import neighbour_lists, separation
 
 
@@ -187,7 +187,7 @@ class DEMExchange:
             if need + 2.0 * moved > cut:
                 self._lists_at = None
         if self._lists_at is None:
-            cut = need * (1.0 + LIST_SKIN)
+            cut = fl.list_cutoff(need)
             lo, hi = fl.owned
             jlo, jhi = self.ranges[fl.rank]
             self._fluid_lists = neighbour_lists(fl.x, self.X, fl.box, fl.per, cut, lo, hi)
@@ -197,6 +197,7 @@ class DEMExchange:
         s, i = self._fluid_lists
         lo, _ = fl.owned
         floored = _porosity(lo, s, i, fl.x, fl.h, self.X, self.vol, fl.box, fl.per, self.floor, fl.eps)
+        fl.share((fl.eps,), fl.fluid_ranges)
         self.floored = fl.comm.allreduce(floored)
 
     def sample(self, V):

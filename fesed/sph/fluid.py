@@ -70,6 +70,7 @@ class SPHConfig:
     wall_layers: int = 4          # boundary layers (support 2h = 3 spacings at h = 1.5 dx)
     cfl: float = 0.25             # dt <= cfl h / (c + |u|max)
     density_diffusion: float = 0.0  # delta of delta-SPH (Molteni & Colagrossi 2009); 0: none
+    background_pressure: float = 0.0  # P_0 added to eq 9 [Pa]: keeps P > 0 (no tensile instability)
 
     @property
     def stiffness(self):
@@ -116,21 +117,21 @@ def lattice(config):
     return np.concatenate([fluid, walls]), dx, len(fluid), kind, wall_axis
 
 
-def eos_pressure(rho, eps, rho0, stiffness, exponent):
-    """Seed eq 9 [Pa]."""
-    return stiffness * ((rho / (eps * rho0)) ** exponent - 1.0)
+def eos_pressure(rho, eps, rho0, stiffness, exponent, background=0.0):
+    """Seed eq 9 [Pa], plus a constant background pressure."""
+    return stiffness * ((rho / (eps * rho0)) ** exponent - 1.0) + background
 
 
-def eos_density(p, eps, rho0, stiffness, exponent):
+def eos_density(p, eps, rho0, stiffness, exponent, background=0.0):
     """The inverse of seed eq 9: the superficial density [kg/m^3] at pressure p [Pa]."""
-    return eps * rho0 * np.maximum(1.0 + p / stiffness, 1e-6) ** (1.0 / exponent)
+    return eps * rho0 * np.maximum(1.0 + (p - background) / stiffness, 1e-6) ** (1.0 / exponent)
 
 
 # -- the sums (Numba; each over one range of query particles and its compressed lists) ------
 
 
 @numba.njit(cache=True)
-def _omega_pressure(lo, start, index, x, m, rho, h, eps, box, per, rho0, stiff, gam, omega, p):
+def _omega_pressure(lo, start, index, x, m, rho, h, eps, box, per, rho0, stiff, gam, pbg, omega, p):
     """Variable-h correction Omega_a (seed eq 6) and pressure (eq 9) of fluid particles."""
     for i in range(start.shape[0] - 1):
         a = lo + i
@@ -141,13 +142,15 @@ def _omega_pressure(lo, start, index, x, m, rho, h, eps, box, per, rho0, stiff, 
             s += m[b] * kernel.dw_dh(r, h[a])
         om = 1.0 + h[a] / (3.0 * rho[a]) * s
         omega[a] = min(max(om, 0.5), 2.0)
-        p[a] = stiff * ((rho[a] / (eps[a] * rho0)) ** gam - 1.0)
+        p[a] = stiff * ((rho[a] / (eps[a] * rho0)) ** gam - 1.0) + pbg
 
 
 @numba.njit(cache=True)
-def _walls(lo, start, index, nf, x, rho, h, u, p, box, per, accel, kind, axis, rho0, stiff, gam,
-           p_out, rho_out, uw_out):
-    """Adami et al. (2012) wall pressure, density and viscous velocity from the fluid nearby."""
+def _walls(lo, start, index, nf, x, m, rho, h, u, p, box, per, accel, kind, axis, rho0, stiff, gam,
+           pbg, volume, p_out, rho_out, uw_out, omega, m_out):
+    """Adami et al. (2012) wall pressure, density and viscous velocity from the fluid nearby,
+    and the wall particles' Omega by the fluid's formula (with Omega = 1 at walls the pressure
+    terms of eq 7 no longer cancel in a uniform state: the first layer sank at 2.3 m/s^2)."""
     for i in range(start.shape[0] - 1):
         w = lo + i
         sw = 0.0
@@ -156,11 +159,13 @@ def _walls(lo, start, index, nf, x, rho, h, u, p, box, per, accel, kind, axis, r
         su0 = 0.0
         su1 = 0.0
         su2 = 0.0
+        sh = 0.0
         for n in range(start[i], start[i + 1]):
             f = index[n]
+            d0, d1, d2, r = separation(x[w], x[f], box, per)
+            sh += m[f] * kernel.dw_dh(r, h[w])
             if f >= nf:
                 continue
-            d0, d1, d2, r = separation(x[w], x[f], box, per)
             wt = kernel.w(r, h[w])
             sw += wt
             sp += p[f] * wt
@@ -175,7 +180,11 @@ def _walls(lo, start, index, nf, x, rho, h, u, p, box, per, accel, kind, axis, r
             pw = 0.0
             ut0 = ut1 = ut2 = 0.0
         p_out[w] = pw
-        rho_out[w] = rho0 * max(1.0 + pw / stiff, 1e-6) ** (1.0 / gam)
+        if sw == 0.0:
+            pw = pbg
+        rho_out[w] = rho0 * max(1.0 + (pw - pbg) / stiff, 1e-6) ** (1.0 / gam)
+        omega[w] = min(max(1.0 + h[w] / (3.0 * rho_out[w]) * sh, 0.5), 2.0)
+        m_out[w] = rho_out[w] * volume      # a wall particle keeps its volume (Adami et al.)
         if kind[w - nf] == 1:                       # no-slip: 2 u_wall - u~ with u_wall = 0
             uw_out[w, 0], uw_out[w, 1], uw_out[w, 2] = -ut0, -ut1, -ut2
         else:                                       # free-slip: mirror the normal component
@@ -212,7 +221,7 @@ def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, eps, box, per, n
                 c0, c1, c2 = uw[b, 0], uw[b, 1], uw[b, 2]
             e0, e1, e2 = d0 / r, d1 / r, d2 / r
             dr += m[b] * ((u[a, 0] - v0) * e0 + (u[a, 1] - v1) * e1 + (u[a, 2] - v2) * e2) * dwa
-            if diffusion > 0.0 and b < nf:          # delta-SPH on the intrinsic density rho / eps
+            if diffusion > 0.0:                     # delta-SPH on the intrinsic density rho / eps (walls too)
                 dr += diffusion * h[a] * 2.0 * (rho[b] / eps[b] - rho[a] / eps[a]) * eps[a] \
                     * m[b] / rho[b] * (-r * dwa) / (r * r + 0.01 * h[a] * h[a])
             pb = p[b] / (omega[b] * rho[b] * rho[b])
@@ -268,6 +277,7 @@ class SPHFluid:
         self.box = np.asarray(c.box, float)
         self.per = np.asarray(c.periodic, np.bool_)
         self.rho0, self.B, self.gam = c.density, c.stiffness, c.eos_exponent
+        self.pbg = c.background_pressure
         self.nu = c.kinematic_viscosity
         self.body = np.asarray(c.body, float)
         self.wall_kind, self.wall_axis = kind, axis
@@ -275,10 +285,11 @@ class SPHFluid:
         if porosity is not None and nf:
             eps[:nf] = porosity(pos[:nf])
         p0 = np.zeros(self.n) if hydrostatic is None else hydrostatic(pos[:, 2])
-        self.rho = eos_density(p0, eps, self.rho0, self.B, self.gam)
-        self.rho[nf:] = eos_density(p0[nf:], 1.0, self.rho0, self.B, self.gam)
+        p0 = p0 + self.pbg
+        self.rho = eos_density(p0, eps, self.rho0, self.B, self.gam, self.pbg)
+        self.rho[nf:] = eos_density(p0[nf:], 1.0, self.rho0, self.B, self.gam, self.pbg)
         self.m = self.rho * self.volume0          # so m/rho = dx^3 and h = 1.5 dx at the start
-        self.m[nf:] = self.rho0 * self.volume0
+        self.m[nf:] = self.rho[nf:] * self.volume0
         self.h = c.h_factor * (self.m / self.rho) ** (1.0 / 3.0)
         self.h_wall = c.h_factor * self.volume0 ** (1.0 / 3.0)
         self.h[nf:] = self.h_wall
@@ -289,6 +300,7 @@ class SPHFluid:
         self.drho = np.zeros(self.n)
         self.acc = np.zeros((self.n, 3))
         self.extra = np.zeros((self.n, 3))        # coupling force on each fluid particle [N]
+        self._m_new = self.m.copy()
         self.fluid_ranges = _ranges(nf, self.size)
         self.wall_ranges = [(nf + a, nf + b) for a, b in _ranges(self.n - nf, self.size)]
         self.time = 0.0
@@ -319,7 +331,20 @@ class SPHFluid:
 
     # -- one step in phases -----------------------------------------------------------------
     def cutoff(self):
-        return kernel.SUPPORT * float(self.h.max())
+        """The kernel support 2 h_max [m]; it must stay below half of every periodic length."""
+        cut = kernel.SUPPORT * float(self.h.max())
+        per = self.box[self.per]
+        if len(per) and cut >= 0.5 * per.min():
+            raise FloatingPointError(f"the SPH kernel support 2 h_max = {cut:.4g} m reached half the periodic "
+                                     f"length ({0.5 * per.min():.4g} m): the fluid expanded (h grows as the "
+                                     "density falls); refine the spacing or check the time step")
+        return cut
+
+    def list_cutoff(self, need):
+        """Verlet-list cut-off for kernel support ``need``: the skin, capped below half a period."""
+        per = self.box[self.per]
+        cap = 0.5 * per.min() * (1.0 - 1e-9) if len(per) else np.inf
+        return min(need * (1.0 + LIST_SKIN), cap)
 
     def update_lists(self):
         """Smoothing lengths from the densities, then (when the particles have moved or the
@@ -333,11 +358,11 @@ class SPHFluid:
             moved = _max_displacement(self.x[:nf], self._x_list, self.box, self.per) if nf else 0.0
             if need + 2.0 * moved <= self._list_cut:
                 return self._list_cut
-        cut = need * (1.0 + LIST_SKIN)
+        cut = self.list_cutoff(need)
         lo, hi = self.owned
         wlo, whi = self.owned_walls
         self._lists = (neighbour_lists(self.x, self.x, self.box, self.per, cut, lo, hi),
-                       neighbour_lists(self.x, self.x[:nf], self.box, self.per, cut, wlo, whi))
+                       neighbour_lists(self.x, self.x, self.box, self.per, cut, wlo, whi))
         self._list_cut = cut
         self._x_list = self.x[:nf].copy()
         self.rebuilds += 1
@@ -348,13 +373,14 @@ class SPHFluid:
         (fs, fi), (ws, wi) = self._lists
         lo, hi = self.owned
         _omega_pressure(lo, fs, fi, self.x, self.m, self.rho, self.h, self.eps, self.box, self.per,
-                        self.rho0, self.B, self.gam, self.omega, self.p)
-        self.share((self.omega, self.p, self.eps), self.fluid_ranges)
-        wlo, _ = self.owned_walls
-        _walls(wlo, ws, wi, self.nf, self.x, self.rho, self.h, self.u, self.p, self.box, self.per,
+                        self.rho0, self.B, self.gam, self.pbg, self.omega, self.p)
+        self.share((self.omega, self.p), self.fluid_ranges)
+        wlo, whi = self.owned_walls
+        _walls(wlo, ws, wi, self.nf, self.x, self.m, self.rho, self.h, self.u, self.p, self.box, self.per,
                self.body, self.wall_kind, self.wall_axis, self.rho0, self.B, self.gam,
-               self.p, self.rho, self.uw)
-        self.share((self.p, self.rho, self.uw), self.wall_ranges)
+               self.pbg, self.volume0, self.p, self.rho, self.uw, self.omega, self._m_new)
+        self.m[wlo:whi] = self._m_new[wlo:whi]     # after the loop: every rank reads the old masses
+        self.share((self.p, self.rho, self.uw, self.omega, self.m), self.wall_ranges)
 
     def rates(self):
         """D rho/Dt and Du/Dt of owned fluid particles (``self.extra``: coupling forces [N])."""

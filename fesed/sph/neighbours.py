@@ -121,7 +121,9 @@ def neighbour_lists(query, points, box, periodic, cut, qlo=0, qhi=None):
     length = box.copy()
     for k in range(3):
         if not per[k]:
-            both = [a[:, k] for a in (points, query[qlo:qhi]) if len(a)]
+            # from all points and all queries, not just this range: the grid, and so the order of
+            # every list, is then the same whichever range a rank asks for
+            both = [a[:, k] for a in (points, query) if len(a)]
             if both:
                 vals = np.concatenate(both)
                 lo[k], hi = vals.min(), vals.max()

@@ -1,0 +1,81 @@
+"""Two-way SPH-DEM on the seed's single-particle cases: the same case files as DEM-CFD with
+``numerics.method = "sph-dem"``; terminal velocity against seed eq 18, exchange balance, ranks."""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fesed.effects import build_effects
+from fesed.parallel import load_case_collective
+from fesed.run import run_case
+from fesed.sph_run import SPHDEM
+
+from tests.conftest import CASES
+
+QUIET = ["output.xdmf=false", "output.progress_interval=0"]
+
+
+def run(comm, tmp_path_factory, name, extra=()):
+    out = comm.bcast(str(tmp_path_factory.mktemp(name)) if comm.Get_rank() == 0 else None)
+    case = load_case_collective(CASES / f"{name}.toml", ["numerics.method=sph-dem", *QUIET, *extra], comm)
+    return run_case(case, comm, out=out, log=lambda *a, **k: None)
+
+
+@pytest.mark.parametrize("name", ["sps_water", "sps_water_glycerol"])
+def test_single_particle_two_way_within_1_percent(comm, tmp_path_factory, name):
+    """h = 0.75 mm = 7.5 d: coarser than 2 d (the SPH-DEM paper's claim); measured 0.37 % (water),
+    0.41 % (water-glycerol)."""
+    s = run(comm, tmp_path_factory, name)
+    d = s["diagnostics"]
+    assert d["method"].startswith("sph-dem") and s["counters"]["fluid_solves"] == d["fluid_steps"] > 0
+    assert d["smoothing_length"] > 2 * 1e-4
+    assert d["on_plateau"]
+    assert d["terminal_velocity_error"] <= 0.01
+    assert d["momentum_exchange_imbalance"] <= 1e-10
+    assert d["porosity_floored_particles"] == 0
+
+
+@pytest.mark.slow
+def test_air_two_way_within_1_percent(comm, tmp_path_factory):
+    """Periodic column, hydrostatic gradient balancing fluid + particle weight; measured 0.80 %
+    in 177 s on 1 rank."""
+    d = run(comm, tmp_path_factory, "sps_air_two_way")["diagnostics"]
+    assert d["terminal_velocity_error"] <= 0.01 and d["momentum_exchange_imbalance"] <= 1e-10
+
+
+def test_two_ranks_equal_one(comm):
+    case = load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", *QUIET], comm)
+    effects = build_effects(case)
+    runs = [SPHDEM(case, c, effects) for c in (comm, MPI.COMM_SELF)]
+    for _ in range(15):
+        for r in runs:
+            r.step(check=True)
+    a, b = runs
+    assert np.array_equal(a.fluid.u, b.fluid.u) and np.array_equal(a.fluid.rho, b.fluid.rho)
+    va, vb = a.sim.gather(("pid", "v"))["v"], b.sim.gather(("pid", "v"))["v"]
+    assert np.abs(va - vb).max() <= 1e-12 * np.abs(vb).max()
+    assert a.imbalance <= 1e-10
+
+
+def test_block_exchange_is_equal_and_opposite(comm):
+    """A block of 384 particles in a coarse column: sum of eq 8 on the fluid = - sum on particles."""
+    case = load_case_collective(CASES / "cpb_080.toml", [
+        "numerics.method=sph-dem", *QUIET, "domain.size=[2e-3, 2e-3, 3e-3]",
+        "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.extent=[2e-3, 2e-3, 1e-3]",
+        "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5"], comm)
+    r = SPHDEM(case, comm, build_effects(case))
+    for _ in range(20):
+        r.step(check=True)
+    resid, scale = r.ex.balance()
+    assert scale > 0 and np.abs(resid).max() <= 1e-10 * scale
+    assert r.imbalance <= 1e-10
+    assert np.all(np.isfinite(r.fluid.u))
+
+
+def test_dem_cfd_refuses_periodic_z_but_sph_runs_it(comm):
+    from fesed.config import CaseError
+
+    with pytest.raises(CaseError, match="periodic z"):
+        load_case_collective(CASES / "sps_air_two_way.toml", ["numerics.method=dem-cfd"], comm)
+    with pytest.raises(CaseError, match="fluid_inertia"):
+        load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", "effects.fluid_inertia=false"], comm)
