@@ -19,7 +19,7 @@ def test_case_runs_with_a_step_limit(comm, tmp_path_factory, path):
     out = comm.bcast(str(tmp_path_factory.mktemp(path.stem)) if comm.Get_rank() == 0 else None)
     case = load_case_collective(path, (), comm)
     two_way = case.has("two_way")
-    if two_way:
+    if two_way and case.numerics.method == "dem-cfd":   # SPH cases are small already
         case = load_case_collective(path, ("numerics.cell_size=1e-3", "numerics.kernel_width=2e-3"), comm)
     steps = 2 if two_way else 20
     summary = run_case(case, comm, out=out, max_steps=steps, log=lambda *a, **k: None)
