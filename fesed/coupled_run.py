@@ -27,7 +27,7 @@ import numpy as np
 
 from fesed.coupling.mesh import MeshCoupling
 from fesed.particle_run import SettlingRecorder, build_dem, sample_steps, time_steps
-from fesed.references import seed_reported_error
+from fesed.references import report_seed_error
 from fesed.results import Progress
 
 
@@ -213,12 +213,6 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print):
         "wall_time": wall,
     }
     diag.update(recorder.terminal(log))
-    seed = seed_reported_error(case)
-    if seed is not None and "terminal_velocity_error" in diag:
-        diag["seed_reported_error"] = seed
-        if rank == 0:
-            kind = "single particle" if case.particles.arrangement.type == "single" else "block"
-            log(f"seed (Ebrahimi et al., {kind} in {case.fluid.name}): up to {100 * seed:g} % error; "
-                f"fesed: {100 * diag['terminal_velocity_error']:.3g} %")
+    report_seed_error(case, diag, rank, log)
     fluid.destroy()
     return diag

@@ -33,10 +33,16 @@ def time_steps(case, contact):
     if dt is None and case.has("drag"):
         dt = analytic.relaxation_time(p.diameter, p.density, f.viscosity) / 10.0
     dt_dem = num.dt_dem or (dt / num.dem_substeps if dt else num.t_end / 1000.0)
-    if contact is not None:
-        m = p.density * math.pi / 6 * p.diameter**3
-        dt_dem = min(dt_dem, contact.contact_time(0.5 * m) / case.effect("contacts").steps_per_collision)
-    return dt, dt_dem
+    return dt, collision_limited(case, contact, dt_dem)
+
+
+def collision_limited(case, contact, dt_dem):
+    """``dt_dem`` [s], no longer than t_c / steps_per_collision when contacts are on."""
+    if contact is None:
+        return dt_dem
+    p = case.particles
+    m = p.density * math.pi / 6 * p.diameter**3
+    return min(dt_dem, contact.contact_time(0.5 * m) / case.effect("contacts").steps_per_collision)
 
 
 def build_dem(case, comm, effects, dt_dem, fluid=None, drag=None, particles=None, setup=True):

@@ -59,6 +59,20 @@ def seed_reported_error(case):
     return SEED_REPORTED_ERROR.get(key)
 
 
+def report_seed_error(case, diag, rank, log=print):
+    """Add the seed's reported error for the scene to ``diag`` (when it has one and the run
+    measured a terminal-velocity error) and print it beside ours on rank 0."""
+    seed = seed_reported_error(case)
+    if seed is None or "terminal_velocity_error" not in diag:
+        return
+    diag["seed_reported_error"] = seed
+    if rank == 0:
+        kind = "single particle" if case.particles.arrangement.type == "single" else "block"
+        method = "SPH-DEM, " if case.numerics.method == "sph-dem" else ""
+        log(f"seed (Ebrahimi et al., {method}{kind} in {case.fluid.name}): up to {100 * seed:g} % error; "
+            f"fesed: {100 * diag['terminal_velocity_error']:.3g} %")
+
+
 def settling_history(case, t):
     """Reference downward speed v(t) [m/s] of a single particle released from rest."""
     p, f = case.particles, case.fluid

@@ -39,8 +39,8 @@ import numpy as np
 from fesed.analytic import particle_volume
 from fesed.coupled_run import SampledFluid
 from fesed.dem.arrangements import initial_particles
-from fesed.particle_run import SettlingRecorder, build_dem, sample_steps
-from fesed.references import seed_reported_error, settling_reference
+from fesed.particle_run import SettlingRecorder, build_dem, collision_limited, sample_steps
+from fesed.references import report_seed_error, settling_reference
 from fesed.results import Progress
 from fesed.sph.coupling import DEMExchange
 from fesed.sph.fluid import SPHConfig, SPHFluid, eos_density
@@ -121,10 +121,7 @@ class SPHDEM:
         self.binding = min(limits, key=limits.get)
         self.dt = limits[self.binding]
         contact = effects.get("contacts")
-        dt_dem = num.dt_dem or self.dt / num.dem_substeps
-        if contact is not None:
-            m = case.particles.density * particle_volume(case.particles.diameter)
-            dt_dem = min(dt_dem, contact.contact_time(0.5 * m) / case.effect("contacts").steps_per_collision)
+        dt_dem = collision_limited(case, contact, num.dt_dem or self.dt / num.dem_substeps)
         self.substeps = max(1, int(math.ceil(self.dt / dt_dem - 1e-9)))
         self.dt_dem = self.dt / self.substeps
         self.sampled = SampledFluid(n, pressure)
@@ -252,11 +249,5 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print):
         "wall_time": wall,
     }
     diag.update(recorder.terminal(log))
-    seed = seed_reported_error(case)
-    if seed is not None and "terminal_velocity_error" in diag:
-        diag["seed_reported_error"] = seed
-        if rank == 0:
-            kind = "single particle" if case.particles.arrangement.type == "single" else "block"
-            log(f"seed (Ebrahimi et al., SPH-DEM, {kind} in {case.fluid.name}): up to {100 * seed:g} % error; "
-                f"fesed: {100 * diag['terminal_velocity_error']:.3g} %")
+    report_seed_error(case, diag, rank, log)
     return diag

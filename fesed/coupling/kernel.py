@@ -23,6 +23,8 @@ import math
 import numba
 import numpy as np
 
+from fesed.cells import build_grid
+
 
 @numba.njit(cache=True, inline="always")
 def wendland_c2(q):
@@ -31,37 +33,6 @@ def wendland_c2(q):
         return 0.0
     a = 1.0 - q
     return a * a * a * a * (1.0 + 4.0 * q)
-
-
-@numba.njit(cache=True)
-def node_grid(nodes, box, cell):
-    """Bucket the nodes (n, 3) into a uniform grid of cells >= ``cell`` over the box.
-
-    Returns (counts (3,), cell_start (ncells+1,), order): the nodes of cell c are
-    ``order[cell_start[c]:cell_start[c+1]]``.
-    """
-    counts = np.empty(3, np.int64)
-    for k in range(3):
-        counts[k] = max(1, int(box[k] / cell))
-    ncell = counts[0] * counts[1] * counts[2]
-    which = np.empty(nodes.shape[0], np.int64)
-    start = np.zeros(ncell + 1, np.int64)
-    for i in range(nodes.shape[0]):
-        c = 0
-        for k in range(3):
-            ck = int(nodes[i, k] / box[k] * counts[k])
-            ck = min(max(ck, 0), counts[k] - 1)
-            c = c * counts[k] + ck
-        which[i] = c
-        start[c + 1] += 1
-    for c in range(ncell):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    order = np.empty(nodes.shape[0], np.int64)
-    for i in range(nodes.shape[0]):
-        order[fill[which[i]]] = i
-        fill[which[i]] += 1
-    return counts, start, order
 
 
 @numba.njit(cache=True)
@@ -176,6 +147,8 @@ def deposit(start, node, weight, scale, charges, nnodes):
 
 
 def node_search(nodes, box, radius):
-    """The grid of :func:`node_grid` with cells no smaller than the kernel radius."""
+    """The nodes bucketed in a grid over the box (fesed/cells.py, no wrapping) with cells no
+    smaller than the kernel radius: (counts (3,), cell_start (ncells+1,), order), the nodes of
+    cell c being ``order[cell_start[c]:cell_start[c+1]]``."""
     nodes = np.ascontiguousarray(nodes, dtype=float).reshape(-1, 3)
-    return node_grid(nodes, np.asarray(box, float), float(radius))
+    return build_grid(nodes, np.zeros(3), np.asarray(box, float), np.zeros(3, np.bool_), float(radius))

@@ -21,8 +21,8 @@ import numba
 import numpy as np
 
 from fesed.sph import kernel
-from fesed.sph.fluid import _max_displacement, _ranges
-from fesed.sph.neighbours import neighbour_lists, separation
+from fesed.sph.fluid import split_ranges
+from fesed.sph.neighbours import max_displacement, neighbour_lists, separation
 
 
 @numba.njit(cache=True)
@@ -160,7 +160,7 @@ class DEMExchange:
         self.pressure_force = pressure_force
         self.mean_gradient = np.asarray(mean_gradient, float)
         self.floor = porosity_floor
-        self.ranges = _ranges(self.n, fluid.size)
+        self.ranges = split_ranges(self.n, fluid.size)
         self.S = np.zeros(self.n)
         self.U = np.zeros((self.n, 3))
         self.E = np.ones(self.n)
@@ -181,9 +181,9 @@ class DEMExchange:
         need = fl.cutoff()
         if self._lists_at is not None:
             x_ref, X_ref, cut = self._lists_at
-            moved = _max_displacement(fl.x[: fl.nf], x_ref, fl.box, fl.per) if fl.nf else 0.0
+            moved = max_displacement(fl.x[: fl.nf], x_ref, fl.box, fl.per) if fl.nf else 0.0
             if self.n:
-                moved += _max_displacement(self.X, X_ref, fl.box, fl.per)
+                moved += max_displacement(self.X, X_ref, fl.box, fl.per)
             if need + 2.0 * moved > cut:
                 self._lists_at = None
         if self._lists_at is None:

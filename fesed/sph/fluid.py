@@ -47,7 +47,7 @@ import numba
 import numpy as np
 
 from fesed.sph import kernel
-from fesed.sph.neighbours import neighbour_lists, separation
+from fesed.sph.neighbours import max_displacement, neighbour_lists, separation
 
 NO_SLIP, FREE_SLIP = 1, 2
 WALL_KINDS = {"no-slip": NO_SLIP, "free-slip": FREE_SLIP}
@@ -115,11 +115,6 @@ def lattice(config):
         kind[z_walls & low] = WALL_KINDS[config.walls[0]]
         kind[z_walls & ~low] = WALL_KINDS[config.walls[1]]
     return np.concatenate([fluid, walls]), dx, len(fluid), kind, wall_axis
-
-
-def eos_pressure(rho, eps, rho0, stiffness, exponent, background=0.0):
-    """Seed eq 9 [Pa], plus a constant background pressure."""
-    return stiffness * ((rho / (eps * rho0)) ** exponent - 1.0) + background
 
 
 def eos_density(p, eps, rho0, stiffness, exponent, background=0.0):
@@ -243,17 +238,7 @@ def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, eps, box, per, n
 LIST_SKIN = 0.15
 
 
-@numba.njit(cache=True)
-def _max_displacement(x, x_ref, box, per):
-    out = 0.0
-    for i in range(x.shape[0]):
-        r = separation(x[i], x_ref[i], box, per)[3]
-        if r > out:
-            out = r
-    return out
-
-
-def _ranges(n, size):
+def split_ranges(n, size):
     """Contiguous split of range(n) over ``size`` ranks: (lo, hi) per rank."""
     edges = [(n * r) // size for r in range(size + 1)]
     return [(edges[r], edges[r + 1]) for r in range(size)]
@@ -262,9 +247,9 @@ def _ranges(n, size):
 class SPHFluid:
     """The fluid and wall particles of one SPH run on ``comm``, with their neighbour lists."""
 
-    def __init__(self, comm, config, porosity=None, hydrostatic=None):
-        """``porosity``: callable x -> eps at the initial positions (default 1); ``hydrostatic``:
-        callable z -> initial pressure [Pa] (default 0: the fluid starts at P = 0)."""
+    def __init__(self, comm, config, hydrostatic=None):
+        """``hydrostatic``: callable z -> initial pressure [Pa] (default 0: the fluid starts at
+        P = 0); the porosity starts at 1 (a coupling sets it, fesed/sph_run.py)."""
         self.comm, self.config = comm, config
         self.rank, self.size = comm.Get_rank(), comm.Get_size()
         c = config
@@ -282,8 +267,6 @@ class SPHFluid:
         self.body = np.asarray(c.body, float)
         self.wall_kind, self.wall_axis = kind, axis
         eps = np.ones(self.n)
-        if porosity is not None and nf:
-            eps[:nf] = porosity(pos[:nf])
         p0 = np.zeros(self.n) if hydrostatic is None else hydrostatic(pos[:, 2])
         p0 = p0 + self.pbg
         self.rho = eos_density(p0, eps, self.rho0, self.B, self.gam, self.pbg)
@@ -301,8 +284,8 @@ class SPHFluid:
         self.acc = np.zeros((self.n, 3))
         self.extra = np.zeros((self.n, 3))        # coupling force on each fluid particle [N]
         self._m_new = self.m.copy()
-        self.fluid_ranges = _ranges(nf, self.size)
-        self.wall_ranges = [(nf + a, nf + b) for a, b in _ranges(self.n - nf, self.size)]
+        self.fluid_ranges = split_ranges(nf, self.size)
+        self.wall_ranges = [(nf + a, nf + b) for a, b in split_ranges(self.n - nf, self.size)]
         self.time = 0.0
         self.steps = 0
         self.rebuilds = 0
@@ -355,7 +338,7 @@ class SPHFluid:
         self.h[:nf] = self.config.h_factor * (self.m[:nf] / self.rho[:nf]) ** (1.0 / 3.0)
         need = self.cutoff()
         if self._lists is not None:
-            moved = _max_displacement(self.x[:nf], self._x_list, self.box, self.per) if nf else 0.0
+            moved = max_displacement(self.x[:nf], self._x_list, self.box, self.per) if nf else 0.0
             if need + 2.0 * moved <= self._list_cut:
                 return self._list_cut
         cut = self.list_cutoff(need)

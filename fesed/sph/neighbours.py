@@ -13,42 +13,7 @@ sums over them are bitwise the same whichever rank computes them.
 import numba
 import numpy as np
 
-
-@numba.njit(cache=True)
-def _cell_of(p, lo, length, counts, periodic):
-    c = np.empty(3, np.int64)
-    for k in range(3):
-        ck = int(np.floor((p[k] - lo[k]) / length[k] * counts[k]))
-        if periodic[k]:
-            ck %= counts[k]
-        else:
-            ck = min(max(ck, 0), counts[k] - 1)
-        c[k] = ck
-    return c
-
-
-@numba.njit(cache=True)
-def build_grid(points, lo, length, periodic, cut):
-    """(counts (3,), start (ncells + 1,), order): points of cell c are order[start[c]:start[c+1]]."""
-    counts = np.empty(3, np.int64)
-    for k in range(3):
-        counts[k] = max(1, int(length[k] / cut))
-    ncell = counts[0] * counts[1] * counts[2]
-    which = np.empty(points.shape[0], np.int64)
-    start = np.zeros(ncell + 1, np.int64)
-    for i in range(points.shape[0]):
-        c = _cell_of(points[i], lo, length, counts, periodic)
-        flat = (c[0] * counts[1] + c[1]) * counts[2] + c[2]
-        which[i] = flat
-        start[flat + 1] += 1
-    for c in range(ncell):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    order = np.empty(points.shape[0], np.int64)
-    for i in range(points.shape[0]):
-        order[fill[which[i]]] = i
-        fill[which[i]] += 1
-    return counts, start, order
+from fesed.cells import cell_of, build_grid
 
 
 @numba.njit(cache=True)
@@ -77,7 +42,7 @@ def _search(query, qlo, qhi, points, counts, start, order, lo, length, periodic,
     for i in range(qlo, qhi):
         if fill:
             out_start[i - qlo] = total
-        c = _cell_of(query[i], lo, length, counts, periodic)
+        c = cell_of(query[i], lo, length, counts, periodic)
         ca = _candidates(c[0], counts[0], periodic[0])
         cb = _candidates(c[1], counts[1], periodic[1])
         cc = _candidates(c[2], counts[2], periodic[2])
@@ -158,3 +123,14 @@ def separation(xa, xb, box, periodic):
     d1 = _wrap(xa[1] - xb[1], box[1], periodic[1])
     d2 = _wrap(xa[2] - xb[2], box[2], periodic[2])
     return d0, d1, d2, np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+
+
+@numba.njit(cache=True)
+def max_displacement(x, x_ref, box, per):
+    """The largest minimum-image distance between x[i] and x_ref[i] [m] (Verlet-list checks)."""
+    out = 0.0
+    for i in range(x.shape[0]):
+        r = separation(x[i], x_ref[i], box, per)[3]
+        if r > out:
+            out = r
+    return out
