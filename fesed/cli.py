@@ -1,4 +1,5 @@
-"""Command line: ``python -m fesed run CASE.toml [--set key=value ...] [--one-way] [--max-steps N] [--out DIR]``.
+"""Command line: ``python -m fesed run CASE.toml [--set key=value ...] [--one-way] [--max-steps N] [--out DIR]``,
+``python -m fesed study NAME [--quick]``, ``python -m fesed list``.
 
 Works the same under ``mpirun -n 2``. A bad case ends every rank with one clear message
 (printed once, by rank 0) and exit status 2, before anything is written.
@@ -24,6 +25,16 @@ def _parser():
                    help="stop after N steps (DEM steps one-way, fluid steps two-way)")
     r.add_argument("--out", default=None, help="results folder (default results/<case name>)")
     sub.add_parser("list", help="list the registered effects and drag laws")
+    c = sub.add_parser("check", help="the stability advisor's verdict on a case (exit 2 if it refuses it)")
+    c.add_argument("case", help="path to a case TOML file")
+    c.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    c.add_argument("--one-way", action="store_true")
+    st = sub.add_parser("study", help="accuracy-against-cost, mesh-resolution and seed-figure studies (issue 7)")
+    st.add_argument("name", choices=("accuracy-cost", "mesh-resolution", "figures", "all"))
+    st.add_argument("--quick", action="store_true", help="the two-point versions the test suite runs")
+    st.add_argument("--out", default="results/study",
+                    help="runs and points.jsonl (a sweep resumes from it; default results/study)")
+    st.add_argument("--docs", default="docs/study", help="tables and figures (default docs/study)")
     return p
 
 
@@ -44,17 +55,43 @@ def main(argv=None):
     args = _parser().parse_args(argv)
     if args.command == "list":
         return _list()
+    if args.command == "study":
+        from fesed.parallel import world
+        from fesed.study.main import run
+
+        run(args.name, world(), out=args.out, docs=args.docs, quick=args.quick)
+        return 0
 
     from fesed.config import CaseError
     from fesed.parallel import load_case_collective, world
 
     comm = world()
-    if args.max_steps is not None and args.max_steps < 0:
+    if getattr(args, "max_steps", None) is not None and args.max_steps < 0:
         if comm.Get_rank() == 0:
             print(f"fesed: --max-steps = {args.max_steps} is not allowed: must be >= 0", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         case = load_case_collective(args.case, args.overrides, comm, one_way=args.one_way)
+    except CaseError as err:
+        if comm.Get_rank() == 0:
+            print(f"fesed: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    from fesed.advisor import check
+
+    if args.command == "check":
+        try:
+            findings = check(case, log=print if comm.Get_rank() == 0 else None)
+        except CaseError as err:
+            if comm.Get_rank() == 0:
+                print(f"fesed: {err}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        if comm.Get_rank() == 0:
+            warnings = sum(f.level == "warning" for f in findings)
+            print(f"fesed check: {case.source}: safe to run, {warnings} warning(s)")
+        return 0
+    try:
+        check(case)
     except CaseError as err:
         if comm.Get_rank() == 0:
             print(f"fesed: {err}", file=sys.stderr)

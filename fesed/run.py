@@ -12,6 +12,7 @@ import pathlib
 import time
 
 from fesed import __version__
+from fesed.advisor import check
 from fesed.effects import build_effects, describe_effects
 from fesed.results import ResultsFolder, versions
 
@@ -27,11 +28,11 @@ def run_case(case, comm, out=None, max_steps=None, log=print):
     start = time.perf_counter()
     rank, size = comm.Get_rank(), comm.Get_size()
     say = log if rank == 0 else (lambda *a, **k: None)
-    folder = ResultsFolder(results_directory(case, out), rank)
-
     say(f"fesed {__version__}: case '{case.name}' ({case.source}) on {size} rank(s)")
     for line in describe_effects(case):
         say(f"  effect {line}")
+    findings = check(case, log=say)           # a refusal stops every rank here, before any output
+    folder = ResultsFolder(results_directory(case, out), rank)
     effects = build_effects(case)
 
     if "two_way" in effects and case.numerics.method == "sph-dem":
@@ -56,6 +57,7 @@ def run_case(case, comm, out=None, max_steps=None, log=print):
         "effects": list(case.effect_names),
         "effects_described": describe_effects(case),
         "built_effects": sorted(effects),
+        "advisor": [dataclasses.asdict(f) for f in findings],
         "versions": versions(),
         "ranks": size,
         "wall_time": time.perf_counter() - start,

@@ -19,13 +19,13 @@ from tests.conftest import CASES
 COARSE = ["numerics.cell_size=1e-3", "output.xdmf=false", "output.progress_interval=0"]
 
 
-def run(comm, tmp_path_factory, name, sets=(), one_way=False, tag=None):
+def run(comm, tmp_path_factory, name, sets=(), one_way=False, tag=None, max_steps=None):
     world = MPI.COMM_WORLD
     out = world.bcast(str(tmp_path_factory.mktemp(tag or name)) if world.Get_rank() == 0 else None)
     if comm.Get_size() < world.Get_size():                # serial copies on every rank: own folders
         out = f"{out}/rank{world.Get_rank()}"
     case = load_case_collective(CASES / f"{name}.toml", [*COARSE, *sets], comm, one_way=one_way)
-    summary = run_case(case, comm, out=out, log=lambda *a, **k: None)
+    summary = run_case(case, comm, out=out, max_steps=max_steps, log=lambda *a, **k: None)
     comm.Barrier()
     rows = list(csv.DictReader(open(f"{out}/timeseries.csv")))
     t = np.array([float(r["t [s]"]) for r in rows])
@@ -55,11 +55,13 @@ def test_two_way_water_glycerol_terminal_velocity_within_one_percent_of_eq18(gly
     assert np.all(v[1:] > 0) and v[-1] >= ref * (1 - np.exp(-t[-1] / d["reference"]["relaxation_time"])) * 0.999
 
 
-def test_two_ranks_agree_with_one_rank(comm, tmp_path_factory, glycerol):
+def test_two_ranks_agree_with_one_rank(comm, tmp_path_factory):
+    """The first 20 fluid steps (the acceleration, where v(t) changes fastest), 1 rank and 2."""
     if comm.Get_size() == 1:
         pytest.skip("needs 2 ranks")
-    alone, _, v1 = run(MPI.COMM_SELF, tmp_path_factory, "sps_water_glycerol", EXACT, tag="alone")
-    _, _, v2 = glycerol
+    _, t1, v1 = run(MPI.COMM_SELF, tmp_path_factory, "sps_water_glycerol", EXACT, tag="alone", max_steps=20)
+    _, t2, v2 = run(comm, tmp_path_factory, "sps_water_glycerol", EXACT, tag="together", max_steps=20)
+    assert len(v1) == len(v2) >= 5 and np.allclose(t1, t2, rtol=0, atol=1e-15)
     assert np.abs(v1 - v2).max() <= 1e-6 * np.abs(v2).max()
 
 

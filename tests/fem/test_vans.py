@@ -9,10 +9,7 @@ from fesed.fem.compat import evaluate
 from fesed.fem.mesh import column_mesh, column_mesh_file
 from fesed.fem.vans import FluidTerms, VANSSolver
 
-BOX = (4e-3, 4e-3, 6e-3)
-MU, RHO = 8.9e-4, 1000.0
-KX, KY, KZ = 2 * np.pi / BOX[0], 2 * np.pi / BOX[1], np.pi / BOX[2]
-TIGHT = {"ksp_rtol": 1e-12}
+from fesed.fem.manufactured import BOX, KZ, MU, RHO, TIGHT, manufactured, porosity_field
 
 
 @pytest.fixture(scope="module")
@@ -38,55 +35,6 @@ def mean(comm, expr, degree=8):
     from dolfinx import fem
 
     return comm.allreduce(fem.assemble_scalar(fem.form(expr * ufl.dx(degree=degree)))) / np.prod(BOX)
-
-
-def porosity_field(X):
-    return 0.7 + 0.2 * np.sin(KX * X[0]) * np.cos(KY * X[1]) * np.cos(KZ * X[2])
-
-
-def manufactured(comm, mesh, facets, model, convection, solver="iterative"):
-    r"""u_e, p_e smooth, periodic in x, y, u_e = 0 at z = 0, H; eps a P1 field (as the particle
-    projection makes it), beta variable, u_p uniform. The forcing f and the continuity source
-    g = div(eps_h u_e) are computed from eps_h itself: since eps_h is continuous, the fluxes
-    eps_h grad u_e . n are continuous, and (u_e, p_e) is the exact solution of the discrete
-    coefficient problem; what is left is the Taylor-Hood discretisation error alone."""
-    import ufl
-    from dolfinx import fem
-
-    from fesed.fem.compat import scalar_space, vector_space
-
-    U = 5e-4                                     # Re = rho U Lx / mu = 2.2: convection matters
-    x = ufl.SpatialCoordinate(mesh)
-    sz = ufl.sin(KZ * x[2])
-    ue = U * ufl.as_vector([ufl.sin(KX * x[0]) * ufl.cos(KY * x[1]) * sz,
-                            ufl.cos(KX * x[0]) * ufl.sin(KY * x[1]) * sz,
-                            ufl.sin(KX * x[0] + KY * x[1]) * sz])
-    pe = 10 * MU * U * KX * ufl.cos(KX * x[0]) * ufl.sin(KY * x[1]) * ufl.cos(KZ * x[2])
-    eps = fem.Function(scalar_space(mesh, 1))
-    eps.interpolate(porosity_field)
-    beta = fem.Function(scalar_space(mesh, 1))
-    beta.interpolate(lambda X: 30 * MU * KX**2 * (1 + 0.5 * np.cos(KX * X[0])))
-    up = fem.Function(vector_space(mesh, 1))
-    up.interpolate(lambda X: np.vstack([0 * X[0], 0 * X[0], -U + 0 * X[0]]))
-    k = beta if model == "A" else beta / eps
-    f = -ufl.div(eps * MU * ufl.grad(ue)) + k * (ue - up) + (eps * ufl.grad(pe) if model == "A" else ufl.grad(pe))
-    if convection != "none":
-        f += RHO * eps * ufl.dot(ufl.grad(ue), ue)
-    terms = FluidTerms(density=RHO, viscosity=MU, model=model, porosity=True, exchange=True,
-                       convection=convection, picard_tol=1e-7)
-    s = VANSSolver(mesh, facets, BOX, terms, source=f, mass_source=ufl.div(eps * ue), solver=solver,
-                   petsc_options=TIGHT if solver == "iterative" else None, source_degree=6)
-    s.eps.x.array[:] = eps.x.array
-    s.beta.x.array[:] = beta.x.array
-    s.set_particle_velocity(up.x.array)
-    info = s.solve()
-    eu = norm(comm, ufl.inner(s.u - ue, s.u - ue)) / norm(comm, ufl.inner(ue, ue))
-    eh = norm(comm, ufl.inner(ufl.grad(s.u - ue), ufl.grad(s.u - ue))) / norm(comm, ufl.inner(ufl.grad(ue), ufl.grad(ue)))
-    dp = s.p - mean(comm, s.p) - (pe - mean(comm, pe))
-    ep = norm(comm, dp * dp) / norm(comm, (pe - mean(comm, pe)) ** 2)
-    result = dict(dofs=s.dofs, u=eu, h1=eh, p=ep, picard=info.picard, iterations=info.iterations)
-    s.destroy()
-    return result
 
 
 @pytest.mark.parametrize("model, convection", [("A", "picard"), ("B", "none")])

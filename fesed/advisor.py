@@ -1,0 +1,296 @@
+"""The stability advisor: what a case's numbers say before it runs (``python -m fesed check``).
+
+Every run prints the advisor's findings first; a finding of level ``refuse`` is a setting
+that is known to fail (it ends the run before anything is computed, with the remedy), a
+``warning`` is a setting that runs but costs accuracy, ``info`` gives the scales the verdicts
+come from. The checks and their physics:
+
+- DEM collision time t_c = pi / (omega_0 sqrt(1 - zeta^2)) of the linear spring-dashpot for
+  two particles; the DEM step is capped at t_c / steps_per_collision, and below t_c / 50
+  restitution is accurate to 0.5 % (tests/dem/test_contacts.py).
+- Particle relaxation time tau_p = rho_p d^2 / (18 mu) (seed eq 19). The drag is integrated
+  exactly for the frozen fluid (fesed/dem/integrator.py), so the explicit-drag limit
+  dt < 2 tau_p does not bind; a fluid step above tau_p is stable but resolves the transient
+  only every step (seed Fig 5, docs/study/fig5_time_step_ratio.png).
+- Fluid Courant number C = v dt / h of the settling velocity on the mesh (DEM-CFD, convection
+  semi-implicit: stable, accurate for C <~ 1).
+- Solid fraction an isolated particle deposits at its own position through the coupling
+  kernel, phi_0 = V W(0): Wendland C2 in 3-D has W(0) = 21 / (2 pi R^3) for support radius R
+  (DEM-CFD) and 21 / (16 pi h^3) for support 2h (SPH, seed eq 4). phi_0 >= 1 - porosity_floor
+  drives the porosity to the floor (solid volume no longer conserved): refused.
+- SPH (weakly compressible): density error ~ Ma^2 = (v / c)^2, so c >= 10 v for 1 %;
+  c <= v (Ma >= 1) breaks the weakly compressible model: refused. Smoothing length h > 2 d
+  (Robinson et al. 2014). Step limits: sound-speed CFL cfl h / c, viscous h^2 / (8 nu),
+  body force 0.25 sqrt(h / g) (fesed/sph/fluid.py picks the smallest).
+- A porous block in SPH without density diffusion grew a layered pressure mode and blew up
+  (measured, issue 6): refused.
+- Drag-law validity: Stokes drag for Re > 0.5 (seed section 4.1).
+- Stokes number St = tau_p v / d, density ratio, added mass 0.5 rho_f / rho_p of the
+  particle's inertia (not modelled: it changes the transient, not the terminal velocity).
+- Settling distance: a particle settling for t_end at the terminal velocity must not reach a
+  wall (the terminal velocity would be measured on the wall).
+"""
+
+import dataclasses
+import math
+
+from fesed import analytic
+from fesed.config.schema import Block, Single
+
+LEVELS = ("info", "warning", "refuse")
+#: DEM steps per collision below which restitution misses by more than 0.5 %.
+ACCURATE_STEPS_PER_COLLISION = 50.0
+#: Sound speed over the largest velocity for a 1 % density error (Ma^2).
+SOUND_SPEED_FACTOR = 10.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Finding:
+    """One verdict: ``quantity`` = ``value`` against ``limit``; ``remedy`` for warnings and refusals."""
+
+    level: str
+    quantity: str
+    value: float
+    message: str
+    limit: float | None = None
+    remedy: str = ""
+    key: str = ""
+
+    def line(self):
+        text = f"{self.level.upper():8s} {self.quantity} = {self.value:.3g}: {self.message}"
+        return text + (f" -> {self.remedy}" if self.remedy else "")
+
+
+def _info(q, v, msg, limit=None):
+    return Finding("info", q, v, msg, limit)
+
+
+def _warn(q, v, msg, limit, remedy):
+    return Finding("warning", q, v, msg, limit, remedy)
+
+
+def _refuse(q, v, msg, limit, remedy, key):
+    return Finding("refuse", q, v, msg, limit, remedy, key)
+
+
+def velocity_scale(case):
+    """The scene's velocity [m/s]: the analytic terminal velocity (single particle or block),
+    else a single particle's Stokes settling velocity; None without gravity."""
+    from fesed.references import settling_reference
+
+    ref = settling_reference(case)
+    if ref is not None:
+        return ref["terminal_velocity"]
+    if not case.has("gravity"):
+        return None
+    p, f = case.particles, case.fluid
+    return analytic.stokes_terminal_velocity(p.diameter, p.density, f.density, f.viscosity, case.effect("gravity").g)
+
+
+def advise(case):
+    """All findings for ``case``, in the order of the module docstring."""
+    out = []
+    p, f, num = case.particles, case.fluid, case.numerics
+    d = p.diameter
+    v = velocity_scale(case)
+    tau = analytic.relaxation_time(d, p.density, f.viscosity)
+    out += _collisions(case)
+    if case.has("drag"):
+        out += _relaxation(case, tau)
+    two_way = case.has("two_way")
+    if two_way and num.method == "dem-cfd":
+        out += _dem_cfd(case, v)
+    if two_way and num.method == "sph-dem":
+        out += _sph(case, v)
+    if case.has("drag") and v:
+        out += _drag_law(case, v)
+        st = tau * v / d
+        out.append(_info("stokes_number", st, f"St = tau_p v / d ({tau:.3g} s x {v:.3g} m/s / {d:g} m)"))
+    ratio = f.density / p.density
+    if not any(case.has(e) for e in ("drag", "buoyancy", "two_way")):
+        pass                                              # a dry scene: the fluid plays no part
+    elif ratio < 1e-2:
+        out.append(_info("density_ratio", ratio, f"added mass negligible: rho_f/rho_p = {ratio:.2g}"))
+    else:
+        out.append(_info("density_ratio", ratio, f"rho_f/rho_p = {ratio:.2g}: added mass (not modelled) is "
+                         f"{0.5 * ratio:.2g} of the particle's inertia; it changes the transient v(t), "
+                         "not the terminal velocity"))
+    if v:
+        out += _distance(case, v)
+    return out
+
+
+def _collisions(case):
+    if not case.has("contacts"):
+        return [_info("contacts", 0.0, "no contacts in the scene: the DEM step is set by the fluid step alone")]
+    from fesed.effects import build_effects
+    from fesed.particle_run import time_steps
+
+    contact = build_effects(case)["contacts"]
+    p = case.particles
+    m = p.density * math.pi / 6 * p.diameter**3
+    tc = contact.contact_time(0.5 * m)
+    _, dt_dem = time_steps(case, contact)
+    steps = tc / dt_dem
+    out = [_info("collision_time", tc, f"t_c of two particles [s]; DEM step {dt_dem:.3g} s = t_c / {steps:.3g}")]
+    if steps < ACCURATE_STEPS_PER_COLLISION:
+        out.append(_warn("steps_per_collision", steps, "restitution is accurate to 0.5 % only at >= 50 DEM steps "
+                         "per collision", ACCURATE_STEPS_PER_COLLISION,
+                         "raise effects.contacts.steps_per_collision or lower numerics.dt_dem"))
+    return out
+
+
+def _relaxation(case, tau):
+    from fesed.particle_run import time_steps
+
+    dt, dt_dem = time_steps(case, None)
+    out = [_info("relaxation_time", tau, "tau_p = rho_p d^2 / (18 mu) [s] (seed eq 19); the drag update is exact, "
+                 f"so the explicit-drag limit 2 tau_p does not bind (DEM step {dt_dem:.3g} s = {dt_dem / tau:.3g} tau_p)")]
+    if case.has("two_way") and dt is not None:
+        r = dt / tau
+        if r > 1.0:
+            out.append(_warn("fluid_step_over_tau_p", r, "stable (drag implicit on both sides) but the particle's "
+                             "transient is resolved only once per fluid step", 1.0,
+                             f"numerics.dt <= tau_p = {tau:.3g} s to resolve v(t) (seed Fig 5)"))
+        else:
+            out.append(_info("fluid_step_over_tau_p", r, "fluid step / tau_p"))
+    return out
+
+
+def _dem_cfd(case, v):
+    num, p = case.numerics, case.particles
+    out = []
+    h, radius = num.cell_size, case.kernel_radius
+    from fesed.particle_run import time_steps
+
+    dt, _ = time_steps(case, None)
+    if v and dt:
+        c = v * dt / h
+        if c > 1.0:
+            out.append(_warn("courant_number", c, "the settling particle crosses more than a cell per fluid step",
+                             1.0, "lower numerics.dt or coarsen numerics.cell_size"))
+        else:
+            out.append(_info("courant_number", c, "v dt / h of the settling velocity"))
+    phi0 = analytic.particle_volume(p.diameter) * 21.0 / (2.0 * math.pi * radius**3)
+    floor = case.effect("two_way").porosity_floor
+    msg = (f"solid fraction an isolated particle deposits at its centre, V W(0) with kernel radius R = {radius:g} m "
+           f"(R/d = {radius / p.diameter:.3g}, R/h = {radius / h:.3g})")
+    if phi0 >= 1.0 - floor:
+        out.append(_refuse("kernel_solid_fraction", phi0, msg + ": the porosity would fall below the floor "
+                           f"{floor:g} and the solid volume would not be conserved", 1.0 - floor,
+                           f"numerics.kernel_width > d (1.75 / (1 - floor))^(1/3) = {p.diameter * (1.75 / (1.0 - floor)) ** (1 / 3):.3g} m",
+                           "numerics.kernel_width"))
+    elif radius < 2.0 * p.diameter:
+        out.append(_warn("kernel_solid_fraction", phi0, msg + "; the kernel is narrower than 2 d, so the particle's "
+                         "own disturbance biases its drag strongly", 2.0 * p.diameter,
+                         f"numerics.kernel_width >= 2 d = {2 * p.diameter:g} m"))
+    else:
+        out.append(_info("kernel_solid_fraction", phi0, msg))
+    if h < p.diameter:
+        out.append(_info("cell_over_diameter", h / p.diameter, "cells smaller than a particle: the kernel smoothing "
+                         "keeps the porosity bounded (the cell-volume scheme would not)"))
+    return out
+
+
+def _sph(case, v):
+    from fesed.sph_run import sound_speed
+
+    s, p, f = case.numerics.sph, case.particles, case.fluid
+    g = case.effect("gravity").g if case.has("gravity") else 0.0
+    n = 1
+    if isinstance(p.arrangement, Block):
+        n = round(analytic.particle_volume(p.diameter) ** -1 * (1 - p.arrangement.porosity)
+                  * math.prod(p.arrangement.extent))
+    try:
+        c = sound_speed(case, n, g)
+    except ValueError:
+        return [_refuse("sound_speed", 0.0, "no velocity scale for the SPH sound speed", None,
+                        "set numerics.sph.sound_speed", "numerics.sph.sound_speed")]
+    out = []
+    h = s.smoothing_factor * case.sph_spacing
+    if v:
+        mach = v / c
+        if mach >= 1.0:
+            out.append(_refuse("mach_number", mach, f"settling velocity {v:.3g} m/s over the sound speed {c:.3g} m/s: "
+                               "the weakly compressible model breaks down", 1.0,
+                               f"numerics.sph.sound_speed >= {SOUND_SPEED_FACTOR * v:.3g} m/s",
+                               "numerics.sph.sound_speed"))
+        elif mach > 1.0 / SOUND_SPEED_FACTOR:
+            out.append(_warn("mach_number", mach, "density error ~ Ma^2 exceeds 1 %", 1.0 / SOUND_SPEED_FACTOR,
+                             f"numerics.sph.sound_speed >= {SOUND_SPEED_FACTOR * v:.3g} m/s"))
+        else:
+            out.append(_info("mach_number", mach, f"v / c with c = {c:.3g} m/s"))
+    limits = {"sound_speed": s.cfl * h / c, "viscous": 0.125 * h * h * f.density / f.viscosity}
+    if g > 0:
+        limits["body_force"] = 0.25 * math.sqrt(h / g)
+    binding = min(limits, key=limits.get)
+    out.append(_info("sph_time_step", limits[binding], f"SPH step limits [s]: "
+                     + ", ".join(f"{k} {val:.3g}" for k, val in limits.items()) + f" ({binding} binds)"))
+    if h < 2.0 * p.diameter:
+        out.append(_warn("smoothing_over_diameter", h / p.diameter, "h below 2 d (Robinson et al. 2014): the "
+                         "porosity at SPH particles becomes grainy", 2.0, "coarsen numerics.sph.spacing"))
+    phi0 = analytic.particle_volume(p.diameter) * 21.0 / (16.0 * math.pi * h**3)
+    out.append(_info("kernel_solid_fraction", phi0, f"solid fraction an isolated particle deposits at an SPH "
+                     f"particle on top of it (eq 4, h = {h:.3g} m)"))
+    if isinstance(p.arrangement, Block) and s.density_diffusion == 0.0:
+        out.append(_refuse("density_diffusion", 0.0, "a porous block without density diffusion grew a layered "
+                           "pressure mode and blew up (measured)", 0.1, "numerics.sph.density_diffusion >= 0.1",
+                           "numerics.sph.density_diffusion"))
+    return out
+
+
+def _drag_law(case, v):
+    p, f = case.particles, case.fluid
+    law = case.effect("drag").law
+    re = analytic.reynolds_number(v, p.diameter, f.density, f.viscosity)
+    out = [_info("reynolds_number", re, f"particle Re at the terminal velocity ({law})")]
+    if law == "stokes" and re > 0.5:
+        out.append(_warn("reynolds_number", re, "Stokes drag assumes creeping flow (Re < 0.5, seed section 4.1); "
+                         "eq 18 is then a reference for the model, not for the real sphere", 0.5,
+                         "effects.drag.law = 'clift', 'schiller_naumann' or 'di_felice' for the real sphere"))
+    return out
+
+
+def _distance(case, v):
+    p, dom = case.particles, case.domain
+    if dom.periodic[2] or not isinstance(p.arrangement, (Single, Block)):
+        return []
+    if isinstance(p.arrangement, Single):
+        room = p.arrangement.position[2] - 0.5 * p.diameter
+    else:
+        room = p.arrangement.center[2] - 0.5 * p.arrangement.extent[2]
+    travel = v * case.numerics.t_end
+    if travel >= room:
+        return [_warn("settling_distance", travel, f"at the terminal velocity the particles would travel "
+                      f"{travel:.3g} m in t_end, but the bottom wall is {room:.3g} m below", room,
+                      "shorten numerics.t_end, start higher, or make z periodic")]
+    return [_info("settling_distance", travel, f"distance settled in t_end [m] ({room:.3g} m to the bottom wall)")]
+
+
+def refusals(findings):
+    return [f for f in findings if f.level == "refuse"]
+
+
+def check(case, log=None):
+    """Advise on ``case``; print the findings with ``log`` (if given); raise a
+    :class:`CaseError` naming the key of the first refusal. Deterministic: every rank reaches
+    the same verdict from the same case, so it needs no collective."""
+    from fesed.config import CaseError
+    from fesed.config.errors import MISSING
+
+    findings = advise(case)
+    if log is not None:
+        for line in report(findings):
+            log(f"  advisor: {line}")
+    bad = refusals(findings)
+    if bad:
+        f = bad[0]
+        raise CaseError(case.source, f.key, MISSING, f"{f.message} -> {f.remedy}",
+                        reason=f"stability advisor: {f.quantity} = {f.value:.3g}")
+    return findings
+
+
+def report(findings):
+    """The findings as text lines, refusals and warnings first."""
+    order = {"refuse": 0, "warning": 1, "info": 2}
+    return [f.line() for f in sorted(findings, key=lambda f: order[f.level])]

@@ -1,0 +1,140 @@
+"""``python -m fesed study {accuracy-cost, mesh-resolution, figures, all}``: run a study's
+sweep (resuming from ``<out>/points.jsonl``) and write its tables and plots to ``<docs>``.
+
+Run it under ``mpirun -n 2``; every rank runs every point (the points are MPI runs), rank 0
+prints one progress line per point and writes the files.
+"""
+
+import json
+import pathlib
+
+from fesed.study import figures, ladders, report
+from fesed.study.convergence import pairwise_orders, richardson
+from fesed.study.sweep import run_sweep
+
+STUDIES = ("accuracy-cost", "mesh-resolution", "figures")
+
+#: Why a target is out of reach on a ladder, from the measurements behind README "Two-way
+#: coupling" and "SPH-DEM" (shown beside the cheapest-setting table).
+LIMITS = {
+    ("sps_water", "dem-cfd"): "the particle's own disturbance of the kernel-averaged velocity sets the floor; "
+                              "it falls as R widens, and R is capped by the periodic width (R < L/2)",
+    ("sps_water_glycerol", "dem-cfd"): "as in water: the self-disturbance bias falls with R, R < L/2",
+    ("sps_air", "dem-cfd"): "one-way only: a periodic-z DEM-CFD fluid is not written (two-way air runs by SPH-DEM)",
+    ("cpb_080", "dem-cfd"): "the kernel smooths the block's top and bottom edges over R; the error scales with R/H",
+}
+
+
+def _write(path, text):
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def accuracy_cost(comm, out, docs, quick=False, log=print):
+    records = run_sweep("accuracy-cost", ladders.accuracy_cost(quick), comm, out, log=log)
+    if comm.Get_rank() == 0:
+        report.write_csv(records, docs / "accuracy_cost.csv")
+        text = ("# Accuracy against cost\n\n"
+                f"{_machine(records)}\n\n## Cheapest setting per error target\n\n"
+                f"{report.cheapest_table(records, LIMITS)}\n\n## Every point (* = on the Pareto front of its scene "
+                f"and method)\n\n{report.points_table(records)}\n")
+        _write(docs / "accuracy_cost.md", text)
+        report.plot_error_cost(records, docs / "accuracy_cost.png", "fesed: terminal-velocity error against cost")
+        log(f"[study accuracy-cost] wrote {docs / 'accuracy_cost.md'}, .csv, .png")
+    return records
+
+
+def _machine(records):
+    ranks = sorted({r["ranks"] for r in records})
+    return (f"{len(records)} runs on {', '.join(map(str, ranks))} MPI rank(s); cost = wall time x ranks "
+            "(core-seconds), peak memory = the sum over ranks of each rank's peak resident set during the run.")
+
+
+def mesh_resolution(comm, out, docs, quick=False, log=print):
+    """The FEM fluid alone (manufactured solution) and the coupled single-particle case."""
+    from fesed.fem.manufactured import load_mesh, manufactured
+
+    rank = comm.Get_rank()
+    say = log if rank == 0 else (lambda *a, **k: None)
+    cells = (1e-3, 8e-4) if quick else (5e-4, 4e-4, 3.2e-4)
+    mesh_dir = pathlib.Path(out) / "meshes"
+    mms = []
+    for h in cells:
+        mesh, _, facets = load_mesh(comm, h, directory=str(mesh_dir))
+        row = manufactured(comm, mesh, facets, "A", "picard")
+        row["h"] = h
+        mms.append(row)
+        say(f"[study mesh-resolution] manufactured solution h = {h:g} m: {row['dofs']} dofs, velocity L2 "
+            f"{row['u']:.3e}, H1 {row['h1']:.3e}, pressure L2 {row['p']:.3e}")
+    hs = [r["h"] for r in mms]
+    orders = {k: pairwise_orders(hs, [r[k] for r in mms]) for k in ("u", "h1", "p")}
+    coupled = run_sweep("mesh-resolution", ladders.mesh_resolution(quick), comm, out, log=log)
+    v = [r["terminal_velocity"] for r in coupled]
+    ratio = coupled[0]["value"] / coupled[1]["value"]
+    v0, p = richardson(v, ratio) if len(v) >= 3 else (None, None)
+    result = {"manufactured": mms, "manufactured_orders": orders, "coupled": coupled,
+              "coupled_order": p, "coupled_extrapolated": v0,
+              "coupled_extrapolated_error": None if v0 is None else abs(v0 - coupled[0]["reference"]) / coupled[0]["reference"]}
+    if rank == 0:
+        _write(docs / "mesh_resolution.json", json.dumps(result, indent=1, default=str) + "\n")
+        _write(docs / "mesh_resolution.md", _mesh_text(result))
+        log(f"[study mesh-resolution] wrote {docs / 'mesh_resolution.md'}")
+    return result
+
+
+def _mesh_text(res):
+    lines = ["# Mesh-resolution study\n", "## FEM fluid alone: manufactured solution (variable porosity, model A, "
+             "Picard convection; fesed/fem/manufactured.py)\n",
+             "| h [m] | dofs | velocity L2 | order | velocity H1 | order | pressure L2 | order |",
+             "|---|---|---|---|---|---|---|---|"]
+    o = res["manufactured_orders"]
+    for i, r in enumerate(res["manufactured"]):
+        def od(k):
+            return "-" if i == 0 else f"{o[k][i - 1]:.2f}"
+        lines.append(f"| {r['h']:g} | {r['dofs']} | {r['u']:.3e} | {od('u')} | {r['h1']:.3e} | {od('h1')} | "
+                     f"{r['p']:.3e} | {od('p')} |")
+    lines += ["", "Expected orders (Taylor-Hood P2-P1): 3, 2, 2.", "",
+              "## Coupled: two-way single particle in water-glycerol, DEM-CFD, kernel radius R = 2 mm held fixed\n",
+              "| h [m] | dofs | terminal velocity [m/s] | error vs eq 18 [%] | wall [s] |", "|---|---|---|---|---|"]
+    for r in res["coupled"]:
+        lines.append(f"| {r['cell_size']:g} | {r['fluid_dofs']} | {r['terminal_velocity']:.6e} | "
+                     f"{100 * r['error']:.3f} | {r['wall_s']:.1f} |")
+    if res["coupled_extrapolated"] is not None:
+        lines += ["", f"Observed order {res['coupled_order']:.2f}; Richardson-extrapolated terminal velocity "
+                  f"{res['coupled_extrapolated']:.6e} m/s, {100 * res['coupled_extrapolated_error']:.3f} % from eq 18: "
+                  "the mesh-converged error at this R is the kernel's self-disturbance bias, not a mesh error."]
+    elif len(res["coupled"]) >= 3:
+        lines += ["", "The terminal velocity does not converge monotonically on these meshes: no order observed."]
+    return "\n".join(lines) + "\n"
+
+
+def figure_set(comm, out, docs, log=print):
+    pts = ladders.figure_points()
+    every = [p for group in pts.values() for p in group]
+    records = run_sweep("figures", every, comm, out, log=log)
+    by_key = {r["key"]: r for r in records}
+    if comm.Get_rank() == 0:
+        sel = {name: [by_key[p.key] for p in group] for name, group in pts.items()}
+        figures.figure1(sel["fig1"], docs / "fig1_sps_velocity.png")
+        figures.figure2(sel["fig2"], docs / "fig2_error_vs_re.png")
+        figures.figure4(sel["fig4"], docs / "fig4_block_porosity.png")
+        figures.figure5(sel["fig5"], docs / "fig5_time_step_ratio.png")
+        report.write_csv(records, docs / "figures.csv")
+        _write(docs / "figures.md", "# Points behind the figures\n\n" + report.points_table(records) + "\n")
+        log(f"[study figures] wrote {docs}/fig1_sps_velocity.png, fig2_error_vs_re.png, fig4_block_porosity.png, "
+            "fig5_time_step_ratio.png")
+    return records
+
+
+def run(name, comm, out="results/study", docs="docs/study", quick=False, log=print):
+    out, docs = pathlib.Path(out), pathlib.Path(docs)
+    if name in ("accuracy-cost", "all"):
+        accuracy_cost(comm, out, docs, quick, log)
+    if name in ("mesh-resolution", "all"):
+        mesh_resolution(comm, out, docs, quick, log)
+    if name in ("figures", "all"):
+        figure_set(comm, out, docs, log)
+
+

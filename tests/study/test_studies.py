@@ -1,0 +1,66 @@
+"""The two-point versions of the studies (issue 7) on 2 ranks: they run from the case files,
+write their tables and plots, resume without rerunning, and their errors fall where the
+physics says they must:
+
+- DEM-CFD: the terminal-velocity error is the bias of the particle's own disturbance of the
+  kernel-averaged fluid velocity; it falls as the kernel radius R widens (README, "Two-way
+  coupling").
+- SPH-DEM: the same bias falls as the smoothing length widens (h/dx at fixed dx).
+- FEM fluid alone: the manufactured-solution errors fall with the mesh size at the
+  Taylor-Hood orders.
+"""
+
+import pathlib
+
+import pytest
+from mpi4py import MPI
+
+import fesed.study.sweep as sweep
+from fesed.study import main as study
+
+
+def silent(*args, **kwargs):
+    pass
+
+
+@pytest.fixture(scope="module")
+def study_dir(tmp_path_factory):
+    comm = MPI.COMM_WORLD
+    return pathlib.Path(comm.bcast(str(tmp_path_factory.mktemp("study")) if comm.Get_rank() == 0 else None))
+
+
+def test_quick_accuracy_cost_study(comm, study_dir, monkeypatch):
+    out, docs = study_dir / "runs", study_dir / "docs"
+    records = study.accuracy_cost(comm, out, docs, quick=True, log=silent)
+    dem = [r for r in records if r["method"] == "dem-cfd"]
+    sph = [r for r in records if r["method"] == "sph-dem"]
+    assert [r["kernel_radius"] for r in dem] == [1e-3, 2e-3] and [r["smoothing_factor"] for r in sph] == [1.2, 1.9]
+    assert dem[1]["error"] < dem[0]["error"] <= 0.01          # water-glycerol target of issues 5 and 6: 1 %
+    assert sph[1]["error"] < sph[0]["error"] <= 0.01
+    for r in records:
+        assert r["wall_s"] > 0 and r["core_s"] == pytest.approx(r["wall_s"] * comm.Get_size())
+        assert r["peak_mb_total"] > 0 and r["on_plateau"]
+    if comm.Get_rank() == 0:
+        for name in ("accuracy_cost.md", "accuracy_cost.csv", "accuracy_cost.png"):
+            assert (docs / name).stat().st_size > 0
+        assert (docs / "accuracy_cost.csv").read_text().count("\n") == 1 + len(records)
+    # a second call finds every point in the journal and runs nothing
+    monkeypatch.setattr(sweep, "run_point", lambda *a, **k: pytest.fail("a finished point was rerun"))
+    assert study.accuracy_cost(comm, out, docs, quick=True, log=silent) == records
+
+
+def test_quick_mesh_resolution_study(comm, study_dir):
+    res = study.mesh_resolution(comm, study_dir / "runs", study_dir / "docs", quick=True, log=silent)
+    mms = res["manufactured"]
+    for key in ("u", "h1", "p"):
+        assert mms[1][key] < mms[0][key]
+    orders = res["manufactured_orders"]
+    assert orders["u"][0] >= 2.5 and orders["h1"][0] >= 1.5 and orders["p"][0] >= 1.5
+    coupled = res["coupled"]
+    assert [r["cell_size"] for r in coupled] == [1e-3, 7.07e-4]
+    # at a fixed kernel radius the coupled case is mesh-converged to within the 1 % target
+    ref = coupled[0]["reference"]
+    assert all(r["error"] <= 0.01 for r in coupled)
+    assert abs(coupled[0]["terminal_velocity"] - coupled[1]["terminal_velocity"]) <= 0.01 * ref
+    if comm.Get_rank() == 0:
+        assert "Coupled" in (study_dir / "docs" / "mesh_resolution.md").read_text()

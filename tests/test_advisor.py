@@ -1,0 +1,118 @@
+"""The stability advisor (fesed/advisor.py): its scales against their formulas, and its
+verdicts on safe, marginal and unsafe cases; a refused case stops before any output."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+from fesed import analytic
+from fesed.advisor import advise, check
+from fesed.config import CaseError, load_case
+
+from tests.conftest import CASES, REPO
+
+
+def case(name, *sets):
+    from fesed.config import parse_overrides
+
+    return load_case(CASES / f"{name}.toml", parse_overrides(list(sets)))
+
+
+def by(findings):
+    out = {}
+    for f in findings:
+        out.setdefault(f.quantity, []).append(f)
+    return out
+
+
+def levels(findings):
+    return {f.quantity: f.level for f in findings if f.level != "info"}
+
+
+def test_wendland_peak_used_for_the_deposited_solid_fraction_is_the_normalised_kernel():
+    """V W(0) with W normalised over its support: 21/(2 pi R^3) (radius R), 21/(16 pi h^3) (2h)."""
+    shape = lambda q: (1 - q) ** 4 * (1 + 4 * q)                     # noqa: E731
+    norm = integrate.quad(lambda q: 4 * np.pi * q * q * shape(q), 0, 1)[0]
+    assert 1 / norm == pytest.approx(21 / (2 * np.pi), rel=1e-12)
+    c = case("sps_water", "numerics.kernel_width=3e-4", "numerics.cell_size=2.5e-4")
+    phi = by(advise(c))["kernel_solid_fraction"][0].value
+    assert phi == pytest.approx(analytic.particle_volume(1e-4) / (norm * 3e-4**3), rel=1e-12)
+    s = case("sps_water", "numerics.method='sph-dem'", "numerics.sph.spacing=5e-4")
+    h = 1.5 * 5e-4
+    phi = by(advise(s))["kernel_solid_fraction"][0].value
+    assert phi == pytest.approx(analytic.particle_volume(1e-4) / (norm * (2 * h) ** 3), rel=1e-12)
+
+
+def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
+    c = case("sps_water_glycerol")
+    f = by(advise(c))
+    assert levels(advise(c)) == {}
+    tau = 2500 * 1e-4**2 / (18 * 8.9e-3)
+    assert f["relaxation_time"][0].value == pytest.approx(tau, rel=1e-12)
+    assert f["fluid_step_over_tau_p"][0].value == pytest.approx(1.56e-5 / tau, rel=1e-12)
+    vt = analytic.stokes_terminal_velocity(1e-4, 2500, 1150, 8.9e-3)
+    assert f["reynolds_number"][0].value == pytest.approx(1150 * vt * 1e-4 / 8.9e-3, rel=1e-12)
+    assert f["courant_number"][0].value == pytest.approx(vt * 1.56e-5 / 5e-4, rel=1e-12)
+    assert f["stokes_number"][0].value == pytest.approx(tau * vt / 1e-4, rel=1e-12)
+    assert f["density_ratio"][0].value == pytest.approx(1150 / 2500)
+    air = by(advise(case("sps_air")))
+    assert "added mass negligible: rho_f/rho_p = 0.00047" in air["density_ratio"][0].message
+    assert "density_ratio" not in by(advise(case("pour_bed")))          # dry: the fluid plays no part
+
+
+@pytest.mark.parametrize("name, sets, quantity", [
+    ("sps_water_glycerol", ["numerics.dt=4e-4"], "fluid_step_over_tau_p"),              # 2.6 tau_p
+    ("sps_water_glycerol", ["numerics.kernel_width=1.5e-4", "numerics.cell_size=1.5e-4"], "kernel_solid_fraction"),
+    ("sps_water", ["numerics.dt=0.015", "numerics.cell_size=1e-4", "numerics.kernel_width=5e-4"], "courant_number"),
+    ("sps_water", [], "reynolds_number"),                                            # Stokes at Re = 1.03
+    ("sps_water_glycerol", ["numerics.t_end=5.0"], "settling_distance"),             # 4 mm/s x 5 s > 3 mm
+    ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=2.5e-3"], "mach_number"),
+    ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.spacing=1e-4"], "smoothing_over_diameter"),
+    ("pour_bed", ["numerics.dt_dem=8e-7", "effects.contacts.steps_per_collision=20"], "steps_per_collision"),
+])
+def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
+    findings = advise(case(name, *sets))
+    assert levels(findings).get(quantity) == "warning", levels(findings)
+    warning = next(f for f in findings if f.quantity == quantity and f.level == "warning")
+    assert warning.remedy and warning.limit is not None
+    assert not [f for f in findings if f.level == "refuse"]
+
+
+@pytest.mark.parametrize("name, sets, key", [
+    ("sps_water_glycerol", ["numerics.kernel_width=1.1e-4", "numerics.cell_size=1e-4"], "numerics.kernel_width"),
+    ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=5e-4"], "numerics.sph.sound_speed"),
+    ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.density_diffusion=0.0"], "numerics.sph.density_diffusion"),
+])
+def test_unsafe_settings_are_refused_naming_the_key(name, sets, key):
+    with pytest.raises(CaseError) as err:
+        check(case(name, *sets))
+    assert key in str(err.value) and "stability advisor" in str(err.value) and "->" in str(err.value)
+
+
+def test_kernel_refusal_threshold_is_where_the_porosity_reaches_the_floor():
+    """1.75 (d/R)^3 = 1 - floor: R just above passes, just below is refused."""
+    r_star = 1e-4 * (1.75 / 0.95) ** (1 / 3)
+    check(case("sps_water_glycerol", f"numerics.kernel_width={r_star * 1.001}", "numerics.cell_size=1e-4"))
+    with pytest.raises(CaseError):
+        check(case("sps_water_glycerol", f"numerics.kernel_width={r_star * 0.999}", "numerics.cell_size=1e-4"))
+
+
+def test_check_command_and_a_refused_run_leave_no_output(tmp_path, comm):
+    if comm.Get_rank() != 0:
+        return                                            # a serial subprocess, once
+    ok = subprocess.run([sys.executable, "-m", "fesed", "check", str(CASES / "sps_water.toml")],
+                        capture_output=True, text=True, cwd=REPO)
+    assert ok.returncode == 0 and "safe to run, 1 warning(s)" in ok.stdout and "WARNING  reynolds_number" in ok.stdout
+    bad = ["--set", "numerics.kernel_width=1e-4", "--set", "numerics.cell_size=1e-4"]
+    no = subprocess.run([sys.executable, "-m", "fesed", "check", str(CASES / "sps_water.toml"), *bad],
+                        capture_output=True, text=True, cwd=REPO)
+    assert no.returncode == 2 and "numerics.kernel_width" in no.stderr and "Traceback" not in no.stderr
+    out = tmp_path / "refused"
+    run = subprocess.run([sys.executable, "-m", "fesed", "run", str(CASES / "sps_water.toml"), *bad, "--out", str(out)],
+                         capture_output=True, text=True, cwd=REPO)
+    assert run.returncode == 2 and "stability advisor" in run.stderr and not out.exists()
+    assert math.isfinite(len(run.stderr))
