@@ -29,6 +29,9 @@ come from. The checks and their physics:
   particle's inertia (not modelled: it changes the transient, not the terminal velocity).
 - Settling distance: a particle settling for t_end at the terminal velocity must not reach a
   wall (the terminal velocity would be measured on the wall).
+- Size: DEM particles, mesh cells (about 6 V / h^3 tetrahedra) and SPH particles (V / dx^3)
+  beyond what a node's memory holds (about 1-10 kB each) are refused before anything is
+  allocated; the number of DEM steps is reported.
 """
 
 import dataclasses
@@ -42,6 +45,11 @@ LEVELS = ("info", "warning", "refuse")
 ACCURATE_STEPS_PER_COLLISION = 50.0
 #: Sound speed over the largest velocity for a 1 % density error (Ma^2).
 SOUND_SPEED_FACTOR = 10.0
+#: Sizes refused before anything is allocated (about 1 kB per DEM or SPH particle, 10 kB per
+#: Taylor-Hood cell with its solver: 50 GB, 100 GB, 50 GB).
+MAX_PARTICLES = 5e7
+MAX_CELLS = 1e7
+MAX_SPH_PARTICLES = 5e7
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,12 +92,15 @@ def velocity_scale(case):
     if not case.has("gravity"):
         return None
     p, f = case.particles, case.fluid
-    return analytic.stokes_terminal_velocity(p.diameter, p.density, f.density, f.viscosity, case.effect("gravity").g)
+    return abs(analytic.stokes_terminal_velocity(p.diameter, p.density, f.density, f.viscosity,
+                                                 case.effect("gravity").g)) or None
 
 
 def advise(case):
     """All findings for ``case``, in the order of the module docstring."""
-    out = []
+    out = _sizes(case)
+    if refusals(out):
+        return out                      # nothing else is worth estimating for a case that cannot be held
     p, f, num = case.particles, case.fluid, case.numerics
     d = p.diameter
     v = velocity_scale(case)
@@ -117,6 +128,43 @@ def advise(case):
                          "not the terminal velocity"))
     if v:
         out += _distance(case, v)
+    return out
+
+
+def particle_count(case):
+    """The number of DEM particles the arrangement makes (a lattice block: (1 - eps) V / V_p)."""
+    arr = case.particles.arrangement
+    if isinstance(arr, Single):
+        return 1
+    if isinstance(arr, Block):
+        return (1.0 - arr.porosity) * math.prod(arr.extent) / analytic.particle_volume(case.particles.diameter)
+    return arr.count
+
+
+def _sizes(case):
+    num = case.numerics
+    vol = math.prod(case.domain.size)
+    n = particle_count(case)
+    out = []
+    if n > MAX_PARTICLES:
+        out.append(_refuse("particles", n, "more DEM particles than one node's memory holds", MAX_PARTICLES,
+                           "a larger particle diameter, a smaller block or fewer particles", "particles.arrangement"))
+    if case.has("two_way") and num.method == "dem-cfd":
+        cells = 6.0 * vol / num.cell_size**3
+        if cells > MAX_CELLS:
+            out.append(_refuse("mesh_cells", cells, "estimated tetrahedra (6 V / h^3): more than one node's memory "
+                               "holds", MAX_CELLS, f"numerics.cell_size >= {(6.0 * vol / MAX_CELLS) ** (1 / 3):.3g} m",
+                               "numerics.cell_size"))
+        else:
+            out.append(_info("mesh_cells", cells, "estimated tetrahedra of the fluid mesh (6 V / h^3)"))
+    if case.has("two_way") and num.method == "sph-dem":
+        m = vol / case.sph_spacing**3
+        if m > MAX_SPH_PARTICLES:
+            out.append(_refuse("sph_particles", m, "SPH fluid particles (V / dx^3): more than one node's memory holds",
+                               MAX_SPH_PARTICLES, f"numerics.sph.spacing >= {(vol / MAX_SPH_PARTICLES) ** (1 / 3):.3g} m",
+                               "numerics.sph.spacing"))
+        else:
+            out.append(_info("sph_particles", m, "SPH fluid particles (V / dx^3)"))
     return out
 
 
@@ -197,12 +245,8 @@ def _sph(case, v):
 
     s, p, f = case.numerics.sph, case.particles, case.fluid
     g = case.effect("gravity").g if case.has("gravity") else 0.0
-    n = 1
-    if isinstance(p.arrangement, Block):
-        n = round(analytic.particle_volume(p.diameter) ** -1 * (1 - p.arrangement.porosity)
-                  * math.prod(p.arrangement.extent))
     try:
-        c = sound_speed(case, n, g)
+        c = sound_speed(case, round(particle_count(case)), g)
     except ValueError:
         return [_refuse("sound_speed", 0.0, "no velocity scale for the SPH sound speed", None,
                         "set numerics.sph.sound_speed", "numerics.sph.sound_speed")]

@@ -134,6 +134,8 @@ def block_terminal_velocity(eps, diameter, particle_density, density, viscosity,
     if buoyancy not in ("mixture", "fluid"):
         raise ValueError(f"buoyancy must be 'mixture' or 'fluid', not {buoyancy!r}")
     weight = _net_weight(diameter, particle_density, density, g)
+    if weight <= 0.0:
+        raise ValueError("the particles are not heavier than the fluid: the block does not settle")
     if buoyancy == "mixture":
         weight *= eps
 

@@ -15,7 +15,8 @@ def settling_reference(case):
 
     Returns a dict with the drag law, the terminal velocity [m/s] (single particle: force
     balance of the law; block: seed eq 20 generalised to the law), relaxation time [s],
-    Reynolds and Archimedes numbers.
+    Reynolds and Archimedes numbers. None also when the particles do not settle (not heavier
+    than the fluid) or the law has no force balance.
     """
     if not (case.has("gravity") and case.has("drag")):
         return None
@@ -24,15 +25,18 @@ def settling_reference(case):
     rho = f.density if (case.has("buoyancy") or case.has("pressure_gradient")) else 0.0
     law = case.effect("drag").law
     arr = p.arrangement
-    if isinstance(arr, Single):
-        vt = analytic.terminal_velocity(law, p.diameter, p.density, rho, f.viscosity, g)
-        kind = "single sphere, force balance of the drag law"
-        if law == "stokes":
-            kind = "single sphere, seed eq 18 (Stokes)"
-    elif isinstance(arr, Block):
-        vt = analytic.block_terminal_velocity(arr.porosity, p.diameter, p.density, rho, f.viscosity, g, law)
-        kind = "constant-porosity block, seed eq 20 generalised to the drag law"
-    else:
+    try:
+        if isinstance(arr, Single):
+            vt = analytic.terminal_velocity(law, p.diameter, p.density, rho, f.viscosity, g)
+            kind = "single sphere, force balance of the drag law"
+            if law == "stokes":
+                kind = "single sphere, seed eq 18 (Stokes)"
+        elif isinstance(arr, Block):
+            vt = analytic.block_terminal_velocity(arr.porosity, p.diameter, p.density, rho, f.viscosity, g, law)
+            kind = "constant-porosity block, seed eq 20 generalised to the drag law"
+        else:
+            return None
+    except ValueError:
         return None
     return {
         "kind": kind,

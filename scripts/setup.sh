@@ -11,7 +11,7 @@ cd "$root"
 packages=(
   python3-dolfinx-real python3-dolfinx-mpc python3-petsc4py python3-mpi4py
   python3-numba python3-gmsh python3-meshio python3-h5py python3-scipy
-  python3-matplotlib python3-pytest python3-venv python3-setuptools python3-pip
+  python3-matplotlib python3-pytest python3-hypothesis python3-venv python3-setuptools python3-pip
   python3-paraview
   openmpi-bin
 )

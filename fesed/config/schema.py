@@ -83,7 +83,7 @@ def _arrangement(raw, key, file):
         raise CaseError(file, key, raw, "must be a table with type = " + " | ".join(ARRANGEMENTS),
                         reason="wrong type")
     kind = raw.get("type", MISSING)
-    if kind not in ARRANGEMENTS:
+    if not isinstance(kind, str) or kind not in ARRANGEMENTS:
         raise CaseError(file, f"{key}.type", kind, "must be one of " + ", ".join(map(repr, ARRANGEMENTS)))
     return build_dataclass(ARRANGEMENTS[kind], raw, key, file)
 
