@@ -59,7 +59,11 @@ def main(argv=None):
         from fesed.parallel import world
         from fesed.study.main import run
 
-        run(args.name, world(), out=args.out, docs=args.docs, quick=args.quick)
+        import pathlib
+
+        readme = pathlib.Path("README.md")
+        splice = not args.quick and readme.exists() and pathlib.Path(args.docs) == pathlib.Path("docs/study")
+        run(args.name, world(), out=args.out, docs=args.docs, quick=args.quick, readme=readme if splice else None)
         return 0
 
     from fesed.config import CaseError

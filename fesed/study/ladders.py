@@ -93,7 +93,7 @@ def accuracy_cost(quick=False):
 
 def mesh_resolution(quick=False):
     """The coupled single-particle mesh study: h refined by sqrt(2) at a fixed kernel radius."""
-    cells = (1e-3, 7.07e-4) if quick else (1e-3, 7.07e-4, 5e-4)
+    cells = (1.414e-3, 1e-3) if quick else (1e-3, 7.07e-4, 5e-4)
     return [dem_cfd_cell("sps_water_glycerol", h) for h in cells]
 
 

@@ -22,6 +22,12 @@ LIMITS = {
     ("sps_water_glycerol", "dem-cfd"): "as in water: the self-disturbance bias falls with R, R < L/2",
     ("sps_air", "dem-cfd"): "one-way only: a periodic-z DEM-CFD fluid is not written (two-way air runs by SPH-DEM)",
     ("cpb_080", "dem-cfd"): "the kernel smooths the block's top and bottom edges over R; the error scales with R/H",
+    ("sps_water", "sph-dem"): "the same self-disturbance bias: it falls as h widens (h/dx) and rises as dx refines "
+                              "at fixed h/dx; 2h is capped by L/2",
+    ("sps_water_glycerol", "sph-dem"): "as in water: the bias falls with h, 2h < L/2",
+    ("sps_air_two_way", "sph-dem"): "as in water: the bias falls with h, 2h < L/2",
+    ("cpb_080", "sph-dem"): "not on a plateau by t_end = 4 ms: the closed weakly compressible column rings "
+                            "(c = 10 m/s); the error falls as dx refines",
 }
 
 
@@ -32,15 +38,33 @@ def _write(path, text):
     return path
 
 
-def accuracy_cost(comm, out, docs, quick=False, log=print):
+def splice(readme, name, text):
+    """Replace the text between ``<!-- study:NAME -->`` and ``<!-- /study:NAME -->`` in
+    ``readme`` (when both markers are there), so the README shows what the study printed."""
+    if readme is None:
+        return
+    readme = pathlib.Path(readme)
+    src = readme.read_text()
+    start, end = f"<!-- study:{name} -->", f"<!-- /study:{name} -->"
+    if start in src and end in src:
+        head, rest = src.split(start, 1)
+        _, tail = rest.split(end, 1)
+        readme.write_text(f"{head}{start}\n{text.strip()}\n{end}{tail}")
+
+
+def accuracy_cost(comm, out, docs, quick=False, log=print, readme=None):
     records = run_sweep("accuracy-cost", ladders.accuracy_cost(quick), comm, out, log=log)
     if comm.Get_rank() == 0:
         report.write_csv(records, docs / "accuracy_cost.csv")
+        cheapest = report.cheapest_table(records, LIMITS)
         text = ("# Accuracy against cost\n\n"
                 f"{_machine(records)}\n\n## Cheapest setting per error target\n\n"
-                f"{report.cheapest_table(records, LIMITS)}\n\n## Every point (* = on the Pareto front of its scene "
+                f"{cheapest}\n\n## Every point (* = on the Pareto front of its scene "
                 f"and method)\n\n{report.points_table(records)}\n")
         _write(docs / "accuracy_cost.md", text)
+        pareto = report.points_table([r for r in records if r["scene"] in ("sps_water", "cpb_080")])
+        splice(readme, "accuracy-cost", f"{_machine(records)}\n\n{cheapest}\n\nWater SPS and the eps = 0.8 block, "
+               f"every point (* = Pareto front of its scene and method):\n\n{pareto}")
         report.plot_error_cost(records, docs / "accuracy_cost.png", "fesed: terminal-velocity error against cost")
         log(f"[study accuracy-cost] wrote {docs / 'accuracy_cost.md'}, .csv, .png")
     return records
@@ -52,7 +76,7 @@ def _machine(records):
             "(core-seconds), peak memory = the sum over ranks of each rank's peak resident set during the run.")
 
 
-def mesh_resolution(comm, out, docs, quick=False, log=print):
+def mesh_resolution(comm, out, docs, quick=False, log=print, readme=None):
     """The FEM fluid alone (manufactured solution) and the coupled single-particle case."""
     from fesed.fem.manufactured import load_mesh, manufactured
 
@@ -60,11 +84,20 @@ def mesh_resolution(comm, out, docs, quick=False, log=print):
     say = log if rank == 0 else (lambda *a, **k: None)
     cells = (1e-3, 8e-4) if quick else (5e-4, 4e-4, 3.2e-4)
     mesh_dir = pathlib.Path(out) / "meshes"
+    done = pathlib.Path(out) / "manufactured.json"           # finished meshes, so a rerun resumes
+    known = json.loads(done.read_text()) if rank == 0 and done.exists() else {}
+    known = comm.bcast(known, root=0)
     mms = []
     for h in cells:
-        mesh, _, facets = load_mesh(comm, h, directory=str(mesh_dir))
-        row = manufactured(comm, mesh, facets, "A", "picard")
-        row["h"] = h
+        row = known.get(repr(h))
+        if row is None:
+            mesh, _, facets = load_mesh(comm, h, directory=str(mesh_dir))
+            row = manufactured(comm, mesh, facets, "A", "picard")
+            row["h"] = h
+            known[repr(h)] = row
+            if rank == 0:
+                done.parent.mkdir(parents=True, exist_ok=True)
+                done.write_text(json.dumps(known, indent=1) + "\n")
         mms.append(row)
         say(f"[study mesh-resolution] manufactured solution h = {h:g} m: {row['dofs']} dofs, velocity L2 "
             f"{row['u']:.3e}, H1 {row['h1']:.3e}, pressure L2 {row['p']:.3e}")
@@ -80,6 +113,7 @@ def mesh_resolution(comm, out, docs, quick=False, log=print):
     if rank == 0:
         _write(docs / "mesh_resolution.json", json.dumps(result, indent=1, default=str) + "\n")
         _write(docs / "mesh_resolution.md", _mesh_text(result))
+        splice(readme, "mesh-resolution", _mesh_text(result).split("\n", 1)[1].replace("## ", "#### "))
         log(f"[study mesh-resolution] wrote {docs / 'mesh_resolution.md'}")
     return result
 
@@ -110,7 +144,7 @@ def _mesh_text(res):
     return "\n".join(lines) + "\n"
 
 
-def figure_set(comm, out, docs, log=print):
+def figure_set(comm, out, docs, log=print, readme=None):
     pts = ladders.figure_points()
     every = [p for group in pts.values() for p in group]
     records = run_sweep("figures", every, comm, out, log=log)
@@ -122,19 +156,56 @@ def figure_set(comm, out, docs, log=print):
         figures.figure4(sel["fig4"], docs / "fig4_block_porosity.png")
         figures.figure5(sel["fig5"], docs / "fig5_time_step_ratio.png")
         report.write_csv(records, docs / "figures.csv")
+        splice(readme, "figures", _figure_text(sel, docs))
         _write(docs / "figures.md", "# Points behind the figures\n\n" + report.points_table(records) + "\n")
         log(f"[study figures] wrote {docs}/fig1_sps_velocity.png, fig2_error_vs_re.png, fig4_block_porosity.png, "
             "fig5_time_step_ratio.png")
     return records
 
 
-def run(name, comm, out="results/study", docs="docs/study", quick=False, log=print):
+def _figure_text(sel, docs):
+    def pct(r):
+        return "-" if r is None or r["error"] is None else f"{100 * r['error']:.3g}"
+
+    lines = [f"![seed Fig 1]({docs}/fig1_sps_velocity.png)", "",
+             "| Fig 1 run | DEM-CFD error [%] | SPH-DEM error [%] |", "|---|---|---|"]
+    for scene in ("sps_air", "sps_water", "sps_water_glycerol"):
+        one = next((r for r in sel["fig1"] if r["scene"] == scene and r["one_way"]), None)
+        dem = next((r for r in sel["fig1"] if r["scene"] == scene and not r["one_way"] and r["method"] == "dem-cfd"), None)
+        sph = next((r for r in sel["fig1"] if r["scene"].startswith(scene) and not r["one_way"]
+                    and r["method"] == "sph-dem"), None)
+        lines.append(f"| {scene}, one-way | {pct(one)} | (same DEM run) |")
+        lines.append(f"| {scene}, two-way | {pct(dem) if dem else 'not possible (periodic z)'} | {pct(sph)} |")
+    lines += ["", f"![seed Fig 2]({docs}/fig2_error_vs_re.png)", "",
+              "| Fig 2: particle density [kg/m3] | law | Re | DEM-CFD error [%] | SPH-DEM error [%] |",
+              "|---|---|---|---|---|"]
+    for r in (r for r in sel["fig2"] if r["method"] == "dem-cfd"):
+        twin = next((s for s in sel["fig2"] if s["method"] == "sph-dem" and s["drag_law"] == r["drag_law"]
+                     and s["value"] == r["value"]), None)
+        lines.append(f"| {r['value']:g} | {r['drag_law']} | {r['reynolds']:.3g} | {pct(r)} | {pct(twin)} |")
+    lines += ["", f"![seed Fig 4]({docs}/fig4_block_porosity.png)", "",
+              "| Fig 4: porosity | DEM-CFD v/v(eq 20) | SPH-DEM v/v(eq 20) |", "|---|---|---|"]
+    for eps in ladders.POROSITIES:
+        row = {r["method"]: r for r in sel["fig4"] if r["value"] == eps}
+        cell = {m: "-" if m not in row or row[m]["terminal_velocity"] is None else
+                f"{row[m]['terminal_velocity'] / row[m]['reference']:.4f}"
+                + ("" if row[m].get("on_plateau", True) else " (no plateau)") for m in ("dem-cfd", "sph-dem")}
+        lines.append(f"| {eps:g} | {cell['dem-cfd']} | {cell['sph-dem']} |")
+    lines += ["", f"![seed Fig 5]({docs}/fig5_time_step_ratio.png)", "",
+              "| Fig 5: fluid step / DEM step | water error [%] | water-glycerol error [%] |", "|---|---|---|"]
+    for ratio in sorted({r["value"] for r in sel["fig5"]}):
+        row = {r["scene"]: r for r in sel["fig5"] if r["value"] == ratio}
+        lines.append(f"| {ratio:g} | {pct(row.get('sps_water'))} | {pct(row.get('sps_water_glycerol'))} |")
+    return "\n".join(lines)
+
+
+def run(name, comm, out="results/study", docs="docs/study", quick=False, log=print, readme=None):
     out, docs = pathlib.Path(out), pathlib.Path(docs)
     if name in ("accuracy-cost", "all"):
-        accuracy_cost(comm, out, docs, quick, log)
+        accuracy_cost(comm, out, docs, quick, log, readme)
     if name in ("mesh-resolution", "all"):
-        mesh_resolution(comm, out, docs, quick, log)
+        mesh_resolution(comm, out, docs, quick, log, readme)
     if name in ("figures", "all"):
-        figure_set(comm, out, docs, log)
+        figure_set(comm, out, docs, log, readme)
 
 

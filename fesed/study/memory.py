@@ -2,7 +2,9 @@
 
 Writing ``5`` to ``/proc/self/clear_refs`` resets the high-water mark to the current resident
 set (Linux >= 4.0), so consecutive study points each get their own peak; where that is not
-possible the process's lifetime peak (``ru_maxrss``) is reported instead, and said so.
+possible the process's lifetime peak (``ru_maxrss``) is reported instead, and said so. The
+peak includes what the process holds before the point (the imported stack, about 270 MB per
+rank here, and heap an earlier point left that ``malloc_trim`` could not return).
 """
 
 import resource
@@ -19,7 +21,21 @@ def _hwm_mb():
     return None
 
 
+def _release():
+    """Give freed heap back to the OS (glibc ``malloc_trim``) after collecting garbage, so the
+    resident set at the start of a point holds no memory an earlier point left behind."""
+    import ctypes
+    import gc
+
+    gc.collect()
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
 def _reset():
+    _release()
     try:
         with open("/proc/self/clear_refs", "w") as f:
             f.write("5")

@@ -57,20 +57,23 @@ def groups(records):
 
 
 def cheapest_table(records, notes=None):
-    """Markdown: for each scene and method, the cheapest setting reaching each target."""
+    """Markdown: for each scene and method, the cheapest setting reaching each target. A run
+    whose velocity was not on a plateau at its end has no terminal velocity and reaches none."""
     notes = notes or {}
     head = "| scene | method | " + " | ".join(f"≤ {100 * t:g} %" for t in TARGETS) + " | best on the ladder |"
     lines = [head, "|---|---|" + "---|" * (len(TARGETS) + 1)]
     for (scene, method), rs in groups(records).items():
         costs = [r["core_s"] for r in rs]
-        errors = [r["error"] for r in rs]
+        errors = [None if r.get("on_plateau") is False else r["error"] for r in rs]
         cells = []
         for t in TARGETS:
             i = cheapest_reaching(costs, errors, t)
             cells.append("not reached" if i is None else f"{setting(rs[i])} ({rs[i]['core_s']:.0f} core-s)")
-        valid = [i for i, e in enumerate(errors) if e is not None]
-        best = min(valid, key=lambda i: errors[i]) if valid else None
-        best_text = "-" if best is None else f"{100 * errors[best]:.3g} % at {setting(rs[best])}"
+        valid = [i for i, r in enumerate(rs) if r["error"] is not None]
+        best = min(valid, key=lambda i: rs[i]["error"]) if valid else None
+        best_text = "-" if best is None else f"{100 * rs[best]['error']:.3g} % at {setting(rs[best])}"
+        if best is not None and errors[best] is None:
+            best_text += " (not on a plateau at t_end)"
         note = notes.get((scene, method))
         lines.append(f"| {scene} | {_label(method)} | " + " | ".join(cells) + f" | {best_text}"
                      + (f"; {note}" if note else "") + " |")

@@ -104,7 +104,7 @@ def run_point(point, comm, out, log=print, max_steps=None):
     with PeakMemory() as mem:
         summary = run_case(case, comm, out=out, max_steps=max_steps, log=log)
     comm.Barrier()
-    wall = time.perf_counter() - start
+    wall = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     ranks = comm.Get_size()
     d = summary["diagnostics"]
     record = {
@@ -127,7 +127,7 @@ def run_point(point, comm, out, log=print, max_steps=None):
         "fluid_steps": summary["counters"]["fluid_solves"], "dem_steps": summary["counters"]["dem_steps"],
         "run_dir": str(out), "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
-    return record
+    return comm.bcast(record, root=0)          # one record, the same on every rank
 
 
 def run_sweep(name, points, comm, out_dir, log=print, warm_up=True):

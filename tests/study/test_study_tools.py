@@ -123,6 +123,9 @@ def test_tables_and_error_cost_plot(tmp_path):
     assert "R 1 mm" in cells[0] and "R 2 mm" in cells[1] and cells[2] == "not reached"
     sph = next(line for line in table.splitlines() if "SPH-DEM" in line)
     assert "not reached" not in sph
+    drifting = recs + [record("cpb", "dem-cfd", 1e-3, 0.0001, 1.0, on_plateau=False)]
+    row = next(line for line in report.cheapest_table(drifting).splitlines() if line.startswith("| cpb"))
+    assert row.count("not reached") == 3 and "not on a plateau" in row    # no terminal velocity, no target
     points = report.points_table(recs)
     marks = [line.rstrip("| ").endswith("*") for line in points.splitlines()[2:]]
     assert marks == [True, True, False, True]                      # the 40 core-s point is dominated
