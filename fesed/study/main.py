@@ -157,7 +157,9 @@ def figure_set(comm, out, docs, log=print, readme=None):
         figures.figure5(sel["fig5"], docs / "fig5_time_step_ratio.png")
         report.write_csv(records, docs / "figures.csv")
         splice(readme, "figures", _figure_text(sel, docs))
-        _write(docs / "figures.md", "# Points behind the figures\n\n" + report.points_table(records) + "\n")
+        _write(docs / "figures.md", "# Points behind the figures\n\nThese runs measure error; their wall times are "
+               "not a cost study (that is accuracy_cost.md, run alone on the machine).\n\n"
+               + report.points_table(records) + "\n")
         log(f"[study figures] wrote {docs}/fig1_sps_velocity.png, fig2_error_vs_re.png, fig4_block_porosity.png, "
             "fig5_time_step_ratio.png")
     return records

@@ -93,8 +93,14 @@ def points_table(records):
             if r["error"] is not None and r.get("on_plateau") is False:
                 err += " (no plateau)"
             lines.append(f"| {scene} | {_label(method)} | {r['knob']} | {setting(r)} | {err} | {r['wall_s']:.1f} | "
-                         f"{r['core_s']:.1f} | {r['peak_mb_total']:.0f} | {'*' if i in front else ''} |")
+                         f"{r['core_s']:.1f} | {r['peak_mb_total']:.0f}{'' if r.get('memory_trimmed') else ' †'} | "
+                         f"{'*' if i in front else ''} |")
     return "\n".join(lines)
+
+
+#: Legend of the mark on memory measured before freed heap was returned to the OS per point.
+UNTRIMMED = ("† the process's high-water mark, which includes heap that earlier points of the same sweep "
+             "left behind (measured before fesed/study/memory.py returned freed heap to the OS first)")
 
 
 def _label(method):

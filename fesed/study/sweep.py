@@ -113,7 +113,7 @@ def run_point(point, comm, out, log=print, max_steps=None):
         "coupling": "one-way" if point.one_way else "two-way",
         "ranks": ranks, "wall_s": wall, "core_s": wall * ranks,
         "peak_mb_total": comm.allreduce(mem.mb, op=MPI.SUM), "peak_mb_rank": comm.allreduce(mem.mb, op=MPI.MAX),
-        "peak_scoped": bool(comm.allreduce(int(mem.scoped), op=MPI.MIN)),
+        "peak_scoped": bool(comm.allreduce(int(mem.scoped), op=MPI.MIN)), "memory_trimmed": True,
         "error": d.get("terminal_velocity_error"), "terminal_velocity": d.get("terminal_velocity"),
         "reference": d.get("terminal_velocity_reference"), "on_plateau": d.get("on_plateau"),
         "plateau_spread": d.get("plateau_spread"), "reynolds": (d.get("reference") or {}).get("reynolds"),
