@@ -110,16 +110,22 @@ def figure2(records, path):
     return _save(fig, path)
 
 
+def block_porosity(scene):
+    """The porosity of a block scene ``cpb_080`` -> 0.8 (a record's value is the knob it varied)."""
+    return int(scene.split("_")[1]) / 100.0
+
+
 def figure4(records, path):
     """Block terminal velocity over seed eq 20 against porosity, both methods."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.5, 4))
     for method, (color, marker, label) in METHOD_STYLE.items():
         rs = sorted((r for r in records if r["method"] == method and r["terminal_velocity"] is not None),
-                    key=lambda r: r["value"])
+                    key=lambda r: block_porosity(r["scene"]))
         if not rs:
             continue
-        ax.plot([r["value"] for r in rs], [r["terminal_velocity"] / r["reference"] for r in rs], marker + "-",
+        ax.plot([block_porosity(r["scene"]) for r in rs], [r["terminal_velocity"] / r["reference"] for r in rs],
+                marker + "-",
                 color=color, label=f"{label} ({setting_short(rs[0])})")
         seed = SEED_BLOCK[method]
         ax.axhspan(1 - seed, 1 + seed, color=color, alpha=0.08, label=f"seed: {label} within {100 * seed:g} %")

@@ -188,7 +188,7 @@ def _figure_text(sel, docs):
     lines += ["", f"![seed Fig 4]({docs}/fig4_block_porosity.png)", "",
               "| Fig 4: porosity | DEM-CFD v/v(eq 20) | SPH-DEM v/v(eq 20) |", "|---|---|---|"]
     for eps in ladders.POROSITIES:
-        row = {r["method"]: r for r in sel["fig4"] if r["value"] == eps}
+        row = {r["method"]: r for r in sel["fig4"] if figures.block_porosity(r["scene"]) == eps}
         cell = {m: "-" if m not in row or row[m]["terminal_velocity"] is None else
                 f"{row[m]['terminal_velocity'] / row[m]['reference']:.4f}"
                 + ("" if row[m].get("on_plateau", True) else " (no plateau)") for m in ("dem-cfd", "sph-dem")}

@@ -144,7 +144,7 @@ def test_seed_figures_render_from_records(tmp_path):
             for s, m, ow in itertools.product(("sps_water", "sps_water_glycerol"), ("dem-cfd", "sph-dem"), (False, True))]
     fig2 = [record("sps_water", m, rho, 0.01 * rho / 1000, 1.0, drag_law=law, reynolds=rho / 1000)
             for m in ("dem-cfd", "sph-dem") for law in ("stokes", "di_felice") for rho in (1500.0, 5000.0)]
-    fig4 = [record("cpb", m, eps, 0.02, 1.0) for m in ("dem-cfd", "sph-dem") for eps in (0.6, 0.8)]
+    fig4 = [record(f"cpb_0{round(100 * eps)}", m, 1e-3, 0.02, 1.0) for m in ("dem-cfd", "sph-dem") for eps in (0.6, 0.8)]
     fig5 = [record("sps_water", "dem-cfd", r, 0.01 * r, 1.0) for r in (2, 10, 50)]
     for path in (figures.figure1(fig1, tmp_path / "1.png"), figures.figure2(fig2, tmp_path / "2.png"),
                  figures.figure4(fig4, tmp_path / "4.png"), figures.figure5(fig5, tmp_path / "5.png")):
