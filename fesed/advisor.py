@@ -39,6 +39,7 @@ import math
 
 from fesed import analytic
 from fesed.config.schema import Block, Single
+from fesed.particle_run import time_steps
 
 LEVELS = ("info", "warning", "refuse")
 #: DEM steps per collision below which restitution misses by more than 0.5 %.
@@ -105,12 +106,13 @@ def advise(case):
     d = p.diameter
     v = velocity_scale(case)
     tau = analytic.relaxation_time(d, p.density, f.viscosity)
+    dt, dt_dem = time_steps(case, None)
     out += _collisions(case)
     if case.has("drag"):
-        out += _relaxation(case, tau)
+        out += _relaxation(case, tau, dt, dt_dem)
     two_way = case.has("two_way")
     if two_way and num.method == "dem-cfd":
-        out += _dem_cfd(case, v)
+        out += _dem_cfd(case, v, dt)
     if two_way and num.method == "sph-dem":
         out += _sph(case, v)
     if case.has("drag") and v:
@@ -172,7 +174,6 @@ def _collisions(case):
     if not case.has("contacts"):
         return [_info("contacts", 0.0, "no contacts in the scene: the DEM step is set by the fluid step alone")]
     from fesed.effects import build_effects
-    from fesed.particle_run import time_steps
 
     contact = build_effects(case)["contacts"]
     p = case.particles
@@ -188,10 +189,7 @@ def _collisions(case):
     return out
 
 
-def _relaxation(case, tau):
-    from fesed.particle_run import time_steps
-
-    dt, dt_dem = time_steps(case, None)
+def _relaxation(case, tau, dt, dt_dem):
     out = [_info("relaxation_time", tau, "tau_p = rho_p d^2 / (18 mu) [s] (seed eq 19); the drag update is exact, "
                  f"so the explicit-drag limit 2 tau_p does not bind (DEM step {dt_dem:.3g} s = {dt_dem / tau:.3g} tau_p)")]
     if case.has("two_way") and dt is not None:
@@ -205,13 +203,10 @@ def _relaxation(case, tau):
     return out
 
 
-def _dem_cfd(case, v):
+def _dem_cfd(case, v, dt):
     num, p = case.numerics, case.particles
     out = []
     h, radius = num.cell_size, case.kernel_radius
-    from fesed.particle_run import time_steps
-
-    dt, _ = time_steps(case, None)
     if v and dt:
         c = v * dt / h
         if c > 1.0:

@@ -94,14 +94,12 @@ def main(argv=None):
             warnings = sum(f.level == "warning" for f in findings)
             print(f"fesed check: {case.source}: safe to run, {warnings} warning(s)")
         return 0
+    from fesed.run import run_case
+
     try:
-        check(case)
+        run_case(case, comm, out=args.out, max_steps=args.max_steps)   # the advisor may refuse it first
     except CaseError as err:
         if comm.Get_rank() == 0:
             print(f"fesed: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-
-    from fesed.run import run_case
-
-    run_case(case, comm, out=args.out, max_steps=args.max_steps)
     return 0
