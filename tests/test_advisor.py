@@ -1,10 +1,6 @@
 """The stability advisor (fesed/advisor.py): its scales against their formulas, and its
 verdicts on safe, marginal and unsafe cases; a refused case stops before any output."""
 
-import math
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 from scipy import integrate
@@ -13,7 +9,8 @@ from fesed import analytic
 from fesed.advisor import advise, check
 from fesed.config import CaseError, load_case
 
-from tests.conftest import CASES, REPO
+from tests.conftest import CASES
+from tests.test_cli import fesed
 
 
 def case(name, *sets):
@@ -104,15 +101,12 @@ def test_kernel_refusal_threshold_is_where_the_porosity_reaches_the_floor():
 def test_check_command_and_a_refused_run_leave_no_output(tmp_path, comm):
     if comm.Get_rank() != 0:
         return                                            # a serial subprocess, once
-    ok = subprocess.run([sys.executable, "-m", "fesed", "check", str(CASES / "sps_water.toml")],
-                        capture_output=True, text=True, cwd=REPO)
+    ok = fesed("check", CASES / "sps_water.toml")
     assert ok.returncode == 0 and "safe to run, 1 warning(s)" in ok.stdout and "WARNING  reynolds_number" in ok.stdout
     bad = ["--set", "numerics.kernel_width=1e-4", "--set", "numerics.cell_size=1e-4"]
-    no = subprocess.run([sys.executable, "-m", "fesed", "check", str(CASES / "sps_water.toml"), *bad],
-                        capture_output=True, text=True, cwd=REPO)
+    no = fesed("check", CASES / "sps_water.toml", *bad)
     assert no.returncode == 2 and "numerics.kernel_width" in no.stderr and "Traceback" not in no.stderr
     out = tmp_path / "refused"
-    run = subprocess.run([sys.executable, "-m", "fesed", "run", str(CASES / "sps_water.toml"), *bad, "--out", str(out)],
-                         capture_output=True, text=True, cwd=REPO)
-    assert run.returncode == 2 and "stability advisor" in run.stderr and not out.exists()
-    assert math.isfinite(len(run.stderr))
+    run = fesed("run", CASES / "sps_water.toml", *bad, "--out", out)
+    assert run.returncode == 2 and "stability advisor" in run.stderr and "Traceback" not in run.stderr
+    assert not out.exists()

@@ -40,7 +40,8 @@ EXACT = ["numerics.t_end=1.56e-3", "numerics.petsc={ksp_rtol='1e-13'}"]
 
 @pytest.fixture(scope="module")
 def glycerol(comm, tmp_path_factory):
-    return run(comm, tmp_path_factory, "sps_water_glycerol", EXACT)
+    """100 fluid steps at the solver's default tolerance (the production setting)."""
+    return run(comm, tmp_path_factory, "sps_water_glycerol", ["numerics.t_end=1.56e-3"])
 
 
 def test_two_way_water_glycerol_terminal_velocity_within_one_percent_of_eq18(glycerol):
