@@ -236,6 +236,7 @@ def _dem_cfd(case, v, dt):
 
 
 def _sph(case, v):
+    from fesed.sph.fluid import step_limits
     from fesed.sph_run import sound_speed
 
     s, p, f = case.numerics.sph, case.particles, case.fluid
@@ -259,9 +260,7 @@ def _sph(case, v):
                              f"numerics.sph.sound_speed >= {SOUND_SPEED_FACTOR * v:.3g} m/s"))
         else:
             out.append(_info("mach_number", mach, f"v / c with c = {c:.3g} m/s"))
-    limits = {"sound_speed": s.cfl * h / c, "viscous": 0.125 * h * h * f.density / f.viscosity}
-    if g > 0:
-        limits["body_force"] = 0.25 * math.sqrt(h / g)
+    limits = step_limits(h, c, f.viscosity / f.density, s.cfl, body=g)
     binding = min(limits, key=limits.get)
     out.append(_info("sph_time_step", limits[binding], f"SPH step limits [s]: "
                      + ", ".join(f"{k} {val:.3g}" for k, val in limits.items()) + f" ({binding} binds)"))

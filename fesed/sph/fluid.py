@@ -244,6 +244,18 @@ def split_ranges(n, size):
     return [(edges[r], edges[r + 1]) for r in range(size)]
 
 
+def step_limits(h, sound_speed, nu, cfl, umax=0.0, body=0.0, extra_rate=0.0):
+    """The explicit SPH step limits [s] (name -> value) for smoothing length ``h``: sound-speed
+    CFL cfl h / (c + |u|max) (Monaghan 1992), viscous h^2 / (8 nu) (Morris et al. 1997), body
+    force 0.25 sqrt(h / |b|) (Monaghan 1992), drag relaxation 0.5 / rate."""
+    out = {"sound_speed": cfl * h / (sound_speed + umax), "viscous": 0.125 * h * h / nu}
+    if body > 0:
+        out["body_force"] = 0.25 * math.sqrt(h / body)
+    if extra_rate > 0:
+        out["drag_relaxation"] = 0.5 / extra_rate
+    return out
+
+
 class SPHFluid:
     """The fluid and wall particles of one SPH run on ``comm``, with their neighbour lists."""
 
@@ -403,14 +415,7 @@ class SPHFluid:
         c = self.config
         h = float(self.h[: self.nf].min()) if self.nf else self.h_wall
         umax = float(np.abs(self.u[: self.nf]).max()) if self.nf else 0.0
-        out = {"sound_speed": c.cfl * h / (c.sound_speed + umax),
-               "viscous": 0.125 * h * h / self.nu}
-        b = float(np.linalg.norm(self.body))
-        if b > 0:
-            out["body_force"] = 0.25 * math.sqrt(h / b)
-        if extra_rate > 0:
-            out["drag_relaxation"] = 0.5 / extra_rate
-        return out
+        return step_limits(h, c.sound_speed, self.nu, c.cfl, umax, float(np.linalg.norm(self.body)), extra_rate)
 
     def kinetic_energy(self):
         return float(0.5 * np.sum(self.m[: self.nf] * np.sum(self.u[: self.nf] ** 2, axis=1)))
