@@ -24,6 +24,8 @@ def _parser():
     r.add_argument("--max-steps", type=int, default=None,
                    help="stop after N steps (DEM steps one-way, fluid steps two-way)")
     r.add_argument("--out", default=None, help="results folder (default results/<case name>)")
+    r.add_argument("--restart", action="store_true",
+                   help="resume from the last checkpoint in the results folder (same case, same number of ranks)")
     sub.add_parser("list", help="list the registered effects and drag laws")
     c = sub.add_parser("check", help="the stability advisor's verdict on a case (exit 2 if it refuses it)")
     c.add_argument("case", help="path to a case TOML file")
@@ -97,7 +99,7 @@ def main(argv=None):
     from fesed.run import run_case
 
     try:
-        run_case(case, comm, out=args.out, max_steps=args.max_steps)   # the advisor may refuse it first
+        run_case(case, comm, out=args.out, max_steps=args.max_steps, restart=args.restart)   # the advisor may refuse it first
     except CaseError as err:
         if comm.Get_rank() == 0:
             print(f"fesed: {err}", file=sys.stderr)

@@ -53,6 +53,15 @@ class SampledFluid:
         if self.force is not None:
             self.force[:] = force
 
+    def checkpoint_state(self):
+        out = {"u": self.u.copy(), "eps": self.eps.copy()}
+        if self.force is not None:
+            out["force"] = self.force.copy()
+        return out
+
+    def restore_state(self, data):
+        self.update(data["u"], data["eps"], data.get("force"))
+
     def sample(self, state):
         ids = state.pid[: state.n_real]
         return self.u[ids], self.eps[ids], None if self.force is None else self.force[ids]
@@ -118,8 +127,10 @@ class Exchange:
         return u, eps, gradp
 
 
-def run_coupled(case, comm, effects, folder, max_steps=None, log=print):
-    """Run a two-way scene; returns diagnostics for summary.json. ``max_steps`` caps fluid steps."""
+def run_coupled(case, comm, effects, folder, max_steps=None, log=print, restart=False):
+    """Run a two-way scene; returns diagnostics for summary.json. ``max_steps`` caps fluid
+    steps; ``restart``: resume from the folder's last checkpoint (fesed/checkpoint.py)."""
+    from fesed.checkpoint import Checkpoints, interval_steps
     from fesed.xdmf import FieldXDMF
 
     rank = comm.Get_rank()
@@ -154,28 +165,61 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print):
 
     marks = sample_steps(n_steps, sample_every)
     sampled_steps = set(marks)
-    recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt,
-                                extra_columns=("fluid_krylov_iterations [-]",))
-    fields = FieldXDMF(folder.path, mesh) if case.output.xdmf else None
-    progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
+    checkpoints, every = Checkpoints(folder.path, comm, case, fresh=not restart), interval_steps(case, dt)
     clock = {"dem_s": 0.0, "coupling_s": 0.0, "fluid_s": 0.0}
-    iterations, last_its = 0, 0
+    iterations, last_its, first, resume, t_resume = 0, 0, 1, None, None
+    resid = (0.0, 0.0)                     # continuity residual (absolute, relative) of the last sample
+    worst = {"continuity_residual": 0.0, "solid_volume_error": 0.0}
+    solid = float(np.sum(ex.particles()["volume"]))
+    if restart:
+        meta, parts = checkpoints.load()
+        sim.restore_state(parts["dem"])
+        fluid.restore_state(parts["fluid"])
+        sampled.restore_state(parts["sampled"])
+        loop = parts["loop"]
+        iterations, last_its = int(loop["iterations"]), int(loop["last_its"])
+        ex.imbalance, ex.floored_max = float(loop["imbalance"]), int(loop["floored_max"])
+        worst = {key: float(loop[key]) for key in worst}
+        clock = {key: float(loop[key]) for key in clock}
+        first, resume, t_resume = meta["step"] + 1, parts["recorder"], meta["time"]
+        if rank == 0:
+            log(f"restart: from the checkpoint at step {meta['step']} (t = {meta['time']:.6e} s)")
+    recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt, resume=resume,
+                                extra_columns=("fluid_krylov_iterations [-]", "continuity_residual [-]",
+                                               "pressure_disturbance [Pa]"))
+    g = case.effect("gravity").g if case.has("gravity") else 0.0
+    fields = FieldXDMF(folder.path, mesh, keep_until=t_resume) if case.output.xdmf else None
+    progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
 
     def record():
-        recorder.sample(sim, (last_its,))
+        fluid_state = (last_its, resid[1], fluid.pressure_disturbance(case.fluid.density, g, case.domain.size[2]))
+        recorder.sample(sim, fluid_state)
         if fields is not None:
             fluid.write(fields, sim.time)
 
-    record()
-    for k in range(1, n_steps + 1):
+    def checkpoint(k):
+        loop = {"iterations": iterations, "last_its": last_its, "imbalance": ex.imbalance,
+                "floored_max": ex.floored_max, **clock, **worst}
+        checkpoints.save(k, sim.time, {"dem": sim.checkpoint_state(), "fluid": fluid.checkpoint_state(),
+                                       "sampled": sampled.checkpoint_state(), "loop": loop,
+                                       "recorder": recorder.checkpoint_state()})
+
+    if not restart:
+        record()
+    for k in range(first, n_steps + 1):
         a = time.perf_counter()
         sim.step(substeps)
         b = time.perf_counter()
-        ex.deposit()
+        deposited = ex.deposit()
         c = time.perf_counter()
-        info = fluid.step(dt)
+        info = fluid.step(dt, residual=k in sampled_steps)
         d = time.perf_counter()
         ex.read_back(check=(k in sampled_steps))
+        if solid > 0:
+            worst["solid_volume_error"] = max(worst["solid_volume_error"], abs(deposited - solid) / solid)
+        if k in sampled_steps:
+            resid = fluid.last_residual
+            worst["continuity_residual"] = max(worst["continuity_residual"], resid[1])
         e = time.perf_counter()
         clock["dem_s"] += b - a
         clock["coupling_s"] += (c - b) + (e - d)
@@ -184,6 +228,8 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print):
         last_its = info.iterations
         if k in sampled_steps:
             record()
+        if every and k % every == 0 and k < n_steps:
+            checkpoint(k)
         progress.update(sim.time, k, f"fluid iterations {info.iterations}")
     recorder.close()
     if fields is not None:
@@ -208,6 +254,10 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print):
         "momentum_exchange_imbalance": ex.imbalance,
         "porosity_floored_nodes": ex.floored_max,
         "solid_volume_on_mesh": volume,
+        "solid_volume_error_max": worst["solid_volume_error"],
+        "continuity_residual_max": worst["continuity_residual"],
+        "checkpoints_written": checkpoints.written,
+        "restarted_from_step": first - 1 if restart else None,
         "setup_s": setup_s,
         **clock,
         "wall_time": wall,

@@ -70,23 +70,32 @@ class SettlingRecorder:
     """v(t) of the particles into ``timeseries.csv`` (with eq 18 / the law's history for a
     single particle), the particle XDMF, and the terminal velocity at the end."""
 
-    def __init__(self, case, folder, rank, sample_times, extra_columns=()):
+    def __init__(self, case, folder, rank, sample_times, extra_columns=(), resume=None):
+        """``resume``: :meth:`checkpoint_state` of a checkpointed run (a restart): its rows
+        and output times are kept and the recorder continues after them."""
         from fesed.references import settling_history, settling_reference
 
         self.case, self.rank = case, rank
         single = case.particles.arrangement.type == "single"
         self.ref = settling_reference(case)
+        self.t = [] if resume is None else [float(t) for t in resume["t"]]
+        self.v = [] if resume is None else [float(v) for v in resume["v"]]
+        done = len(self.t) if resume is not None else None
         self.history = None
         if self.ref is not None and single:
             times = np.asarray(sample_times, dtype=float)
-            self.history = iter(-settling_history(case, times) if times[-1] > 0 else np.zeros(len(times)))
+            values = -settling_history(case, times) if times[-1] > 0 else np.zeros(len(times))
+            self.history = iter(values[done or 0:])
         columns = ["t [s]", "v_mean_z [m/s]", "kinetic_energy [J]"]
         if self.history is not None:
             columns += ["v_reference_z [m/s]", "relative_error [-]"]
         self.extra = tuple(extra_columns)
-        self.series = folder.timeseries("timeseries.csv", columns + list(self.extra))
-        self.xdmf = ParticleXDMF(folder.path, rank) if case.output.xdmf else None
-        self.t, self.v = [], []
+        self.series = folder.timeseries("timeseries.csv", columns + list(self.extra), keep_rows=done)
+        self.xdmf = ParticleXDMF(folder.path, rank, keep_steps=done) if case.output.xdmf else None
+
+    def checkpoint_state(self):
+        """The samples so far (exact, for the terminal velocity after a restart)."""
+        return {"t": np.asarray(self.t, float), "v": np.asarray(self.v, float)}
 
     def sample(self, sim, extra=()):
         g = sim.gather(("pid", "x", "v", "radius", "f", "gamma", "u_fluid"))
@@ -131,8 +140,11 @@ class SettlingRecorder:
         return out
 
 
-def run_particles(case, comm, effects, folder, max_steps=None, log=print):
-    """Run the DEM for the scene; returns diagnostics for summary.json."""
+def run_particles(case, comm, effects, folder, max_steps=None, log=print, restart=False):
+    """Run the DEM for the scene; returns diagnostics for summary.json. ``restart``: resume
+    from the folder's last checkpoint (fesed/checkpoint.py)."""
+    from fesed.checkpoint import Checkpoints, interval_steps
+
     rank = comm.Get_rank()
     dt, dt_dem = time_steps(case, effects.get("contacts"))
     sim = build_dem(case, comm, effects, dt_dem)
@@ -146,17 +158,27 @@ def run_particles(case, comm, effects, folder, max_steps=None, log=print):
         log(f"DEM: {count} particle(s), dt_dem = {dt_dem:.4e} s, {n_steps} steps, "
             f"one-way (quiescent fluid, not solved)")
     marks = sample_steps(n_steps, sample_every)
-    recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt_dem)
+    checkpoints, every = Checkpoints(folder.path, comm, case, fresh=not restart), interval_steps(case, dt_dem)
+    done, resume = 0, None
+    if restart:
+        meta, parts = checkpoints.load()
+        sim.restore_state(parts["dem"])
+        done, resume = meta["step"], parts["recorder"]
+        if rank == 0:
+            log(f"restart: from the checkpoint at step {done} (t = {meta['time']:.6e} s)")
+    recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt_dem, resume=resume)
     progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
 
     start = time.perf_counter()
-    recorder.sample(sim)
-    done = 0
+    if not restart:
+        recorder.sample(sim)
     while done < n_steps:
         chunk = min(sample_every, n_steps - done)
         sim.step(chunk)
         done += chunk
         recorder.sample(sim)
+        if every and done // every > (done - chunk) // every and done < n_steps:
+            checkpoints.save(done, sim.time, {"dem": sim.checkpoint_state(), "recorder": recorder.checkpoint_state()})
         progress.update(sim.time, done)
     recorder.close()
     wall = time.perf_counter() - start
@@ -169,6 +191,8 @@ def run_particles(case, comm, effects, folder, max_steps=None, log=print):
         "dt_fluid": dt,
         "steps": sim.counters["steps"],
         "neighbour_rebuilds": sim.counters["rebuilds"],
+        "checkpoints_written": checkpoints.written,
+        "restarted_from_step": meta["step"] if restart else None,
         "dem_wall_time": wall,
         "particle_steps_per_second": sim.count() * sim.counters["steps"] / wall if wall > 0 else None,
     }

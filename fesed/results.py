@@ -43,22 +43,38 @@ class ResultsFolder:
         tmp.write_text(json.dumps(_jsonable(data), indent=2, sort_keys=False) + "\n")
         tmp.replace(self.path / name)
 
-    def timeseries(self, name, columns):
-        return TimeSeries(self.path / name, columns, active=self.rank == 0)
+    def timeseries(self, name, columns, keep_rows=None):
+        return TimeSeries(self.path / name, columns, active=self.rank == 0, keep_rows=keep_rows)
 
 
 class TimeSeries:
-    """A CSV file with a header of ``columns`` (units in brackets), flushed every row."""
+    """A CSV file with a header of ``columns`` (units in brackets), flushed every row.
 
-    def __init__(self, path, columns, active=True):
+    ``keep_rows`` (a restart): keep the first ``keep_rows`` data rows of the existing file,
+    drop the rest (rows a killed run wrote after its last checkpoint) and append from there;
+    :attr:`kept` holds the kept rows as floats.
+    """
+
+    def __init__(self, path, columns, active=True, keep_rows=None):
         self.path = path
         self.columns = list(columns)
         self.active = active
-        if active:
-            self._file = open(path, "w", newline="")
-            self._writer = csv.writer(self._file)
-            self._writer.writerow(self.columns)
-            self._file.flush()
+        self.kept = []
+        if not active:
+            return
+        if keep_rows is not None:
+            with open(path, newline="") as old:
+                rows = list(csv.reader(old))
+            if not rows or rows[0] != self.columns or len(rows) - 1 < keep_rows:
+                raise RuntimeError(f"{path}: not the time series of the checkpointed run "
+                                   f"(header or fewer than {keep_rows} rows)")
+            self.kept = [[float(v) for v in row] for row in rows[1: keep_rows + 1]]
+        self._file = open(path, "w", newline="")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(self.columns)
+        for row in self.kept:
+            self._writer.writerow([f"{v:.12g}" for v in row])
+        self._file.flush()
 
     def append(self, *row):
         if self.active:

@@ -23,8 +23,9 @@ def results_directory(case, out=None):
     return pathlib.Path(out or case.output.directory or pathlib.Path("results") / case.name)
 
 
-def run_case(case, comm, out=None, max_steps=None, log=print):
-    """Run ``case`` on ``comm``; returns the summary dict (the same on every rank)."""
+def run_case(case, comm, out=None, max_steps=None, log=print, restart=False):
+    """Run ``case`` on ``comm``; returns the summary dict (the same on every rank).
+    ``restart``: resume from the last checkpoint in the results folder (fesed/checkpoint.py)."""
     start = time.perf_counter()
     rank, size = comm.Get_rank(), comm.Get_size()
     say = log if rank == 0 else (lambda *a, **k: None)
@@ -32,24 +33,28 @@ def run_case(case, comm, out=None, max_steps=None, log=print):
     for line in describe_effects(case):
         say(f"  effect {line}")
     findings = check(case, log=say)           # a refusal stops every rank here, before any output
+    if restart:                               # so does a missing or foreign checkpoint
+        from fesed.checkpoint import Checkpoints
+
+        Checkpoints(results_directory(case, out), comm, case, fresh=False).verify()
     folder = ResultsFolder(results_directory(case, out), rank)
     effects = build_effects(case)
 
     if "two_way" in effects and case.numerics.method == "sph-dem":
         from fesed.sph_run import run_sph
 
-        diagnostics = run_sph(case, comm, effects, folder, max_steps=max_steps, log=say)
+        diagnostics = run_sph(case, comm, effects, folder, max_steps=max_steps, log=say, restart=restart)
         counters = {"fluid_solves": diagnostics["fluid_steps"], "dem_steps": diagnostics["steps"]}
     elif "two_way" in effects:
         from fesed.coupled_run import run_coupled
 
-        diagnostics = run_coupled(case, comm, effects, folder, max_steps=max_steps, log=say)
+        diagnostics = run_coupled(case, comm, effects, folder, max_steps=max_steps, log=say, restart=restart)
         counters = {"fluid_solves": diagnostics["fluid_steps"], "dem_steps": diagnostics["steps"]}
     else:
         say(f"NOTE: {ONE_WAY}")
         from fesed.particle_run import run_particles
 
-        diagnostics = run_particles(case, comm, effects, folder, max_steps=max_steps, log=say)
+        diagnostics = run_particles(case, comm, effects, folder, max_steps=max_steps, log=say, restart=restart)
         counters = {"fluid_solves": 0, "dem_steps": diagnostics["steps"]}
 
     summary = {

@@ -145,6 +145,24 @@ class SPHDEM:
         if scale > 0:
             self.imbalance = max(self.imbalance, float(np.abs(resid).max() / scale))
 
+    def checkpoint_state(self):
+        """The parts of a checkpoint (fesed/checkpoint.py): fluid, exchange, DEM, sampled fluid."""
+        u, eps, pressure = self._sampled
+        sampled = {"u": np.array(u), "eps": np.array(eps)}
+        if pressure is not None:
+            sampled["pressure"] = np.array(pressure)
+        return {"sph": self.fluid.checkpoint_state(), "exchange": self.ex.checkpoint_state(),
+                "dem": self.sim.checkpoint_state(), "sampled": sampled,
+                "coupled": {"imbalance": self.imbalance}}
+
+    def restore_state(self, parts):
+        self.fluid.restore_state(parts["sph"])
+        self.ex.restore_state(parts["exchange"])
+        self.sim.restore_state(parts["dem"])
+        s = parts["sampled"]
+        self._sampled = (s["u"], s["eps"], s.get("pressure"))
+        self.imbalance = float(parts["coupled"]["imbalance"])
+
     def step(self, check=False):
         """One SPH step and its DEM sub-steps; returns seconds (sph, dem, coupling)."""
         fl, ex = self.fluid, self.ex
@@ -165,8 +183,10 @@ class SPHDEM:
         return b - a, c - b, d - c
 
 
-def run_sph(case, comm, effects, folder, max_steps=None, log=print):
-    """Run a two-way SPH-DEM scene; returns diagnostics for summary.json."""
+def run_sph(case, comm, effects, folder, max_steps=None, log=print, restart=False):
+    """Run a two-way SPH-DEM scene; returns diagnostics for summary.json. ``restart``: resume
+    from the folder's last checkpoint (fesed/checkpoint.py)."""
+    from fesed.checkpoint import Checkpoints, interval_steps
     from fesed.xdmf import ParticleXDMF
 
     rank = comm.Get_rank()
@@ -186,13 +206,24 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print):
             f"{run.substeps} DEM sub-steps of {run.dt_dem:.4e} s")
     marks = sample_steps(n_steps, sample_every)
     sampled_steps = set(marks)
-    recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt,
-                                extra_columns=("sph_density_deviation [-]",))
-    cloud = ParticleXDMF(folder.path, rank, name="sph") if case.output.xdmf else None
-    progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
+    checkpoints, every = Checkpoints(folder.path, comm, case, fresh=not restart), interval_steps(case, dt)
     clock = {"sph_s": 0.0, "dem_s": 0.0, "coupling_s": 0.0}
     deviation = {"max": 0.0}
-    floored = 0
+    floored, first, resume = 0, 1, None
+    if restart:
+        meta, parts = checkpoints.load()
+        run.restore_state(parts)
+        loop = parts["loop"]
+        clock = {key: float(loop[key]) for key in clock}
+        deviation["max"], floored = float(loop["deviation"]), int(loop["floored"])
+        first, resume = meta["step"] + 1, parts["recorder"]
+        if rank == 0:
+            log(f"restart: from the checkpoint at step {meta['step']} (t = {meta['time']:.6e} s)")
+    recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt,
+                                extra_columns=("sph_density_deviation [-]",), resume=resume)
+    kept = None if resume is None else len(resume["t"])
+    cloud = ParticleXDMF(folder.path, rank, name="sph", keep_steps=kept) if case.output.xdmf else None
+    progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
 
     def record():
         nf = fl.nf
@@ -204,8 +235,9 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print):
                                              "porosity": fl.eps, "smoothing_length": fl.h,
                                              "wall": (np.arange(fl.n) >= nf).astype(np.int64)})
 
-    record()
-    for k in range(1, n_steps + 1):
+    if not restart:
+        record()
+    for k in range(first, n_steps + 1):
         s, dm, cp = run.step(check=(k in sampled_steps))
         clock["sph_s"] += s
         clock["dem_s"] += dm
@@ -213,6 +245,11 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print):
         floored = max(floored, run.ex.floored)
         if k in sampled_steps:
             record()
+        if every and k % every == 0 and k < n_steps:
+            parts = run.checkpoint_state()
+            parts["loop"] = {"deviation": deviation["max"], "floored": floored, **clock}
+            parts["recorder"] = recorder.checkpoint_state()
+            checkpoints.save(k, run.sim.time, parts)
         progress.update(run.sim.time, k)
     recorder.close()
     if cloud is not None:
@@ -243,6 +280,8 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print):
         "momentum_exchange_imbalance": run.imbalance,
         "porosity_floored_particles": floored,
         "density_deviation_max": deviation["max"],
+        "checkpoints_written": checkpoints.written,
+        "restarted_from_step": first - 1 if restart else None,
         "fluid_particle_steps_per_second": fl.nf * n_steps / clock["sph_s"] if clock["sph_s"] > 0 else None,
         "setup_s": setup_s,
         **clock,

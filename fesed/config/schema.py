@@ -62,6 +62,7 @@ class Block:
     center: tuple[float, float, float] = param(unit="m", doc="centre of the block box")
     extent: tuple[float, float, float] = param(unit="m", rule=POSITIVE, doc="size of the block box")
     rigid: bool = param(True, doc="move as one rigid body under the block-average force")
+    velocity: tuple[float, float, float] = param((0.0, 0.0, 0.0), unit="m/s", doc="initial velocity of the block")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -73,6 +74,10 @@ class RandomPacking:
     region_min: tuple[float, float, float] = param(unit="m", doc="lower corner of the fill region")
     region_max: tuple[float, float, float] = param(unit="m", doc="upper corner of the fill region")
     seed: int = param(0, rule=Interval(0, math.inf, lo_closed=True), doc="random seed")
+    velocity: tuple[float, float, float] = param((0.0, 0.0, 0.0), unit="m/s", doc="initial mean velocity")
+    velocity_spread: float = param(0.0, unit="m/s", rule=NON_NEGATIVE,
+                                   doc="standard deviation of each initial velocity component about the mean "
+                                       "(Gaussian, from the same seed)")
 
 
 ARRANGEMENTS = {"single": Single, "block": Block, "random": RandomPacking}
@@ -175,6 +180,9 @@ class Output:
     xdmf: bool = param(True, doc="write XDMF fields")
     progress_interval: float = param(10.0, unit="s", rule=NON_NEGATIVE,
                                      doc="wall time between progress lines (0: none)")
+    checkpoint_interval: float | None = param(None, unit="s", rule=NON_NEGATIVE,
+                                              doc="simulated time between checkpoints (fesed run --restart "
+                                                  "resumes from the last); default t_end / 10; 0: none")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

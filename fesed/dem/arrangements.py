@@ -121,6 +121,17 @@ def random_positions(packing, diameter, box, periodic):
     return pos
 
 
+def random_velocities(packing, n):
+    """(n, 3) initial velocities [m/s]: the packing's mean velocity plus Gaussian components of
+    standard deviation ``velocity_spread`` (a generator seeded with seed + 1), with
+    the sample mean removed so the mean is exactly ``velocity``."""
+    v = np.broadcast_to(np.asarray(packing.velocity, float), (n, 3)).copy()
+    if packing.velocity_spread > 0 and n > 1:
+        dv = np.random.default_rng(packing.seed + 1).normal(0.0, packing.velocity_spread, size=(n, 3))
+        v += dv - dv.mean(axis=0)
+    return v
+
+
 def initial_particles(case):
     """(positions, velocities, block ids or None) for the case's arrangement."""
     arr = case.particles.arrangement
@@ -131,8 +142,8 @@ def initial_particles(case):
     if isinstance(arr, Block):
         pos, _ = lattice_block(arr, d, box, periodic)
         blocks = np.zeros(len(pos), np.int32) if arr.rigid else None
-        return pos, np.zeros_like(pos), blocks
+        return pos, np.broadcast_to(np.asarray(arr.velocity, float), pos.shape).copy(), blocks
     if isinstance(arr, RandomPacking):
         pos = random_positions(arr, d, box, periodic)
-        return pos, np.zeros_like(pos), None
+        return pos, random_velocities(arr, len(pos)), None
     raise TypeError(arr)

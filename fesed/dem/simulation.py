@@ -24,7 +24,7 @@ from fesed.dem.contact_laws import ContactParameters
 from fesed.dem.decomposition import SlabDecomposition
 from fesed.dem.forces import load_history, make_contact_forces, store_history
 from fesed.dem.neighbours import verlet_list
-from fesed.dem.state import ParticleState, add_spheres
+from fesed.dem.state import FIELDS, ParticleState, add_spheres
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +70,7 @@ class DEMSimulation:
         self._flag = np.zeros(1, np.int32)
         self.nblocks = 0
         self._ready = False
+        self._force_rebuild = False
 
     # -- set-up ---------------------------------------------------------------------------
     def add_particles(self, positions, diameters, densities, velocities=None, blocks=None, ids=None):
@@ -171,7 +172,9 @@ class DEMSimulation:
         for _ in range(nsteps):
             moved = integrator.advance_to_prediction(s.x, s.v, s.w, s.vh, s.wh, s.f, s.t, s.mass, s.inertia,
                                                      s.gamma, s.u_fluid, dt, s.n_real, s.x_ref)
-            if self._any_rank(moved > limit) or (not self.contacts and self._every_so_often()):
+            rebuild = self._force_rebuild or self._any_rank(moved > limit)
+            if rebuild or (not self.contacts and self._every_so_often()):
+                self._force_rebuild = False
                 self._rebuild()
                 if self.contacts:
                     self.decomp.update_ghosts(s)
@@ -182,6 +185,42 @@ class DEMSimulation:
                                    dt, s.n_real)
             self.time += dt
             self.counters["steps"] += 1
+
+    # -- checkpoints (fesed/checkpoint.py) ---------------------------------------------------
+    #: Work arrays a step carries over to the next (forces at the end of the step, drag).
+    CARRIED = ("f", "t", "f_ext", "gamma", "u_fluid", "x_ref")
+
+    def checkpoint_state(self):
+        """This rank's real particles (contact springs in their per-particle slots), the
+        forces carried into the next step, time and counters. The next step rebuilds the
+        neighbour list, as a restarted run must, so both execute the same arithmetic."""
+        s, n = self.state, self.state.n_real
+        if self.contacts and self._nbr is not None:
+            start, lst, pair_xi, active = self._nbr
+            if store_history(s.pid, n, start, lst, pair_xi, active, s.hist_id, s.hist_xi) < 0:
+                raise RuntimeError("a particle has more simultaneous contacts than history slots")
+        out = {name: getattr(s, name)[:n].copy() for name in list(FIELDS) + list(self.CARRIED)}
+        out.update(time=self.time, nblocks=self.nblocks,
+                   **{f"counter_{k}": v for k, v in self.counters.items()})
+        self._force_rebuild = True
+        return out
+
+    def restore_state(self, data):
+        """Take back :meth:`checkpoint_state` (same rank count); the next step rebuilds."""
+        s = self.state
+        n = len(data["pid"])
+        s.n_real, s.n_ghost = 0, 0
+        s.reserve(n)
+        for name in list(FIELDS) + list(self.CARRIED):
+            getattr(s, name)[:n] = data[name]
+        s.n_real = n
+        self.time = float(data["time"])
+        self.nblocks = int(data["nblocks"])
+        for k in self.counters:
+            self.counters[k] = int(data[f"counter_{k}"])
+        self._nbr = None
+        self._ready = True
+        self._force_rebuild = True
 
     def _any_rank(self, flag):
         if self.comm.Get_size() == 1:

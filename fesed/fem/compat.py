@@ -5,24 +5,88 @@ shared/PLATFORM.md: ``io.gmshio`` became ``io.gmsh`` in 0.10, ``BoundingBoxTree`
 ``bb_tree``, ``FunctionSpace`` became ``functionspace``, ...).
 """
 
+import numpy as np
+
 
 def read_gmsh(path, comm, gdim=3):
     """(mesh, cell_tags, facet_tags) from a ``.msh`` file read on rank 0 and distributed.
 
     ``gmshio.read_from_msh`` of dolfinx 0.5.2 is broken (it returns an undefined name), so
     the file is opened into the gmsh model on rank 0 and converted with ``model_to_mesh``.
+    The cells are distributed by :func:`slab_partitioner` instead of the default SCOTCH
+    partitioner, which is not deterministic here (measured: the same mesh on 2 ranks splits
+    279/288, 283/284, 285/282 cells in three calls), so that a restarted run gets the
+    partition, and therefore the arithmetic, of the run it continues.
     """
     import gmsh
+    from dolfinx import mesh as dmesh
     from dolfinx.io import gmshio
 
     gmsh.initialize()
     gmsh.option.setNumber("General.Terminal", 0)
     if comm.Get_rank() == 0:
         gmsh.open(str(path))
+    default = gmshio.create_mesh
+
+    def create_mesh(comm_, cells, x, domain, ghost_mode=dmesh.GhostMode.shared_facet, partitioner=None):
+        part = _cpp_mesh().create_cell_partitioner(slab_partitioner(cells, x, comm_))
+        return default(comm_, cells, x, domain, ghost_mode, part)
+
+    gmshio.create_mesh = create_mesh            # model_to_mesh of 0.5.2 takes no partitioner
     try:
         return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=gdim)
     finally:
+        gmshio.create_mesh = default
         gmsh.finalize()
+
+
+def _cpp_mesh():
+    import dolfinx.cpp.mesh
+
+    return dolfinx.cpp.mesh
+
+
+def slab_partitioner(cells, x, comm):
+    """A graph partitioner (dolfinx 0.5 signature) that gives cell i to the rank of its
+    centroid's slab along x, ``floor(P (x_c - x_min) / (x_max - x_min))``, the split of the DEM
+    (fesed/dem/decomposition.py), and ghosts it on the ranks of its facet neighbours.
+    Deterministic. Needs every cell on one rank (as read from gmsh)."""
+    import dolfinx.cpp.graph
+
+    cells = np.asarray(cells)
+    x = np.asarray(x)
+    centroid = x[cells, 0].mean(axis=1) if len(cells) else np.zeros(0)
+    lo, hi = comm.allreduce(float(x[:, 0].min(initial=np.inf)), op=_min()), comm.allreduce(
+        float(x[:, 0].max(initial=-np.inf)), op=_max())
+
+    def partition(comm_, nparts, graph, ghosting):
+        n = graph.num_nodes
+        if n and n != len(cells):
+            raise RuntimeError("slab_partitioner: the graph is not the cells it was made for")
+        owner = np.clip(np.floor(nparts * (centroid - lo) / (hi - lo)), 0, nparts - 1).astype(np.int32)
+        if not ghosting or nparts == 1:
+            return dolfinx.cpp.graph.AdjacencyList_int32(owner.reshape(-1, 1))
+        offsets, links = np.asarray(graph.offsets), np.asarray(graph.array)
+        data, offs = [], [0]
+        for i in range(n):
+            ghosts = set(owner[links[offsets[i]:offsets[i + 1]]].tolist()) - {int(owner[i])}
+            data += [int(owner[i]), *sorted(ghosts)]
+            offs.append(len(data))
+        return dolfinx.cpp.graph.AdjacencyList_int32(np.asarray(data, np.int32), np.asarray(offs, np.int32))
+
+    return partition
+
+
+def _min():
+    from mpi4py import MPI
+
+    return MPI.MIN
+
+
+def _max():
+    from mpi4py import MPI
+
+    return MPI.MAX
 
 
 def taylor_hood_space(mesh):

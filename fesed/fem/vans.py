@@ -43,6 +43,7 @@ coefficient Functions and ``fem.Constant`` values and re-assembles into the same
 """
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -251,6 +252,9 @@ class VANSSolver:
         if not rhs:
             rhs.append(ufl.inner(fem.Constant(mesh, np.zeros(3, dtype=PETSc.ScalarType)), v) * ufl.dx)
         L = sum(rhs[1:], rhs[0])
+        # the discrete continuity residual of a solution: int q (div(eps u) + d(eps)/dt - g - mean)
+        self._divergence = fem.form(q * ufl.div(eps * self.u) * ufl.dx)
+        self._mass_source = None if isinstance(continuity, int) else fem.form(q * (continuity - self._source_mean) * dxs)
         self.forms = {"a": a, "L": L}                       # the UFL, to see which terms are in
         self._a = fem.form(a)
         self._L = fem.form(L)
@@ -335,12 +339,13 @@ class VANSSolver:
         up = np.broadcast_to(np.asarray(velocity, dtype=float).reshape(-1, 3), (len(self.beta.x.array), 3))
         self.particle_momentum.x.array[:] = (self.beta.x.array[:, None] * up).ravel()
 
-    def step(self, dt):
+    def step(self, dt, residual=False):
         """Advance by ``dt`` [s]: BDF1 on the first step, then ``terms.bdf_order``.
 
         Set :attr:`eps` (and beta, m) to their values at the new time before calling;
         eps at the old times is kept here. Without inertia (a quasi-steady Stokes fluid) a
-        step is allowed when the porosity moves (``porosity_source``).
+        step is allowed when the porosity moves (``porosity_source``). ``residual``: also
+        measure :meth:`continuity_residual` of the new solution (into :attr:`last_residual`).
         """
         if not (self.terms.inertia or self.terms.porosity_source):
             raise RuntimeError("step(dt) needs inertia or porosity_source; use solve() for a steady problem")
@@ -355,6 +360,8 @@ class VANSSolver:
         else:
             self._u_adv.x.array[:] = self.u_n.x.array
         info = self._nonlinear_solve()
+        if residual:
+            self.last_residual = self.continuity_residual()
         self.u_nn.x.array[:] = self.u_n.x.array
         self.u_n.x.array[:] = self.u.x.array
         self.eps_nn.x.array[:] = self.eps_n.x.array
@@ -362,6 +369,52 @@ class VANSSolver:
         self.t += dt
         self.steps += 1
         return info
+
+    def continuity_residual(self):
+        """(absolute [m^3/s], relative) discrete continuity residual of the current solution:
+        the largest entry of :math:`\int q\,(\nabla\cdot(\varepsilon u) + \partial_t\varepsilon - g)`
+        over the pressure test functions (periodic images summed, as the solver sees them),
+        relative to the flux of the largest velocity through one cell face,
+        :math:`|u|_{max} h^2` (h the mean cell edge, from the cell volume). Collective; call
+        it before the time levels shift (``step`` does, with ``residual=True``)."""
+        import dolfinx_mpc
+        from mpi4py import MPI
+        from petsc4py import PETSc
+
+        def vector(form):
+            b = dolfinx_mpc.assemble_vector(form, self.mpc)
+            b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+            values = b.array.copy()
+            b.destroy()
+            return values
+
+        div = vector(self._divergence)
+        if self._mass_source is not None:
+            div += vector(self._mass_source)
+        q_owned = self._q_map[self._q_map < len(div)]
+        resid = self.comm.allreduce(float(np.abs(div[q_owned]).max(initial=0.0)), op=MPI.MAX)
+        n_owned = self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs
+        umax = self.comm.allreduce(float(np.abs(self.u.x.array[:n_owned]).max(initial=0.0)), op=MPI.MAX)
+        scale = umax * self.cell_edge**2
+        return resid, resid / scale if scale > 0 else (0.0 if resid == 0 else math.inf)
+
+    @property
+    def cell_edge(self):
+        """[m] the edge of a regular tetrahedron of the mean cell volume."""
+        cells = self.mesh.topology.index_map(self.mesh.topology.dim).size_global
+        volume = float(np.prod(self.box))
+        return (6.0 * math.sqrt(2.0) * volume / cells) ** (1.0 / 3.0)
+
+    def pressure_disturbance(self, density, g, top):
+        """max |p - p_h| [Pa] over the pressure dofs, p_h = rho g (top - z), both made
+        mean-free (the closed column fixes p up to a constant). Collective."""
+        from mpi4py import MPI
+
+        n = self.Q.dofmap.index_map.size_local
+        z = self.Q.tabulate_dof_coordinates()[:n, 2]
+        dev = self.p.x.array[:n] - density * g * (top - z)
+        total, count = self.comm.allreduce(float(dev.sum())), self.comm.allreduce(n)
+        return self.comm.allreduce(float(np.abs(dev - total / count).max(initial=0.0)), op=MPI.MAX)
 
     def start_porosity(self):
         """Make the current :attr:`eps` the porosity of the past time levels (call once,
@@ -431,6 +484,27 @@ class VANSSolver:
         self.u.x.scatter_forward()
         self.p.x.scatter_forward()
         return self.ksp.getIterationNumber(), t1 - t0, time.perf_counter() - t1
+
+    #: The fields a step carries to the next (time levels, exchange, the Krylov initial guess).
+    STATE = ("u", "u_n", "u_nn", "_u_adv", "p", "eps", "eps_n", "eps_nn", "beta", "particle_momentum", "_w")
+
+    def checkpoint_state(self):
+        """This rank's dof values (ghosts included) of :attr:`STATE`, time and step count,
+        and the rank's dof coordinates, so a restart can check it has the same partition."""
+        out = {name: getattr(self, name).x.array.copy() for name in self.STATE}
+        out.update(t=self.t, steps=self.steps, dof_coordinates=self._dof_fingerprint())
+        return out
+
+    def restore_state(self, data):
+        """Take back :meth:`checkpoint_state` (same mesh, same rank count)."""
+        if not np.array_equal(data["dof_coordinates"], self._dof_fingerprint()):
+            raise RuntimeError("the checkpoint's fluid dofs are not this run's (another mesh or partition)")
+        for name in self.STATE:
+            getattr(self, name).x.array[:] = data[name]
+        self.t, self.steps = float(data["t"]), int(data["steps"])
+
+    def _dof_fingerprint(self):
+        return self.p.function_space.tabulate_dof_coordinates()
 
     def write(self, xdmf, time_value):
         """Velocity (as P1), pressure and porosity into a :class:`fesed.xdmf.FieldXDMF`."""

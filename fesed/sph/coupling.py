@@ -200,6 +200,35 @@ class DEMExchange:
         fl.share((fl.eps,), fl.fluid_ranges)
         self.floored = fl.comm.allreduce(floored)
 
+    #: Arrays an exchange carries to the next step.
+    STATE = ("X", "S", "U", "E", "G", "gamma", "on_particles", "rate", "V")
+
+    def checkpoint_state(self):
+        """The exchange's arrays and the positions its lists were built at."""
+        out = {name: np.array(getattr(self, name)) for name in self.STATE}
+        out.update(floored=self.floored, rebuilds=self.rebuilds)
+        if self._lists_at is not None:
+            x_ref, X_ref, cut = self._lists_at
+            out.update(x_ref=x_ref, X_ref=X_ref, cut=cut)
+        return out
+
+    def restore_state(self, data):
+        """Take back :meth:`checkpoint_state` (after the fluid's own restore)."""
+        fl = self.fluid
+        for name in self.STATE:
+            setattr(self, name, np.array(data[name]))
+        self.floored, self.rebuilds = int(data["floored"]), int(data["rebuilds"])
+        self._lists_at = None
+        if "x_ref" in data:
+            x = fl.x.copy()
+            x[: fl.nf] = data["x_ref"]
+            X, cut = np.ascontiguousarray(data["X_ref"], float), float(data["cut"])
+            lo, hi = fl.owned
+            jlo, jhi = self.ranges[fl.rank]
+            self._fluid_lists = neighbour_lists(x, X, fl.box, fl.per, cut, lo, hi)
+            self._dem_lists = neighbour_lists(X, x[: fl.nf], fl.box, fl.per, cut, jlo, jhi)
+            self._lists_at = (np.array(data["x_ref"]), X, cut)
+
     def sample(self, V):
         """Fluid at the particles (after the fluid's pressures), the drag coefficients and the
         coupling forces on the particles; returns (u, eps, pressure force or None) per particle."""

@@ -363,6 +363,35 @@ class SPHFluid:
         self.rebuilds += 1
         return cut
 
+    # -- checkpoints (fesed/checkpoint.py) ---------------------------------------------------
+    #: Arrays a step carries to the next (every rank holds all of them).
+    STATE = ("x", "u", "rho", "m", "h", "eps", "p", "omega", "uw", "drho", "acc", "extra", "_m_new")
+
+    def checkpoint_state(self):
+        """Particle arrays, time, counters, and the positions the Verlet lists were built at
+        (a restart rebuilds the same lists from them)."""
+        out = {name: getattr(self, name).copy() for name in self.STATE}
+        out.update(time=self.time, steps=self.steps, rebuilds=self.rebuilds)
+        if self._lists is not None:
+            out.update(x_list=self._x_list, list_cut=self._list_cut)
+        return out
+
+    def restore_state(self, data):
+        for name in self.STATE:
+            getattr(self, name)[...] = data[name]
+        self.time, self.steps = float(data["time"]), int(data["steps"])
+        self._lists = None
+        if "x_list" in data:
+            x = self.x.copy()
+            x[: self.nf] = data["x_list"]
+            cut = float(data["list_cut"])
+            lo, hi = self.owned
+            wlo, whi = self.owned_walls
+            self._lists = (neighbour_lists(x, x, self.box, self.per, cut, lo, hi),
+                           neighbour_lists(x, x, self.box, self.per, cut, wlo, whi))
+            self._list_cut, self._x_list = cut, np.array(data["x_list"])
+        self.rebuilds = int(data["rebuilds"])
+
     def pressures(self):
         """Omega and P of the fluid (porosity ``self.eps`` set by the caller), then the walls."""
         (fs, fi), (ws, wi) = self._lists

@@ -1,0 +1,244 @@
+r"""The hard-case suite: scenes known to break coupled fluid-particle codes, and what a stable
+run of each must show (tests/stability/, ``scripts/stability_report.py``).
+
+A :class:`HardCase` is a case file of ``cases/`` plus ``--set`` overrides, so any of them can be
+rerun by hand (``fesed run cases/FILE --set ...``). :func:`measure` reads what the run wrote
+(``timeseries.csv``, ``particles.h5``, ``summary.json``'s diagnostics) and returns the
+quantities the suite bounds:
+
+- ``finite``: every number of the time series and every particle position and velocity
+  finite;
+- ``max_speed`` against ``speed_bound`` [m/s]: no settling particle outruns
+  ``SPEED_MARGIN`` times the terminal velocity of one free sphere in the scene's fluid with
+  its drag law (particles in a block, a bed or a cloud are hindered, so slower); without
+  gravity nothing can exceed :math:`\sqrt{2 E_0/m}`, the speed of one particle holding all
+  the initial kinetic energy. (An accuracy measure, the terminal-velocity error against the
+  scene's reference, is reported beside it but not bounded here: issues 5 and 6 test it.)
+- ``kinetic_energy_max`` against ``kinetic_energy_bound`` [J]: :math:`N m v_b^2/2` for the
+  speed bound :math:`v_b`, or :math:`E_0` when collisions and drag only dissipate;
+- ``particles``: the count at the last output equals the count at the start;
+- ``solid_volume_error``: DEM-CFD, the largest relative difference over all steps between
+  the solid volume on the mesh, :math:`\int(1-\varepsilon)\,dx`, and :math:`\sum V_j`;
+- ``continuity_residual``: DEM-CFD, the largest discrete continuity residual of the sampled
+  steps, as a fraction of the flux of the largest velocity through one cell face
+  (fesed/fem/vans.py :meth:`continuity_residual`);
+- ``pressure_growth`` / ``density_growth``: the pressure disturbance from hydrostatic
+  (DEM-CFD) or the SPH density deviation, per unit mean particle speed (a disturbance that
+  a particle causes scales with its speed, which is still rising in a run shorter than its
+  relaxation time), its largest value over the last third of the run divided by that over
+  the middle third: a transient that is still developing (the column's viscous time is
+  seconds) grows slowly, an instability grows by orders of magnitude, so the bound is
+  ``GROWTH_LIMIT`` = 2;
+- ``pressure_oscillation`` / ``density_oscillation``: the step-to-step oscillation of the same
+  series, the largest second difference :math:`|d_{k+1} - 2 d_k + d_{k-1}|` over the last
+  third of the run (after the start-up) relative to the largest :math:`|d|`: a smooth series gives a small number,
+  a 2-step (checkerboard-in-time) oscillation one near 4; bounded by ``OSCILLATION_LIMIT``;
+- ``momentum_decay_error`` (the granular gas): with equal spheres, linear (Stokes) drag
+  against still fluid and collisions that conserve momentum, the total momentum decays as
+  :math:`P_0 e^{-t/\tau_p}` exactly; the largest relative deviation from it.
+"""
+
+import csv
+import dataclasses
+import math
+import pathlib
+
+import numpy as np
+
+#: A settling particle's speed bound, in terminal velocities of the scene's reference.
+SPEED_MARGIN = 1.5
+#: The largest allowed growth of a disturbance between the middle and the last third of a run.
+GROWTH_LIMIT = 2.0
+#: The largest allowed step-to-step oscillation of a disturbance, relative to its size.
+OSCILLATION_LIMIT = 0.25
+
+
+@dataclasses.dataclass(frozen=True)
+class HardCase:
+    """One hard scene: ``case`` (a file of cases/) with ``sets``; ``slow`` ones are excluded
+    from the default test run; ``compare_ranks``: also run on 1 rank and compare."""
+
+    name: str
+    case: str
+    sets: tuple
+    why: str
+    slow: bool = False
+    compare_ranks: bool = False
+    rank_sets: tuple = ()          # extra overrides of the 1-vs-2-rank comparison (a tight solver)
+
+    @property
+    def overrides(self):
+        return ("output.progress_interval=0",) + self.sets
+
+
+_COARSE = ("numerics.cell_size=1e-3",)
+_AIR_WALLED = ("domain.periodic=[true, true, false]", "effects.buoyancy=false", "effects.two_way={}",
+               "effects.pressure_gradient={}", "effects.fluid_inertia={}", "numerics.kernel_width=2e-3")
+_SMALL_BLOCK = ("domain.size=[2e-3, 2e-3, 3e-3]", "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]",
+                "particles.arrangement.extent=[2e-3, 2e-3, 2e-3]", "numerics.cell_size=5e-4",
+                "numerics.kernel_width=5e-4", "numerics.t_end=3.12e-3", "output.xdmf=false")
+_BED = ("domain.size=[1e-3, 1e-3, 3e-3]", "particles.arrangement.region_min=[0.0, 0.0, 5.2e-5]",
+        "particles.arrangement.region_max=[1e-3, 1e-3, 2.8e-3]", "fluid.name=water",
+        "effects.drag={law='di_felice'}", "effects.two_way={}", "effects.pressure_gradient={}",
+        "effects.fluid_inertia={}", "effects.contacts.stiffness=1.0", "numerics.dt_dem=1.56e-6", "numerics.cell_size=2.5e-4",
+        "numerics.kernel_width=5e-4", "numerics.dt=1.56e-4", "numerics.t_end=3.12e-3",
+        "output.sample_interval=1.56e-4", "output.xdmf=false")
+_GAS = ("domain.size=[2e-3, 2e-3, 1e-3]", "domain.periodic=[true, true, true]", "fluid.name=air",
+        "particles.arrangement.count=1000", "particles.arrangement.region_min=[0.0, 0.0, 0.0]",
+        "particles.arrangement.region_max=[2e-3, 2e-3, 1e-3]", "particles.arrangement.velocity=[0.3, 0.1, 0.0]",
+        "particles.arrangement.velocity_spread=0.05", "effects.gravity=false", "effects.drag={law='stokes'}",
+        "effects.contacts.stiffness=1.0", "numerics.dt_dem=1.6e-6", "numerics.t_end=0.012",
+        "output.sample_interval=4e-4")
+
+HARD_CASES = (
+    HardCase("air_two_way_dem_cfd", "sps_air.toml",
+             _AIR_WALLED + _COARSE + ("numerics.dt=7.47e-4", "numerics.t_end=2.241e-2"),
+             "gas-solid two-way coupling, density ratio 2083, in a walled column (DEM-CFD)",
+             compare_ranks=True, rank_sets=("numerics.petsc={ksp_rtol='1e-13'}", "numerics.t_end=7.47e-3")),
+    HardCase("air_two_way_sph", "sps_air_two_way.toml", ("numerics.t_end=0.03", "output.sample_interval=2.5e-3"),
+             "gas-solid two-way coupling, density ratio 2083, periodic column (SPH-DEM), 30 ms"),
+    HardCase("block_eps_060", "cpb_060.toml", _SMALL_BLOCK,
+             "porous block eps = 0.6 (2 x 2 x 2 mm, 4.9k particles): Di Felice drag at its stiffest"),
+    HardCase("block_eps_050", "cpb_060.toml", _SMALL_BLOCK + ("particles.arrangement.porosity=0.5",),
+             "porous block eps = 0.5 (2 x 2 x 2 mm, 6.0k particles), denser than the seed's range"),
+    HardCase("cell_equals_diameter", "sps_water.toml",
+             ("domain.size=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.position=[5e-4, 5e-4, 1e-3]",
+              "numerics.cell_size=1e-4", "numerics.kernel_width=2e-4", "numerics.t_end=1.56e-3", "output.xdmf=false"),
+             "cells as small as the particle (h = d), kernel radius 2 d"),
+    HardCase("fluid_step_10_tau_p", "sps_water.toml",
+             _COARSE + ("numerics.dt=1.56e-2", "numerics.dem_substeps=10", "numerics.t_end=0.156",
+                        "output.sample_interval=1.56e-2"),
+             "fluid step of 10 tau_p (the DEM sub-step is tau_p): exact drag integration"),
+    HardCase("settling_bed_1000", "pour_bed.toml", _BED + ("particles.arrangement.count=1000",),
+             "10^3 spheres settling onto the bottom wall, contacts and two-way coupling"),
+    HardCase("settling_bed_10000", "pour_bed.toml",
+             tuple(s for s in _BED if not s.startswith("domain.size") and not s.startswith("particles.arrangement.region"))
+             + ("particles.arrangement.count=10000", "particles.arrangement.region_min=[0.0, 0.0, 5.2e-5]",
+                "particles.arrangement.region_max=[4e-3, 4e-3, 2.6e-3]"),
+             "10^4 spheres settling onto the bottom wall in the seed's column, contacts and two-way coupling",
+             slow=True),
+    HardCase("granular_gas_crossing", "pour_bed.toml", _GAS,
+             "10^3 colliding spheres in air crossing periodic and rank boundaries continuously",
+             compare_ranks=True),
+    HardCase("long_sph_water", "sps_water.toml", ("numerics.method=sph-dem", "numerics.t_end=0.06",
+                                                  "output.xdmf=false"),
+             "SPH-DEM for 3 times the seed's run (60 ms, 38 tau_p)", slow=True),
+)
+
+
+def hard_case(name):
+    for c in HARD_CASES:
+        if c.name == name:
+            return c
+    raise KeyError(f"no hard case {name!r}; there are: {', '.join(c.name for c in HARD_CASES)}")
+
+
+def _series(path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    head = rows[0]
+    data = np.array([[float(v) for v in r] for r in rows[1:]], float)
+    return {h: data[:, i] for i, h in enumerate(head)}
+
+
+def _growth(t, values, speed=None):
+    """max over the last third of the run / max over the middle third (of values / speed)."""
+    if speed is not None:
+        moving = np.abs(speed) > 0
+        t, values = t[moving], np.abs(values[moving]) / np.abs(speed[moving])
+    if not len(t):
+        return None
+    t_end = t[-1]
+    mid = values[(t > t_end / 3) & (t <= 2 * t_end / 3)]
+    last = values[t > 2 * t_end / 3]
+    if not len(mid) or not len(last):
+        return None
+    top = float(np.max(np.abs(mid)))
+    return float(np.max(np.abs(last))) / top if top > 0 else (0.0 if np.max(np.abs(last)) == 0 else math.inf)
+
+
+def _oscillation(values):
+    """max |second difference| over the last third / max |values| (None if too short)."""
+    d = np.asarray(values, float)
+    if len(d) < 5 or not np.abs(d).max() > 0:
+        return None
+    second = np.abs(d[2:] - 2.0 * d[1:-1] + d[:-2])
+    return float(second[(2 * len(second)) // 3:].max() / np.abs(d).max())
+
+
+def _particle_outputs(folder):
+    import h5py
+
+    path = pathlib.Path(folder) / "particles.h5"
+    if not path.exists():
+        return None
+    out = []
+    with h5py.File(path) as f:
+        k = 0
+        while f"step_{k}" in f:
+            g = f[f"step_{k}"]
+            out.append((float(g.attrs["time"]), g["x"][...], g["velocity"][...]))
+            k += 1
+    return out
+
+
+def settling_speed(case):
+    """[m/s] the terminal velocity of one free sphere in the scene's fluid, with its drag law."""
+    from fesed import analytic
+
+    p, f = case.particles, case.fluid
+    rho = f.density if (case.has("buoyancy") or case.has("pressure_gradient")) else 0.0
+    return analytic.terminal_velocity(case.effect("drag").law, p.diameter, p.density, rho, f.viscosity,
+                                      case.effect("gravity").g)
+
+
+def measure(summary, folder, case):
+    """The quantities of the module docstring for a finished run of ``case`` in ``folder``."""
+    d = summary["diagnostics"]
+    s = _series(pathlib.Path(folder) / "timeseries.csv")
+    t = s["t [s]"]
+    out = {"wall_time": summary["wall_time"], "ranks": summary["ranks"], "samples": len(t)}
+    finite = all(np.all(np.isfinite(v)) for v in s.values())
+    p = case.particles
+    m = p.density * math.pi / 6 * p.diameter**3
+    n = d["particles"]
+    ke = s["kinetic_energy [J]"]
+    if case.has("gravity") and case.has("drag"):
+        bound = SPEED_MARGIN * settling_speed(case)
+        ke_bound = 0.5 * n * m * bound**2
+    else:
+        ke_bound = float(ke[0])
+        bound = math.sqrt(2.0 * ke_bound / m)
+    outputs = _particle_outputs(folder)
+    if outputs:
+        finite = finite and all(np.all(np.isfinite(x)) and np.all(np.isfinite(v)) for _, x, v in outputs)
+        speeds = [float(np.linalg.norm(v, axis=1).max()) for _, _, v in outputs]
+        out["max_speed"] = max(speeds)
+        out["particles"] = (len(outputs[0][1]), len(outputs[-1][1]))
+    else:                                       # no XDMF: the mean settling speed of the series
+        out["max_speed"] = float(np.abs(s["v_mean_z [m/s]"]).max())
+    out.update(finite=bool(finite), speed_bound=bound, kinetic_energy_max=float(ke.max()),
+               kinetic_energy_bound=ke_bound)
+    for key in ("solid_volume_error_max", "continuity_residual_max", "porosity_floored_nodes",
+                "porosity_floored_particles", "momentum_exchange_imbalance", "terminal_velocity_error"):
+        if key in d:
+            out[key] = d[key]
+    speed = s["v_mean_z [m/s]"] if case.has("gravity") else None
+    if "pressure_disturbance [Pa]" in s:
+        out["pressure_growth"] = _growth(t, s["pressure_disturbance [Pa]"], speed)
+        out["pressure_oscillation"] = _oscillation(s["pressure_disturbance [Pa]"])
+        out["pressure_disturbance_max"] = float(s["pressure_disturbance [Pa]"].max())
+    if "sph_density_deviation [-]" in s:
+        out["density_growth"] = _growth(t, s["sph_density_deviation [-]"], speed)
+        out["density_oscillation"] = _oscillation(s["sph_density_deviation [-]"])
+        out["density_deviation_max"] = float(s["sph_density_deviation [-]"].max())
+    if outputs and not case.has("gravity") and case.has("drag"):
+        from fesed.analytic import relaxation_time
+
+        tau = relaxation_time(p.diameter, p.density, case.fluid.viscosity)
+        p0 = m * outputs[0][2].sum(axis=0)
+        errs = [float(np.abs(m * v.sum(axis=0) - p0 * math.exp(-tt / tau)).max() / np.abs(p0).max())
+                for tt, _, v in outputs]
+        out["momentum_decay_error"] = max(errs)
+        out["kinetic_energy_ratio_end"] = float(ke[-1] / ke[0])
+    return out

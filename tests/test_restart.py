@@ -1,0 +1,229 @@
+"""Checkpoint and restart (fesed/checkpoint.py): a run stopped after a checkpoint and resumed
+with ``--restart`` gives the uninterrupted run's results (to 1e-12: the same arithmetic on the
+same ranks), and a run killed with SIGKILL leaves valid CSV and XDMF up to its last completed
+output, which ParaView opens."""
+
+import json
+import pathlib
+import shutil
+import signal
+import subprocess
+import time
+import xml.etree.ElementTree as ET
+
+import h5py
+import numpy as np
+import pytest
+
+from fesed.config import CaseError
+from fesed.parallel import load_case_collective
+from fesed.run import run_case
+
+from tests.conftest import CASES, REPO
+from tests.test_cli import PY, clean_env, fesed, rank0_only  # noqa: F401 (fixture)
+from tests.test_xdmf import PV_BOTH
+
+QUIET = ["output.progress_interval=0"]
+#: DEM-CFD on the coarse column, 60 fluid steps, a checkpoint every 12.
+DEM_CFD = ["numerics.cell_size=1e-3", "numerics.t_end=9.36e-3", "output.checkpoint_interval=1.872e-3"]
+#: SPH-DEM in water at the default resolution, 5 checkpoints over the run.
+SPH_DEM = ["numerics.method=sph-dem", "numerics.t_end=2e-3", "output.sample_interval=1e-4",
+           "output.checkpoint_interval=4e-4"]
+#: 400 spheres poured into a 1 x 1 mm column (soft contacts, so dt_dem = 1.6 us): the bottom
+#: layers reach the wall and each other, so contact springs and their history are in the state.
+POUR = ["domain.size=[1e-3, 1e-3, 2e-3]", "particles.arrangement.count=400",
+        "particles.arrangement.region_min=[0.0, 0.0, 1e-4]", "particles.arrangement.region_max=[1e-3, 1e-3, 1.2e-3]",
+        "effects.contacts.stiffness=1.0", "numerics.dt_dem=1.6e-6", "numerics.t_end=6e-3",
+        "output.sample_interval=1e-4", "output.checkpoint_interval=1.5e-3"]
+
+
+def folder(comm, tmp_path_factory, tag):
+    return comm.bcast(str(tmp_path_factory.mktemp(tag)) if comm.Get_rank() == 0 else None)
+
+
+def csv_rows(path):
+    lines = pathlib.Path(path).read_text().splitlines()
+    return lines[0], np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+
+
+def xdmf_times(path):
+    root = ET.parse(path).getroot()
+    return [float(t.get("Value")) for t in root.iter("Time")]
+
+
+def particle_arrays(directory, name="particles"):
+    """{output index: {dataset: array}} of a particle XDMF file, through its index."""
+    out = {}
+    with h5py.File(pathlib.Path(directory) / f"{name}.h5") as f:
+        for k, _ in enumerate(xdmf_times(pathlib.Path(directory) / f"{name}.xdmf")):
+            out[k] = {key: f[f"step_{k}/{key}"][...] for key in f[f"step_{k}"]}
+    return out
+
+
+def fluid_arrays(directory):
+    """Every dataset an XDMF fluid file references, by its HDF5 path."""
+    path = pathlib.Path(directory) / "fluid.xdmf"
+    refs = [item.text.strip() for item in ET.parse(path).getroot().iter("DataItem") if ":" in (item.text or "")]
+    out = {}
+    with h5py.File(pathlib.Path(directory) / "fluid.h5") as f:
+        for ref in refs:
+            inner = ref.split(":", 1)[1]
+            if inner.startswith("/Function"):
+                out[inner] = f[inner][...]
+    return out
+
+
+def close(a, b, rtol=1e-12):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return a.shape == b.shape and np.abs(a - b).max(initial=0.0) <= rtol * max(np.abs(b).max(initial=0.0), 1e-300)
+
+
+def stop_and_resume(comm, tmp_path_factory, name, sets, stop_fraction=0.6):
+    """(uninterrupted summary, resumed summary, their folders): the second run is stopped at
+    ``stop_fraction`` of its steps (after a checkpoint) and resumed with restart=True."""
+    case = load_case_collective(CASES / f"{name}.toml", [*QUIET, *sets], comm)
+    quiet = dict(log=lambda *a, **k: None)
+    a, b = folder(comm, tmp_path_factory, f"{name}_whole"), folder(comm, tmp_path_factory, f"{name}_resumed")
+    whole = run_case(case, comm, out=a, **quiet)
+    d = whole["diagnostics"]
+    n_steps = d.get("fluid_steps") or d["steps"]
+    run_case(case, comm, out=b, max_steps=int(stop_fraction * n_steps), **quiet)
+    resumed = run_case(case, comm, out=b, restart=True, **quiet)
+    comm.Barrier()
+    return whole, resumed, a, b
+
+
+def assert_same_results(whole, resumed, a, b, fluid=False, cloud=None):
+    dw, dr = whole["diagnostics"], resumed["diagnostics"]
+    assert dw["checkpoints_written"] >= 2 and dr["restarted_from_step"] > 0
+    for key in ("terminal_velocity", "final_velocity", "momentum_exchange_imbalance"):
+        if key in dw:
+            assert close(dr[key], dw[key]), (key, dr[key], dw[key])
+    head_a, rows_a = csv_rows(f"{a}/timeseries.csv")
+    head_b, rows_b = csv_rows(f"{b}/timeseries.csv")
+    assert head_a == head_b and rows_a.shape == rows_b.shape
+    assert close(rows_b, rows_a, rtol=1e-11)          # 12 printed digits
+    for name in ("particles",) + ((cloud,) if cloud else ()):
+        pa, pb = particle_arrays(a, name), particle_arrays(b, name)
+        assert xdmf_times(f"{a}/{name}.xdmf") == xdmf_times(f"{b}/{name}.xdmf") and len(pa) == len(pb) > 2
+        for k in pa:
+            assert set(pa[k]) == set(pb[k])
+            for key in ("x", "velocity"):
+                assert close(pb[k][key], pa[k][key]), (name, k, key)
+    if fluid:
+        assert xdmf_times(f"{a}/fluid.xdmf") == xdmf_times(f"{b}/fluid.xdmf")
+        fa, fb = fluid_arrays(a), fluid_arrays(b)
+        assert set(fa) == set(fb) and len(fa) > 6
+        for key in fa:
+            assert close(fb[key], fa[key], rtol=1e-10), key
+
+
+def test_dem_cfd_restart_equals_uninterrupted_run(comm, tmp_path_factory):
+    whole, resumed, a, b = stop_and_resume(comm, tmp_path_factory, "sps_water", DEM_CFD)
+    assert whole["diagnostics"]["checkpoints_written"] == 4                 # steps 12, 24, 36, 48
+    assert resumed["diagnostics"]["restarted_from_step"] == 24        # stopped at 36: the last is 24
+    if comm.Get_rank() == 0:
+        assert_same_results(whole, resumed, a, b, fluid=True)
+
+
+def test_sph_dem_restart_equals_uninterrupted_run(comm, tmp_path_factory):
+    whole, resumed, a, b = stop_and_resume(comm, tmp_path_factory, "sps_water", SPH_DEM)
+    if comm.Get_rank() == 0:
+        assert_same_results(whole, resumed, a, b, cloud="sph")
+
+
+def test_dem_contacts_restart_equals_uninterrupted_run(comm, tmp_path_factory):
+    whole, resumed, a, b = stop_and_resume(comm, tmp_path_factory, "pour_bed", POUR)
+    if comm.Get_rank() == 0:
+        assert_same_results(whole, resumed, a, b)
+        # the stop fell after particles had met the wall: the state carried contact springs
+        last = particle_arrays(a)
+        assert np.min(last[len(last) - 1]["x"][:, 2]) < 0.5e-4 + 1e-9
+
+
+def test_restart_refuses_another_case_or_no_checkpoint(comm, tmp_path_factory):
+    out = folder(comm, tmp_path_factory, "refuse")
+    case = load_case_collective(CASES / "sps_water.toml", [*QUIET, *DEM_CFD, "output.xdmf=false"], comm)
+    with pytest.raises(CaseError, match="no checkpoint"):
+        run_case(case, comm, out=out, restart=True, log=lambda *a, **k: None)
+    run_case(case, comm, out=out, max_steps=13, log=lambda *a, **k: None)
+    other = load_case_collective(CASES / "sps_water.toml", [*QUIET, *DEM_CFD, "output.xdmf=false",
+                                                            "numerics.dem_substeps=5"], comm)
+    with pytest.raises(CaseError, match="different case"):
+        run_case(other, comm, out=out, restart=True, log=lambda *a, **k: None)
+    # output settings are not part of the case: a restart may change them
+    again = load_case_collective(CASES / "sps_water.toml", [*QUIET, *DEM_CFD, "output.xdmf=false",
+                                                            "output.progress_interval=5"], comm)
+    s = run_case(again, comm, out=out, restart=True, log=lambda *a, **k: None)
+    assert s["diagnostics"]["restarted_from_step"] == 12
+
+
+def test_restart_refuses_another_rank_count(comm, tmp_path_factory):
+    from mpi4py import MPI
+
+    if comm.Get_size() == 1:
+        pytest.skip("needs 2 ranks")
+    out = folder(comm, tmp_path_factory, "ranks")
+    sets = [*QUIET, *DEM_CFD, "output.xdmf=false"]
+    if comm.Get_rank() == 0:                          # a checkpoint written on 1 rank ...
+        case = load_case_collective(CASES / "sps_water.toml", sets, MPI.COMM_SELF)
+        run_case(case, MPI.COMM_SELF, out=out, max_steps=13, log=lambda *a, **k: None)
+    comm.Barrier()
+    case = load_case_collective(CASES / "sps_water.toml", sets, comm)
+    with pytest.raises(CaseError, match="written on 1 rank"):     # ... is refused on 2, by every rank
+        run_case(case, comm, out=out, restart=True, log=lambda *a, **k: None)
+
+
+def _wait_for_checkpoint(proc, directory, timeout=120):
+    mark = pathlib.Path(directory) / "checkpoint" / "latest.json"
+    start = time.monotonic()
+    while time.monotonic() - start < timeout and proc.poll() is None:
+        if mark.exists():
+            return json.loads(mark.read_text())
+        time.sleep(0.02)
+    return None
+
+
+def test_killed_run_leaves_valid_output_and_resumes(rank0_only, tmp_path):
+    """SIGKILL after the first checkpoint: the CSV rows are whole, every time the XDMF index
+    names has its HDF5 data (ParaView opens fluid and particles), and --restart completes the
+    run to the same result as an uninterrupted one (both on 1 rank)."""
+    sets = [a for s in [*QUIET, *DEM_CFD, "numerics.t_end=1.872e-2"] for a in ("--set", s)]
+    args = [PY, "-m", "fesed", "run", str(CASES / "sps_water.toml"), *sets]
+    whole = subprocess.run([*args, "--out", str(tmp_path / "whole")], cwd=REPO, env=clean_env(),
+                           capture_output=True, text=True, timeout=300)
+    assert whole.returncode == 0, whole.stderr
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([*args, "--out", str(out)], cwd=REPO, env=clean_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    mark = _wait_for_checkpoint(proc, out)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert mark is not None and proc.returncode == -signal.SIGKILL, "the run ended before it could be killed"
+    assert not (out / "summary.json").exists()
+    head, rows = csv_rows(out / "timeseries.csv")              # every row whole
+    assert rows.shape[1] == len(head.split(",")) and rows[-1, 0] >= mark["time"] - 1e-12
+    assert np.allclose(xdmf_times(out / "particles.xdmf"), rows[:, 0], rtol=1e-11, atol=0)   # 12 printed digits
+    particle_arrays(out), fluid_arrays(out)                    # every indexed dataset reads
+    if shutil.which("pvpython"):
+        script = tmp_path / "read.py"
+        script.write_text(PV_BOTH)
+        p = subprocess.run(["pvpython", str(script), str(out / "fluid.xdmf"), str(out / "particles.xdmf")],
+                           capture_output=True, text=True, env=clean_env(), timeout=180)
+        lines = [ln.split() for ln in p.stdout.splitlines() if ln.startswith("PV ")]
+        assert len(lines) == 2 and lines[0][1] == lines[1][1], p.stdout + p.stderr
+    resumed = subprocess.run([*args, "--out", str(out), "--restart"], cwd=REPO, env=clean_env(),
+                             capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "restart: from the checkpoint at step" in resumed.stdout
+    sw = json.loads((tmp_path / "whole" / "summary.json").read_text())
+    sr = json.loads((out / "summary.json").read_text())
+    assert sr["diagnostics"]["restarted_from_step"] >= mark["step"]
+    assert_same_results(sw, sr, tmp_path / "whole", out, fluid=True)
+
+
+def test_cli_restart_without_checkpoint_is_one_clear_error(rank0_only, tmp_path):
+    p = fesed("run", CASES / "sps_water.toml", "--restart", "--out", tmp_path / "none")
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert "--restart: no checkpoint" in p.stderr
+    assert not (tmp_path / "none").exists()                    # refused before any output
