@@ -23,7 +23,8 @@ come from. The checks and their physics:
   (Robinson et al. 2014). Step limits: sound-speed CFL cfl h / c, viscous h^2 / (8 nu),
   body force 0.25 sqrt(h / g) (fesed/sph/fluid.py picks the smallest).
 - A porous block in SPH without density diffusion grew a layered pressure mode and blew up
-  (measured, issue 6): refused.
+  (measured, issue 6): refused. A DEM-CFD block denser than eps = 0.55 at a fluid step above
+  tau_p / 50 oscillated step to step in the hard-case suite (fesed/stability.py): warned.
 - Drag-law validity: Stokes drag for Re > 0.5 (seed section 4.1).
 - Stokes number St = tau_p v / d, density ratio, added mass 0.5 rho_f / rho_p of the
   particle's inertia (not modelled: it changes the transient, not the terminal velocity).
@@ -51,6 +52,13 @@ SOUND_SPEED_FACTOR = 10.0
 MAX_PARTICLES = 5e7
 MAX_CELLS = 1e7
 MAX_SPH_PARTICLES = 5e7
+#: DEM-CFD blocks denser than this oscillate at fluid steps above tau_p / DENSE_BLOCK_STEPS
+#: (measured by tests/stability: eps = 0.5 at tau_p/10 oscillates, at tau_p/50 it settles;
+#: eps = 0.6 settles at tau_p/10). An empirical threshold: the mechanism (the lagged drag and
+#: pressure-gradient forces of the column's counter-flow, which grows as (1 - eps)/eps) is not
+#: yet analysed.
+DENSE_BLOCK_POROSITY = 0.55
+DENSE_BLOCK_STEPS = 50.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -229,6 +237,13 @@ def _dem_cfd(case, v, dt):
                          f"numerics.kernel_width >= 2 d = {2 * p.diameter:g} m"))
     else:
         out.append(_info("kernel_solid_fraction", phi0, msg))
+    arr = p.arrangement
+    tau = analytic.relaxation_time(p.diameter, p.density, case.fluid.viscosity)
+    if isinstance(arr, Block) and arr.porosity < DENSE_BLOCK_POROSITY and dt and dt > tau / DENSE_BLOCK_STEPS:
+        out.append(_warn("dense_block_step", dt / tau, f"fluid step {dt:.3g} s = {dt / tau:.3g} tau_p for a block "
+                         f"of porosity {arr.porosity:g}: in the hard-case suite such a block's velocity oscillated "
+                         "from step to step and did not settle (eps = 0.5 at tau_p/10; eps = 0.6 settled)",
+                         1.0 / DENSE_BLOCK_STEPS, f"numerics.dt <= tau_p/{DENSE_BLOCK_STEPS:g} = {tau / DENSE_BLOCK_STEPS:.3g} s"))
     if h < p.diameter:
         out.append(_info("cell_over_diameter", h / p.diameter, "cells smaller than a particle: the kernel smoothing "
                          "keeps the porosity bounded (the cell-volume scheme would not)"))

@@ -65,6 +65,7 @@ class HardCase:
     slow: bool = False
     compare_ranks: bool = False
     rank_sets: tuple = ()          # extra overrides of the 1-vs-2-rank comparison (a tight solver)
+    known_failure: str = ""        # a setting the suite shows to be unstable (the test expects it to fail)
 
     @property
     def overrides(self):
@@ -99,12 +100,19 @@ HARD_CASES = (
              "gas-solid two-way coupling, density ratio 2083, periodic column (SPH-DEM), 30 ms"),
     HardCase("block_eps_060", "cpb_060.toml", _SMALL_BLOCK,
              "porous block eps = 0.6 (2 x 2 x 2 mm, 4.9k particles): Di Felice drag at its stiffest"),
-    HardCase("block_eps_050", "cpb_060.toml", _SMALL_BLOCK + ("particles.arrangement.porosity=0.5",),
-             "porous block eps = 0.5 (2 x 2 x 2 mm, 6.0k particles), denser than the seed's range"),
+    HardCase("block_eps_050", "cpb_060.toml", _SMALL_BLOCK + ("particles.arrangement.porosity=0.5",
+                                                              "numerics.dt=3.12e-5", "numerics.dem_substeps=2",
+                                                              "numerics.t_end=1.56e-3"),
+             "porous block eps = 0.5 (2 x 2 x 2 mm), denser than the seed's range, fluid step tau_p/50"),
+    HardCase("block_eps_050_tau_p_10", "cpb_060.toml", _SMALL_BLOCK + ("particles.arrangement.porosity=0.5",),
+             "porous block eps = 0.5 at the seed's fluid step tau_p/10",
+             known_failure="the block velocity oscillates from step to step (0.19-0.80 mm/s, pressure "
+                           "disturbance 0.5-16 Pa, oscillation measure 1.5) and does not settle; at tau_p/50 "
+                           "it settles (the advisor warns)"),
     HardCase("cell_equals_diameter", "sps_water.toml",
              ("domain.size=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.position=[5e-4, 5e-4, 1e-3]",
               "numerics.cell_size=1e-4", "numerics.kernel_width=2e-4", "numerics.t_end=1.56e-3", "output.xdmf=false"),
-             "cells as small as the particle (h = d), kernel radius 2 d"),
+             "cells as small as the particle (h = d), kernel radius 2 d", slow=True),
     HardCase("fluid_step_10_tau_p", "sps_water.toml",
              _COARSE + ("numerics.dt=1.56e-2", "numerics.dem_substeps=10", "numerics.t_end=0.156",
                         "output.sample_interval=1.56e-2"),

@@ -70,6 +70,7 @@ def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=2.5e-3"], "mach_number"),
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.spacing=1e-4"], "smoothing_over_diameter"),
     ("pour_bed", ["numerics.dt_dem=8e-7", "effects.contacts.steps_per_collision=20"], "steps_per_collision"),
+    ("cpb_060", ["particles.arrangement.porosity=0.5"], "dense_block_step"),        # tests/stability: oscillates
 ])
 def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
     findings = advise(case(name, *sets))
@@ -77,6 +78,13 @@ def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
     warning = next(f for f in findings if f.quantity == quantity and f.level == "warning")
     assert warning.remedy and warning.limit is not None
     assert not [f for f in findings if f.level == "refuse"]
+
+
+def test_dense_block_warning_is_where_the_hard_case_suite_measured_it():
+    """eps = 0.5 at tau_p/50 settles and eps = 0.6 at tau_p/10 settles (tests/stability): no warning."""
+    assert "dense_block_step" not in levels(advise(case("cpb_060", "particles.arrangement.porosity=0.5",
+                                                        "numerics.dt=3.12e-5")))
+    assert "dense_block_step" not in levels(advise(case("cpb_060")))
 
 
 @pytest.mark.parametrize("name, sets, key", [

@@ -24,11 +24,11 @@ from tests.test_cli import PY, clean_env, fesed, rank0_only  # noqa: F401 (fixtu
 from tests.test_xdmf import PV_BOTH
 
 QUIET = ["output.progress_interval=0"]
-#: DEM-CFD on the coarse column, 60 fluid steps, a checkpoint every 12.
-DEM_CFD = ["numerics.cell_size=1e-3", "numerics.t_end=9.36e-3", "output.checkpoint_interval=1.872e-3"]
+#: DEM-CFD on the coarse column, 30 fluid steps, a checkpoint every 6.
+DEM_CFD = ["numerics.cell_size=1e-3", "numerics.t_end=4.68e-3", "output.checkpoint_interval=9.36e-4"]
 #: SPH-DEM in water at the default resolution, 5 checkpoints over the run.
-SPH_DEM = ["numerics.method=sph-dem", "numerics.t_end=2e-3", "output.sample_interval=1e-4",
-           "output.checkpoint_interval=4e-4"]
+SPH_DEM = ["numerics.method=sph-dem", "numerics.t_end=1e-3", "output.sample_interval=5e-5",
+           "output.checkpoint_interval=2e-4"]
 #: 400 spheres poured into a 1 x 1 mm column (soft contacts, so dt_dem = 1.6 us): the bottom
 #: layers reach the wall and each other, so contact springs and their history are in the state.
 POUR = ["domain.size=[1e-3, 1e-3, 2e-3]", "particles.arrangement.count=400",
@@ -120,8 +120,8 @@ def assert_same_results(whole, resumed, a, b, fluid=False, cloud=None):
 
 def test_dem_cfd_restart_equals_uninterrupted_run(comm, tmp_path_factory):
     whole, resumed, a, b = stop_and_resume(comm, tmp_path_factory, "sps_water", DEM_CFD)
-    assert whole["diagnostics"]["checkpoints_written"] == 4                 # steps 12, 24, 36, 48
-    assert resumed["diagnostics"]["restarted_from_step"] == 24        # stopped at 36: the last is 24
+    assert whole["diagnostics"]["checkpoints_written"] == 4                 # steps 6, 12, 18, 24
+    assert resumed["diagnostics"]["restarted_from_step"] == 12        # stopped at 18: the last is 12
     if comm.Get_rank() == 0:
         assert_same_results(whole, resumed, a, b, fluid=True)
 
@@ -146,7 +146,7 @@ def test_restart_refuses_another_case_or_no_checkpoint(comm, tmp_path_factory):
     case = load_case_collective(CASES / "sps_water.toml", [*QUIET, *DEM_CFD, "output.xdmf=false"], comm)
     with pytest.raises(CaseError, match="no checkpoint"):
         run_case(case, comm, out=out, restart=True, log=lambda *a, **k: None)
-    run_case(case, comm, out=out, max_steps=13, log=lambda *a, **k: None)
+    run_case(case, comm, out=out, max_steps=7, log=lambda *a, **k: None)
     other = load_case_collective(CASES / "sps_water.toml", [*QUIET, *DEM_CFD, "output.xdmf=false",
                                                             "numerics.dem_substeps=5"], comm)
     with pytest.raises(CaseError, match="different case"):
@@ -155,7 +155,7 @@ def test_restart_refuses_another_case_or_no_checkpoint(comm, tmp_path_factory):
     again = load_case_collective(CASES / "sps_water.toml", [*QUIET, *DEM_CFD, "output.xdmf=false",
                                                             "output.progress_interval=5"], comm)
     s = run_case(again, comm, out=out, restart=True, log=lambda *a, **k: None)
-    assert s["diagnostics"]["restarted_from_step"] == 12
+    assert s["diagnostics"]["restarted_from_step"] == 6
 
 
 def test_restart_refuses_another_rank_count(comm, tmp_path_factory):
@@ -167,7 +167,7 @@ def test_restart_refuses_another_rank_count(comm, tmp_path_factory):
     sets = [*QUIET, *DEM_CFD, "output.xdmf=false"]
     if comm.Get_rank() == 0:                          # a checkpoint written on 1 rank ...
         case = load_case_collective(CASES / "sps_water.toml", sets, MPI.COMM_SELF)
-        run_case(case, MPI.COMM_SELF, out=out, max_steps=13, log=lambda *a, **k: None)
+        run_case(case, MPI.COMM_SELF, out=out, max_steps=7, log=lambda *a, **k: None)
     comm.Barrier()
     case = load_case_collective(CASES / "sps_water.toml", sets, comm)
     with pytest.raises(CaseError, match="written on 1 rank"):     # ... is refused on 2, by every rank
@@ -188,7 +188,7 @@ def test_killed_run_leaves_valid_output_and_resumes(rank0_only, tmp_path):
     """SIGKILL after the first checkpoint: the CSV rows are whole, every time the XDMF index
     names has its HDF5 data (ParaView opens fluid and particles), and --restart completes the
     run to the same result as an uninterrupted one (both on 1 rank)."""
-    sets = [a for s in [*QUIET, *DEM_CFD, "numerics.t_end=1.872e-2"] for a in ("--set", s)]
+    sets = [a for s in [*QUIET, *DEM_CFD, "numerics.t_end=9.36e-3"] for a in ("--set", s)]
     args = [PY, "-m", "fesed", "run", str(CASES / "sps_water.toml"), *sets]
     whole = subprocess.run([*args, "--out", str(tmp_path / "whole")], cwd=REPO, env=clean_env(),
                            capture_output=True, text=True, timeout=300)

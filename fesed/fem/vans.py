@@ -371,7 +371,7 @@ class VANSSolver:
         return info
 
     def continuity_residual(self):
-        """(absolute [m^3/s], relative) discrete continuity residual of the current solution:
+        r"""(absolute [m^3/s], relative) discrete continuity residual of the current solution:
         the largest entry of :math:`\int q\,(\nabla\cdot(\varepsilon u) + \partial_t\varepsilon - g)`
         over the pressure test functions (periodic images summed, as the solver sees them),
         relative to the flux of the largest velocity through one cell face,

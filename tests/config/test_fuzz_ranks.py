@@ -40,7 +40,7 @@ def verdict(path, out, comm):
         return "advisor", str(err)
 
 
-@settings(max_examples=30, deadline=None, derandomize=True, database=None,
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data())
 def test_mutants_end_alike_on_every_rank(data, tmp_path_factory):

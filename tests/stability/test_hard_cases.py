@@ -20,7 +20,9 @@ from tests.conftest import CASES
 #: 1e-8 of the whole residual, of which continuity is a small part.
 CONTINUITY_LIMIT = 1e-4
 
-PARAMS = [pytest.param(c, id=c.name, marks=[pytest.mark.slow] if c.slow else []) for c in HARD_CASES]
+PARAMS = [pytest.param(c, id=c.name, marks=([pytest.mark.slow] if c.slow else [])
+                        + ([pytest.mark.xfail(reason=c.known_failure, strict=True)] if c.known_failure else []))
+          for c in HARD_CASES]
 
 
 def run_hard(comm, tmp_path_factory, hc, extra=(), tag=""):
