@@ -23,8 +23,11 @@ come from. The checks and their physics:
   (Robinson et al. 2014). Step limits: sound-speed CFL cfl h / c, viscous h^2 / (8 nu),
   body force 0.25 sqrt(h / g) (fesed/sph/fluid.py picks the smallest).
 - A porous block in SPH without density diffusion grew a layered pressure mode and blew up
-  (measured, issue 6): refused. A DEM-CFD block denser than eps = 0.55 at a fluid step above
-  tau_p / 50 oscillated step to step in the hard-case suite (fesed/stability.py): warned.
+  (measured, issue 6): refused.
+- A DEM-CFD block: the pressure-gradient force carries the counter-flow's drag back to the
+  particles one fluid step late; its multiplier lambda (:func:`block_coupling_multiplier`)
+  below -0.5 the block's velocity oscillates (warned), at -0.9 and below it did not settle
+  (refused; measured, see SLOW_DECAY).
 - Drag-law validity: Stokes drag for Re > 0.5 (seed section 4.1).
 - Stokes number St = tau_p v / d, density ratio, added mass 0.5 rho_f / rho_p of the
   particle's inertia (not modelled: it changes the transient, not the terminal velocity).
@@ -52,13 +55,14 @@ SOUND_SPEED_FACTOR = 10.0
 MAX_PARTICLES = 5e7
 MAX_CELLS = 1e7
 MAX_SPH_PARTICLES = 5e7
-#: DEM-CFD blocks denser than this oscillate at fluid steps above tau_p / DENSE_BLOCK_STEPS
-#: (measured by tests/stability: eps = 0.5 at tau_p/10 oscillates, at tau_p/50 it settles;
-#: eps = 0.6 settles at tau_p/10). An empirical threshold: the mechanism (the lagged drag and
-#: pressure-gradient forces of the column's counter-flow, which grows as (1 - eps)/eps) is not
-#: yet analysed.
-DENSE_BLOCK_POROSITY = 0.55
-DENSE_BLOCK_STEPS = 50.0
+#: The lagged pressure-gradient coupling of a block (:func:`block_coupling_multiplier`):
+#: below lambda = -SLOW_DECAY the block's velocity oscillates from step to step (warning);
+#: at or below -NO_DECAY it did not settle (refused). Measured (tests/stability): lambda =
+#: -0.58 decays as predicted (fitted -0.64); lambda = -0.92 (eps = 0.5 at tau_p/10) oscillated with a period
+#: of about 3.5 steps and did not decay in 20 steps -- the one-variable model leaves out the
+#: fluid's inertia, which matters there -- so the refusal starts at 0.9, not at 1.
+SLOW_DECAY = 0.5
+NO_DECAY = 0.9
 
 
 @dataclasses.dataclass(frozen=True)
@@ -237,17 +241,54 @@ def _dem_cfd(case, v, dt):
                          f"numerics.kernel_width >= 2 d = {2 * p.diameter:g} m"))
     else:
         out.append(_info("kernel_solid_fraction", phi0, msg))
-    arr = p.arrangement
-    tau = analytic.relaxation_time(p.diameter, p.density, case.fluid.viscosity)
-    if isinstance(arr, Block) and arr.porosity < DENSE_BLOCK_POROSITY and dt and dt > tau / DENSE_BLOCK_STEPS:
-        out.append(_warn("dense_block_step", dt / tau, f"fluid step {dt:.3g} s = {dt / tau:.3g} tau_p for a block "
-                         f"of porosity {arr.porosity:g}: in the hard-case suite such a block's velocity oscillated "
-                         "from step to step and did not settle (eps = 0.5 at tau_p/10; eps = 0.6 settled)",
-                         1.0 / DENSE_BLOCK_STEPS, f"numerics.dt <= tau_p/{DENSE_BLOCK_STEPS:g} = {tau / DENSE_BLOCK_STEPS:.3g} s"))
+    if isinstance(p.arrangement, Block) and case.has("pressure_gradient") and v and dt:
+        out += _block_coupling(case, v, dt)
     if h < p.diameter:
         out.append(_info("cell_over_diameter", h / p.diameter, "cells smaller than a particle: the kernel smoothing "
                          "keeps the porosity bounded (the cell-volume scheme would not)"))
     return out
+
+
+def block_coupling_multiplier(eps, a):
+    r"""Per-fluid-step multiplier of a block's velocity error under DEM-CFD's lagged coupling.
+
+    In a block spanning a closed column the fluid flows back through it,
+    :math:`u = -k v` with :math:`k = (1-\varepsilon)/\varepsilon` (continuity), and the fluid's
+    pressure gradient carries the fluid's share of the drag back to the particles:
+    :math:`-V\nabla p \ni k\gamma(u - v)` (model A: :math:`\varepsilon\nabla p = \beta(v - u) + ...`,
+    :math:`V\beta/\varepsilon = k\gamma`). The DEM integrates the drag :math:`\gamma(u^n - v)`
+    exactly over the fluid step but holds :math:`u^n` and the pressure force of the last fluid
+    solve, so a velocity error :math:`\delta v` maps to
+    :math:`\lambda\,\delta v` with :math:`\lambda = e^{-a}(1 + k(2+k)) - k(2+k)`,
+    :math:`a = \gamma\Delta t/m`. A negative lambda is a step-to-step oscillation. The model
+    leaves out the fluid's inertia (see :data:`NO_DECAY` for where that shows)."""
+    k = (1.0 - eps) / eps
+    c = k * (2.0 + k)
+    return math.exp(-a) * (1.0 + c) - c
+
+
+def _block_coupling(case, v, dt):
+    from fesed.physics.drag import drag_coefficient, drag_law
+
+    p, f = case.particles, case.fluid
+    eps = p.arrangement.porosity
+    gamma = drag_coefficient(drag_law(case.effect("drag").law), v / eps, eps, p.diameter, f.density, f.viscosity)
+    mass = p.density * analytic.particle_volume(p.diameter)
+    a = gamma * dt / mass
+    lam = block_coupling_multiplier(eps, a)
+    c = (1.0 - eps) / eps * (2.0 + (1.0 - eps) / eps)
+    msg = (f"per-step multiplier of the block's velocity error under the lagged pressure-gradient coupling "
+           f"(porosity {eps:g}, gamma dt / m = {a:.3g})")
+    if lam > -SLOW_DECAY:                   # lambda > 0: a monotone (physical) relaxation
+        return [_info("block_coupling_multiplier", lam, msg)]
+    # the largest step with lambda >= -SLOW_DECAY (lambda falls from 1 at dt = 0 to -c)
+    dt_ok = dt * (-math.log((c - SLOW_DECAY) / (1.0 + c)) / a)
+    remedy = f"numerics.dt <= {dt_ok:.3g} s (lambda = -{SLOW_DECAY:g})"
+    if lam <= -NO_DECAY:
+        return [_refuse("block_coupling_multiplier", lam, msg + ": the block oscillates without settling",
+                        -NO_DECAY, remedy, "numerics.dt")]
+    return [_warn("block_coupling_multiplier", lam, msg + f": the block's velocity oscillates, decaying by "
+                  f"{abs(lam):.2g} per fluid step", -SLOW_DECAY, remedy)]
 
 
 def _sph(case, v):

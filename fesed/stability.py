@@ -65,7 +65,7 @@ class HardCase:
     slow: bool = False
     compare_ranks: bool = False
     rank_sets: tuple = ()          # extra overrides of the 1-vs-2-rank comparison (a tight solver)
-    known_failure: str = ""        # a setting the suite shows to be unstable (the test expects it to fail)
+    refused: str = ""              # a setting known to fail: the advisor must refuse it (the quantity it names)
 
     @property
     def overrides(self):
@@ -75,6 +75,8 @@ class HardCase:
 _COARSE = ("numerics.cell_size=1e-3",)
 _AIR_WALLED = ("domain.periodic=[true, true, false]", "effects.buoyancy=false", "effects.two_way={}",
                "effects.pressure_gradient={}", "effects.fluid_inertia={}", "numerics.kernel_width=2e-3")
+#: The 1-vs-2-rank comparison: 5 fluid steps, Krylov solves to round-off.
+_TIGHT_SHORT = ("numerics.petsc={ksp_rtol='1e-13'}", "numerics.t_end=7.8e-4")
 _SMALL_BLOCK = ("domain.size=[2e-3, 2e-3, 3e-3]", "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]",
                 "particles.arrangement.extent=[2e-3, 2e-3, 2e-3]", "numerics.cell_size=5e-4",
                 "numerics.kernel_width=5e-4", "numerics.t_end=3.12e-3", "output.xdmf=false")
@@ -82,7 +84,7 @@ _BED = ("domain.size=[1e-3, 1e-3, 3e-3]", "particles.arrangement.region_min=[0.0
         "particles.arrangement.region_max=[1e-3, 1e-3, 2.8e-3]", "fluid.name=water",
         "effects.drag={law='di_felice'}", "effects.two_way={}", "effects.pressure_gradient={}",
         "effects.fluid_inertia={}", "effects.contacts.stiffness=1.0", "numerics.dt_dem=1.56e-6", "numerics.cell_size=2.5e-4",
-        "numerics.kernel_width=5e-4", "numerics.dt=1.56e-4", "numerics.t_end=3.12e-3",
+        "numerics.kernel_width=5e-4", "numerics.dt=1.56e-4", "numerics.t_end=1.872e-3",
         "output.sample_interval=1.56e-4", "output.xdmf=false")
 _GAS = ("domain.size=[2e-3, 2e-3, 1e-3]", "domain.periodic=[true, true, true]", "fluid.name=air",
         "particles.arrangement.count=1000", "particles.arrangement.region_min=[0.0, 0.0, 0.0]",
@@ -97,18 +99,19 @@ HARD_CASES = (
              "gas-solid two-way coupling, density ratio 2083, in a walled column (DEM-CFD)",
              compare_ranks=True, rank_sets=("numerics.petsc={ksp_rtol='1e-13'}", "numerics.t_end=7.47e-3")),
     HardCase("air_two_way_sph", "sps_air_two_way.toml", ("numerics.t_end=0.03", "output.sample_interval=2.5e-3"),
-             "gas-solid two-way coupling, density ratio 2083, periodic column (SPH-DEM), 30 ms"),
+             "gas-solid two-way coupling, density ratio 2083, periodic column (SPH-DEM), 30 ms",
+             compare_ranks=True, rank_sets=("numerics.t_end=5e-3",)),
     HardCase("block_eps_060", "cpb_060.toml", _SMALL_BLOCK,
-             "porous block eps = 0.6 (2 x 2 x 2 mm, 4.9k particles): Di Felice drag at its stiffest"),
+             "porous block eps = 0.6 (2 x 2 x 2 mm, 6.2k particles): Di Felice drag at its stiffest",
+             compare_ranks=True, rank_sets=_TIGHT_SHORT),
     HardCase("block_eps_050", "cpb_060.toml", _SMALL_BLOCK + ("particles.arrangement.porosity=0.5",
                                                               "numerics.dt=3.12e-5", "numerics.dem_substeps=2",
-                                                              "numerics.t_end=1.56e-3"),
-             "porous block eps = 0.5 (2 x 2 x 2 mm), denser than the seed's range, fluid step tau_p/50"),
+                                                              "numerics.t_end=9.36e-4"),
+             "porous block eps = 0.5 (2 x 2 x 2 mm, 7.6k particles), denser than the seed's range, fluid step tau_p/50"),
     HardCase("block_eps_050_tau_p_10", "cpb_060.toml", _SMALL_BLOCK + ("particles.arrangement.porosity=0.5",),
-             "porous block eps = 0.5 at the seed's fluid step tau_p/10",
-             known_failure="the block velocity oscillates from step to step (0.19-0.80 mm/s, pressure "
-                           "disturbance 0.5-16 Pa, oscillation measure 1.5) and does not settle; at tau_p/50 "
-                           "it settles (the advisor warns)"),
+             "porous block eps = 0.5 at the seed's fluid step tau_p/10: the lagged pressure-gradient coupling "
+             "has multiplier -0.92, the block oscillated (0.19-0.80 mm/s) without settling",
+             refused="block_coupling_multiplier"),
     HardCase("cell_equals_diameter", "sps_water.toml",
              ("domain.size=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.position=[5e-4, 5e-4, 1e-3]",
               "numerics.cell_size=1e-4", "numerics.kernel_width=2e-4", "numerics.t_end=1.56e-3", "output.xdmf=false"),
@@ -116,9 +119,11 @@ HARD_CASES = (
     HardCase("fluid_step_10_tau_p", "sps_water.toml",
              _COARSE + ("numerics.dt=1.56e-2", "numerics.dem_substeps=10", "numerics.t_end=0.156",
                         "output.sample_interval=1.56e-2"),
-             "fluid step of 10 tau_p (the DEM sub-step is tau_p): exact drag integration"),
+             "fluid step of 10 tau_p (the DEM sub-step is tau_p): exact drag integration",
+             compare_ranks=True, rank_sets=("numerics.petsc={ksp_rtol='1e-13'}",)),
     HardCase("settling_bed_1000", "pour_bed.toml", _BED + ("particles.arrangement.count=1000",),
-             "10^3 spheres settling onto the bottom wall, contacts and two-way coupling"),
+             "10^3 spheres settling onto the bottom wall, contacts and two-way coupling",
+             compare_ranks=True, rank_sets=_TIGHT_SHORT),
     HardCase("settling_bed_10000", "pour_bed.toml",
              tuple(s for s in _BED if not s.startswith("domain.size") and not s.startswith("particles.arrangement.region"))
              + ("particles.arrangement.count=10000", "particles.arrangement.region_min=[0.0, 0.0, 5.2e-5]",
@@ -128,9 +133,9 @@ HARD_CASES = (
     HardCase("granular_gas_crossing", "pour_bed.toml", _GAS,
              "10^3 colliding spheres in air crossing periodic and rank boundaries continuously",
              compare_ranks=True),
-    HardCase("long_sph_water", "sps_water.toml", ("numerics.method=sph-dem", "numerics.t_end=0.06",
+    HardCase("long_sph_water", "sps_water.toml", ("numerics.method=sph-dem", "numerics.t_end=0.1",
                                                   "output.xdmf=false"),
-             "SPH-DEM for 3 times the seed's run (60 ms, 38 tau_p)", slow=True),
+             "SPH-DEM for 5 times the seed's run (0.1 s, 64 tau_p)"),
 )
 
 

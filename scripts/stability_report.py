@@ -2,9 +2,11 @@
 and the largest value of every bounded quantity, with its bound.
 
     mpirun -n 2 .venv/bin/python scripts/stability_report.py [--all] [--only NAME ...] [--out results/stability]
+                                                              [--docs docs/stability]
 
-Without ``--all`` the slow cases (10^4-particle bed, long SPH) are left out. Writes
-``<out>/hard_cases.json`` (one record per case) and ``<out>/hard_cases.md``; rank 0 prints the table.
+Without ``--all`` the slow cases (h = d, 10^4-particle bed, long SPH) are left out. Writes
+``<docs>/hard_cases.json`` (one record per case) and ``<docs>/hard_cases.md``, and (without
+``--only``) the table into README.md between its ``study:hard-cases`` markers; rank 0 prints it.
 """
 
 import argparse
@@ -12,9 +14,11 @@ import json
 import pathlib
 import time
 
+from fesed.config import CaseError
 from fesed.parallel import load_case_collective, world
 from fesed.run import run_case
-from fesed.stability import GROWTH_LIMIT, HARD_CASES, measure
+from fesed.stability import GROWTH_LIMIT, HARD_CASES, OSCILLATION_LIMIT, measure
+from fesed.study.main import splice
 
 CASES = pathlib.Path(__file__).resolve().parents[1] / "cases"
 
@@ -28,26 +32,36 @@ def _fmt(v):
 
 
 def table(records):
-    lines = ["| case | ranks | wall [s] | finite | max speed / bound | KE max / bound | solid volume err | "
-             "continuity resid | p growth | rho growth | momentum decay err | why |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| case | particles | ranks | wall [s] | finite | max speed / bound [m/s] | KE max / bound [J] | "
+             "solid volume err | continuity resid | growth (p or rho) | oscillation (p or rho) | momentum decay err | why |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    refused = []
     for r in records:
+        if "refused" in r:
+            refused.append(f"- **{r['name']}** ({r['why']}): refused by the advisor before it ran: `{r['refused']}`")
+            continue
         m = r["measured"]
+        growth = m.get("pressure_growth", m.get("density_growth"))
+        oscillation = m.get("pressure_oscillation", m.get("density_oscillation"))
         lines.append(
-            f"| {r['name']} | {m['ranks']} | {m['wall_time']:.1f} | {m['finite']} | "
+            f"| {r['name']} | {r['particles']} | {m['ranks']} | {m['wall_time']:.1f} | {m['finite']} | "
             f"{m['max_speed']:.3g} / {m['speed_bound']:.3g} | {m['kinetic_energy_max']:.3g} / "
             f"{m['kinetic_energy_bound']:.3g} | {_fmt(m.get('solid_volume_error_max', '–'))} | "
-            f"{_fmt(m.get('continuity_residual_max', '–'))} | {_fmt(m.get('pressure_growth', '–'))} | "
-            f"{_fmt(m.get('density_growth', '–'))} | {_fmt(m.get('momentum_decay_error', '–'))} | {r['why']} |")
-    return "\n".join(lines) + (f"\n\nGrowth = largest disturbance over the last third of the run / over the middle "
-                               f"third (bound {GROWTH_LIMIT}).\n")
+            f"{_fmt(m.get('continuity_residual_max', '–'))} | {_fmt('–' if growth is None else growth)} | "
+            f"{_fmt('–' if oscillation is None else oscillation)} | {_fmt(m.get('momentum_decay_error', '–'))} | "
+            f"{r['why']} |")
+    return "\n".join(lines) + (f"\n\nGrowth: the disturbance per unit particle speed, largest over the last third of "
+                               f"the run / over the middle third (bound {GROWTH_LIMIT}); oscillation: its largest "
+                               f"second difference over the last third / its largest value (bound {OSCILLATION_LIMIT})"
+                               ".\n\n" + "\n".join(refused) + "\n")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--all", action="store_true", help="include the slow cases")
     ap.add_argument("--only", nargs="*", default=None, help="run only these cases")
-    ap.add_argument("--out", default="results/stability")
+    ap.add_argument("--out", default="results/stability", help="the runs")
+    ap.add_argument("--docs", default="docs/stability", help="the table (md, json)")
     args = ap.parse_args()
     comm = world()
     rank = comm.Get_rank()
@@ -59,17 +73,31 @@ def main():
             print(f"[hard cases] {k}/{len(chosen)} {hc.name}: {hc.why} ...", flush=True)
         start = time.perf_counter()
         case = load_case_collective(CASES / hc.case, list(hc.overrides), comm)
+        if hc.refused:
+            try:
+                run_case(case, comm, out=out / hc.name, log=lambda *a, **kw: None)
+            except CaseError as err:
+                if rank == 0:
+                    records.append({"name": hc.name, "case": hc.case, "sets": list(hc.sets), "why": hc.why,
+                                    "refused": str(err).replace(str(CASES.parent) + "/", "")})
+                    print(f"[hard cases] {hc.name}: refused as expected: {err}", flush=True)
+                continue
+            raise RuntimeError(f"{hc.name}: the advisor did not refuse it")
         summary = run_case(case, comm, out=out / hc.name, log=lambda *a, **kw: None)
         comm.Barrier()
         if rank == 0:
             m = measure(summary, out / hc.name, case)
-            records.append({"name": hc.name, "case": hc.case, "sets": list(hc.sets), "why": hc.why, "measured": m})
+            records.append({"name": hc.name, "case": hc.case, "sets": list(hc.sets), "why": hc.why, "measured": m,
+                            "particles": summary["diagnostics"]["particles"]})
             print(f"[hard cases] {hc.name} done in {time.perf_counter() - start:.1f} s: {m}", flush=True)
     if rank == 0:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "hard_cases.json").write_text(json.dumps(records, indent=1, default=str) + "\n")
+        docs = pathlib.Path(args.docs)
+        docs.mkdir(parents=True, exist_ok=True)
+        (docs / "hard_cases.json").write_text(json.dumps(records, indent=1, default=str) + "\n")
         text = table(records)
-        (out / "hard_cases.md").write_text(text)
+        (docs / "hard_cases.md").write_text("# Hard cases (scripts/stability_report.py)\n\n" + text)
+        if args.only is None:
+            splice(pathlib.Path(__file__).resolve().parents[1] / "README.md", "hard-cases", text)
         print(text)
 
 

@@ -4,6 +4,7 @@ import gc
 import pathlib
 
 import pytest
+from petsc4py import PETSc  # noqa: F401  (PetscInitialize is collective: every rank, before any rank-0-only test)
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 CASES = REPO / "cases"

@@ -70,7 +70,7 @@ def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=2.5e-3"], "mach_number"),
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.spacing=1e-4"], "smoothing_over_diameter"),
     ("pour_bed", ["numerics.dt_dem=8e-7", "effects.contacts.steps_per_collision=20"], "steps_per_collision"),
-    ("cpb_060", ["particles.arrangement.porosity=0.5"], "dense_block_step"),        # tests/stability: oscillates
+    ("cpb_060", ["particles.arrangement.porosity=0.5", "numerics.dt=1.2e-4"], "block_coupling_multiplier"),
 ])
 def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
     findings = advise(case(name, *sets))
@@ -80,17 +80,24 @@ def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
     assert not [f for f in findings if f.level == "refuse"]
 
 
-def test_dense_block_warning_is_where_the_hard_case_suite_measured_it():
-    """eps = 0.5 at tau_p/50 settles and eps = 0.6 at tau_p/10 settles (tests/stability): no warning."""
-    assert "dense_block_step" not in levels(advise(case("cpb_060", "particles.arrangement.porosity=0.5",
-                                                        "numerics.dt=3.12e-5")))
-    assert "dense_block_step" not in levels(advise(case("cpb_060")))
+def test_block_coupling_verdicts_are_where_the_hard_case_suite_measured_them():
+    """tests/stability: eps = 0.6 at tau_p/10 and eps = 0.5 at tau_p/50 settle (info; lambda > 0
+    is a monotone relaxation); eps = 0.5 at tau_p/10 oscillated without settling (refused, below)."""
+    for sets in (("particles.arrangement.porosity=0.5", "numerics.dt=3.12e-5"), ()):
+        f = by(advise(case("cpb_060", *sets)))["block_coupling_multiplier"][0]
+        assert f.level == "info" and 0.0 < f.value < 1.0, f
+    f = next(f for f in advise(case("cpb_060", "particles.arrangement.porosity=0.5", "numerics.dt=1.2e-4"))
+             if f.quantity == "block_coupling_multiplier")
+    dt_ok = float(f.remedy.split("<=")[1].split()[0])           # the remedy's step gives lambda = -0.5
+    g = by(advise(case("cpb_060", "particles.arrangement.porosity=0.5", f"numerics.dt={dt_ok * 0.999}")))
+    assert g["block_coupling_multiplier"][0].level == "info" and g["block_coupling_multiplier"][0].value > -0.5
 
 
 @pytest.mark.parametrize("name, sets, key", [
     ("sps_water_glycerol", ["numerics.kernel_width=1.1e-4", "numerics.cell_size=1e-4"], "numerics.kernel_width"),
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=5e-4"], "numerics.sph.sound_speed"),
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.density_diffusion=0.0"], "numerics.sph.density_diffusion"),
+    ("cpb_060", ["particles.arrangement.porosity=0.5"], "numerics.dt"),                 # lambda = -0.92
 ])
 def test_unsafe_settings_are_refused_naming_the_key(name, sets, key):
     with pytest.raises(CaseError) as err:

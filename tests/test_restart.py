@@ -188,11 +188,13 @@ def test_killed_run_leaves_valid_output_and_resumes(rank0_only, tmp_path):
     """SIGKILL after the first checkpoint: the CSV rows are whole, every time the XDMF index
     names has its HDF5 data (ParaView opens fluid and particles), and --restart completes the
     run to the same result as an uninterrupted one (both on 1 rank)."""
-    sets = [a for s in [*QUIET, *DEM_CFD, "numerics.t_end=9.36e-3"] for a in ("--set", s)]
+    from mpi4py import MPI
+
+    overrides = [*QUIET, *DEM_CFD, "numerics.t_end=9.36e-3"]
+    case = load_case_collective(CASES / "sps_water.toml", overrides, MPI.COMM_SELF)
+    run_case(case, MPI.COMM_SELF, out=tmp_path / "whole", log=lambda *a, **k: None)   # the same on 1 rank
+    sets = [a for s in overrides for a in ("--set", s)]
     args = [PY, "-m", "fesed", "run", str(CASES / "sps_water.toml"), *sets]
-    whole = subprocess.run([*args, "--out", str(tmp_path / "whole")], cwd=REPO, env=clean_env(),
-                           capture_output=True, text=True, timeout=300)
-    assert whole.returncode == 0, whole.stderr
     out = tmp_path / "killed"
     proc = subprocess.Popen([*args, "--out", str(out)], cwd=REPO, env=clean_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

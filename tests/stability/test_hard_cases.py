@@ -1,8 +1,8 @@
 """The hard-case suite (fesed/stability.py) on 2 ranks: each scene runs through ``run_case``
 as a user would run it, and what it wrote must be finite, bounded by the physics, conserve
 what the method conserves, and show no disturbance that grows; the cases marked
-``compare_ranks`` must also give the same run on 1 rank. The 10^4-particle bed and the long
-SPH run are marked slow (``scripts/test.sh --slow``)."""
+``compare_ranks`` must also give the same run on 1 rank. The 10^4-particle bed and the
+h = d case are marked slow (``bash scripts/test.sh -m slow``)."""
 
 import csv
 
@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
+from fesed.advisor import advise, block_coupling_multiplier
+from fesed.config import CaseError
 from fesed.parallel import load_case_collective
 from fesed.run import run_case
 from fesed.stability import GROWTH_LIMIT, HARD_CASES, OSCILLATION_LIMIT, hard_case, measure
@@ -20,9 +22,7 @@ from tests.conftest import CASES
 #: 1e-8 of the whole residual, of which continuity is a small part.
 CONTINUITY_LIMIT = 1e-4
 
-PARAMS = [pytest.param(c, id=c.name, marks=([pytest.mark.slow] if c.slow else [])
-                        + ([pytest.mark.xfail(reason=c.known_failure, strict=True)] if c.known_failure else []))
-          for c in HARD_CASES]
+PARAMS = [pytest.param(c, id=c.name, marks=[pytest.mark.slow] if c.slow else []) for c in HARD_CASES]
 
 
 def run_hard(comm, tmp_path_factory, hc, extra=(), tag=""):
@@ -39,6 +39,11 @@ def run_hard(comm, tmp_path_factory, hc, extra=(), tag=""):
 
 @pytest.mark.parametrize("hc", PARAMS)
 def test_hard_case_stays_stable(comm, tmp_path_factory, hc):
+    if hc.refused:                        # known to fail: the advisor stops it, on every rank, naming the remedy
+        with pytest.raises(CaseError, match=hc.refused) as err:
+            run_hard(comm, tmp_path_factory, hc)
+        assert "->" in str(err.value)
+        return
     m, summary, _ = run_hard(comm, tmp_path_factory, hc)
     if comm.Get_rank() == 0:
         print(f"\n[hard case] {hc.name}: {m}")
@@ -80,3 +85,27 @@ def test_hard_case_two_ranks_equal_one(comm, tmp_path_factory, name):
     for key, floor in (("v_mean_z [m/s]", 1e-15), ("kinetic_energy [J]", 0.0)):
         scale = np.abs(b[key]).max()
         assert np.abs(a[key] - b[key]).max() <= 1e-9 * scale + floor, key
+
+
+def test_block_coupling_multiplier_is_the_measured_one(comm, tmp_path_factory):
+    """eps = 0.5 at dt = 1.2e-4 s: the advisor predicts lambda = -0.58 (a warning); the block's
+    velocity series v_{n+1} - v_inf = lambda (v_n - v_inf), fitted over every fluid step, gives
+    -0.64 (measured): within 0.1."""
+    hc = hard_case("block_eps_050")
+    sets = ("numerics.dt=1.2e-4", "numerics.dem_substeps=8", "numerics.t_end=3.6e-3", "output.sample_interval=1.2e-4")
+    _, summary, out = run_hard(comm, tmp_path_factory, hc, sets, tag="_lambda")
+    finding = next(f for f in summary["advisor"] if f["quantity"] == "block_coupling_multiplier")
+    assert finding["level"] == "warning" and -1.0 < finding["value"] < -0.5
+    v = _series(out)["v_mean_z [m/s]"][2:]                 # after the first (start-up) steps
+    slope, _ = np.polyfit(v[:-1], v[1:], 1)
+    print(f"\n[hard case] lambda predicted {finding['value']:.3f}, fitted {slope:.3f}")
+    assert abs(slope - finding["value"]) <= 0.1, (slope, finding["value"])
+
+
+def test_block_coupling_multiplier_limits():
+    """lambda = 1 at dt = 0 and -k(2 + k) for dt >> m/gamma, k = (1 - eps)/eps: a block is stable
+    at every step iff k(2 + k) < 1, i.e. k < sqrt(2) - 1, eps > 1/sqrt(2) = 0.707."""
+    assert block_coupling_multiplier(0.5, 0.0) == 1.0
+    assert block_coupling_multiplier(0.5, 50.0) == pytest.approx(-3.0)
+    k = np.sqrt(2.0) - 1.0
+    assert block_coupling_multiplier(1.0 / (1.0 + k), 1e3) == pytest.approx(-1.0)
