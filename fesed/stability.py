@@ -66,6 +66,8 @@ class HardCase:
     compare_ranks: bool = False
     rank_sets: tuple = ()          # extra overrides of the 1-vs-2-rank comparison (a tight solver)
     refused: str = ""              # a setting known to fail: the advisor must refuse it (the quantity it names)
+    terminal_error: float | None = None   # where the scene reaches its plateau: the bound on its error
+    slow_ranks: bool = False       # the 1-vs-2-rank comparison is slow-marked
 
     @property
     def overrides(self):
@@ -103,7 +105,7 @@ HARD_CASES = (
              compare_ranks=True, rank_sets=("numerics.t_end=5e-3",)),
     HardCase("block_eps_060", "cpb_060.toml", _SMALL_BLOCK,
              "porous block eps = 0.6 (2 x 2 x 2 mm, 6.2k particles): Di Felice drag at its stiffest",
-             compare_ranks=True, rank_sets=_TIGHT_SHORT),
+             compare_ranks=True, rank_sets=_TIGHT_SHORT, slow_ranks=True),
     HardCase("block_eps_050", "cpb_060.toml", _SMALL_BLOCK + ("particles.arrangement.porosity=0.5",
                                                               "numerics.dt=3.12e-5", "numerics.dem_substeps=2",
                                                               "numerics.t_end=9.36e-4"),
@@ -120,10 +122,10 @@ HARD_CASES = (
              _COARSE + ("numerics.dt=1.56e-2", "numerics.dem_substeps=10", "numerics.t_end=0.156",
                         "output.sample_interval=1.56e-2"),
              "fluid step of 10 tau_p (the DEM sub-step is tau_p): exact drag integration",
-             compare_ranks=True, rank_sets=("numerics.petsc={ksp_rtol='1e-13'}",)),
+             compare_ranks=True, rank_sets=("numerics.petsc={ksp_rtol='1e-13'}",), terminal_error=0.01),
     HardCase("settling_bed_1000", "pour_bed.toml", _BED + ("particles.arrangement.count=1000",),
              "10^3 spheres settling onto the bottom wall, contacts and two-way coupling",
-             compare_ranks=True, rank_sets=_TIGHT_SHORT),
+             compare_ranks=True, rank_sets=_TIGHT_SHORT, slow_ranks=True),
     HardCase("settling_bed_10000", "pour_bed.toml",
              tuple(s for s in _BED if not s.startswith("domain.size") and not s.startswith("particles.arrangement.region"))
              + ("particles.arrangement.count=10000", "particles.arrangement.region_min=[0.0, 0.0, 5.2e-5]",

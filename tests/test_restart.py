@@ -29,12 +29,14 @@ DEM_CFD = ["numerics.cell_size=1e-3", "numerics.t_end=4.68e-3", "output.checkpoi
 #: SPH-DEM in water at the default resolution, 5 checkpoints over the run.
 SPH_DEM = ["numerics.method=sph-dem", "numerics.t_end=1e-3", "output.sample_interval=5e-5",
            "output.checkpoint_interval=2e-4"]
-#: 400 spheres poured into a 1 x 1 mm column (soft contacts, so dt_dem = 1.6 us): the bottom
-#: layers reach the wall and each other, so contact springs and their history are in the state.
-POUR = ["domain.size=[1e-3, 1e-3, 2e-3]", "particles.arrangement.count=400",
-        "particles.arrangement.region_min=[0.0, 0.0, 1e-4]", "particles.arrangement.region_max=[1e-3, 1e-3, 1.2e-3]",
-        "effects.contacts.stiffness=1.0", "numerics.dt_dem=1.6e-6", "numerics.t_end=6e-3",
-        "output.sample_interval=1e-4", "output.checkpoint_interval=1.5e-3"]
+#: 250 spheres poured into a 1 x 1 mm column (soft contacts, so dt_dem = 1.6 us), the lowest
+#: touching the wall, all with random velocities of 2 cm/s: wall and pair contacts, with
+#: tangential springs, are in the checkpointed state (the test counts them).
+POUR = ["domain.size=[1e-3, 1e-3, 2e-3]", "particles.arrangement.count=250",
+        "particles.arrangement.region_min=[0.0, 0.0, 5e-5]", "particles.arrangement.region_max=[1e-3, 1e-3, 1.2e-3]",
+        "particles.arrangement.velocity_spread=0.02",
+        "effects.contacts.stiffness=1.0", "numerics.dt_dem=1.6e-6", "numerics.t_end=4e-3",
+        "output.sample_interval=1e-4", "output.checkpoint_interval=1e-3"]
 
 
 def folder(comm, tmp_path_factory, tag):
@@ -78,9 +80,10 @@ def close(a, b, rtol=1e-12):
     return a.shape == b.shape and np.abs(a - b).max(initial=0.0) <= rtol * max(np.abs(b).max(initial=0.0), 1e-300)
 
 
-def stop_and_resume(comm, tmp_path_factory, name, sets, stop_fraction=0.6):
+def stop_and_resume(comm, tmp_path_factory, name, sets, stop_fraction=0.6, inspect=None):
     """(uninterrupted summary, resumed summary, their folders): the second run is stopped at
-    ``stop_fraction`` of its steps (after a checkpoint) and resumed with restart=True."""
+    ``stop_fraction`` of its steps (after a checkpoint) and resumed with restart=True;
+    ``inspect(folder)`` is called (every rank) on the stopped run's folder before the restart."""
     case = load_case_collective(CASES / f"{name}.toml", [*QUIET, *sets], comm)
     quiet = dict(log=lambda *a, **k: None)
     a, b = folder(comm, tmp_path_factory, f"{name}_whole"), folder(comm, tmp_path_factory, f"{name}_resumed")
@@ -88,6 +91,9 @@ def stop_and_resume(comm, tmp_path_factory, name, sets, stop_fraction=0.6):
     d = whole["diagnostics"]
     n_steps = d.get("fluid_steps") or d["steps"]
     run_case(case, comm, out=b, max_steps=int(stop_fraction * n_steps), **quiet)
+    comm.Barrier()
+    if inspect is not None:
+        inspect(b)
     resumed = run_case(case, comm, out=b, restart=True, **quiet)
     comm.Barrier()
     return whole, resumed, a, b
@@ -133,12 +139,19 @@ def test_sph_dem_restart_equals_uninterrupted_run(comm, tmp_path_factory):
 
 
 def test_dem_contacts_restart_equals_uninterrupted_run(comm, tmp_path_factory):
-    whole, resumed, a, b = stop_and_resume(comm, tmp_path_factory, "pour_bed", POUR)
+    springs = {}
+
+    def count_springs(b):                 # the checkpoint resumed from carries wall and pair springs
+        for f in (pathlib.Path(b) / "checkpoint").glob(f"step*_rank{comm.Get_rank()}.npz"):
+            with np.load(f) as data:
+                springs["wall"] = int(np.count_nonzero(np.abs(data["dem/wall_xi"]).sum(axis=(1, 2))))
+                springs["pair"] = int(np.count_nonzero(data["dem/hist_id"] >= 0))
+        springs.update({k: comm.allreduce(v) for k, v in springs.items()})
+
+    whole, resumed, a, b = stop_and_resume(comm, tmp_path_factory, "pour_bed", POUR, inspect=count_springs)
+    assert springs["wall"] > 0 and springs["pair"] > 0, springs
     if comm.Get_rank() == 0:
         assert_same_results(whole, resumed, a, b)
-        # the stop fell after particles had met the wall: the state carried contact springs
-        last = particle_arrays(a)
-        assert np.min(last[len(last) - 1]["x"][:, 2]) < 0.5e-4 + 1e-9
 
 
 def test_restart_refuses_another_case_or_no_checkpoint(comm, tmp_path_factory):

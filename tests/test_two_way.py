@@ -73,8 +73,11 @@ def test_one_way_run_solves_no_fluid(comm, tmp_path_factory):
     assert "two_way" not in summary["effects"] and "buoyancy" in summary["effects"]
 
 
+@pytest.mark.slow
 def test_fluid_step_of_ten_relaxation_times_reaches_the_same_terminal_velocity(comm, tmp_path_factory):
-    """Water, fluid step 10 tau_p (10 DEM sub-steps of tau_p) against tau_p / 5, both to 40 tau_p."""
+    """Water, fluid step 10 tau_p (10 DEM sub-steps of tau_p) against tau_p / 5, both to 40 tau_p.
+    Slow (23 s): the default suite runs the same step as the hard case fluid_step_10_tau_p
+    (tests/stability), bounded at 1 % against eq 18 (measured 0.23 %)."""
     tau = 1.56e-3
     big, tb, vb = run(comm, tmp_path_factory, "sps_water", [f"numerics.t_end={40 * tau}", f"numerics.dt={10 * tau}",
                                                             f"output.sample_interval={10 * tau}"], tag="big")

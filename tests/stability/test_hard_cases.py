@@ -64,6 +64,8 @@ def test_hard_case_stays_stable(comm, tmp_path_factory, hc):
     for key in ("pressure_oscillation", "density_oscillation"):
         if m.get(key) is not None:
             assert m[key] <= OSCILLATION_LIMIT, (key, m)
+    if hc.terminal_error is not None:
+        assert m["terminal_velocity_error"] <= hc.terminal_error, m
     if "momentum_decay_error" in m:
         assert m["momentum_decay_error"] <= 1e-10, m
         assert m["kinetic_energy_ratio_end"] < 1.0
@@ -74,7 +76,8 @@ def _series(out):
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
 
-@pytest.mark.parametrize("name", [c.name for c in HARD_CASES if c.compare_ranks])
+@pytest.mark.parametrize("name", [pytest.param(c.name, marks=[pytest.mark.slow] if c.slow or c.slow_ranks else [])
+                                  for c in HARD_CASES if c.compare_ranks])
 def test_hard_case_two_ranks_equal_one(comm, tmp_path_factory, name):
     hc = hard_case(name)
     _, _, two = run_hard(comm, tmp_path_factory, hc, hc.rank_sets, tag="_2")
