@@ -411,8 +411,9 @@ class VANSSolver:
         from mpi4py import MPI
 
         n = self.Q.dofmap.index_map.size_local
-        z = self.Q.tabulate_dof_coordinates()[:n, 2]
-        dev = self.p.x.array[:n] - density * g * (top - z)
+        if getattr(self, "_p_height", None) is None:          # the owned pressure dofs' z, once
+            self._p_height = self.Q.tabulate_dof_coordinates()[:n, 2].copy()
+        dev = self.p.x.array[:n] - density * g * (top - self._p_height)
         total, count = self.comm.allreduce(float(dev.sum())), self.comm.allreduce(n)
         return self.comm.allreduce(float(np.abs(dev - total / count).max(initial=0.0)), op=MPI.MAX)
 
