@@ -96,6 +96,13 @@ class Checkpoints:
                 parts.setdefault(name, {})[field] = data[key]
         return meta, parts
 
+    def resume(self, log=print):
+        """:meth:`load`, and rank 0 says where the run resumes. Collective."""
+        meta, parts = self.load()
+        if self.rank == 0:
+            log(f"restart: from the checkpoint at step {meta['step']} (t = {meta['time']:.6e} s)")
+        return meta, parts
+
     def verify(self):
         """The last checkpoint's mark, after checking it is this case's on this rank count
         (CaseError on every rank otherwise). Collective."""

@@ -172,7 +172,7 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print, restart=
     worst = {"continuity_residual": 0.0, "solid_volume_error": 0.0}
     solid = float(np.sum(ex.particles()["volume"]))
     if restart:
-        meta, parts = checkpoints.load()
+        meta, parts = checkpoints.resume(log)
         sim.restore_state(parts["dem"])
         fluid.restore_state(parts["fluid"])
         sampled.restore_state(parts["sampled"])
@@ -182,8 +182,6 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print, restart=
         worst = {key: float(loop[key]) for key in worst}
         clock = {key: float(loop[key]) for key in clock}
         first, resume, t_resume = meta["step"] + 1, parts["recorder"], meta["time"]
-        if rank == 0:
-            log(f"restart: from the checkpoint at step {meta['step']} (t = {meta['time']:.6e} s)")
     recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt, resume=resume,
                                 extra_columns=("fluid_krylov_iterations [-]", "continuity_residual [-]",
                                                "pressure_disturbance [Pa]"))

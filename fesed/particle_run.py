@@ -161,11 +161,9 @@ def run_particles(case, comm, effects, folder, max_steps=None, log=print, restar
     checkpoints, every = Checkpoints(folder.path, comm, case, fresh=not restart), interval_steps(case, dt_dem)
     done, resume = 0, None
     if restart:
-        meta, parts = checkpoints.load()
+        meta, parts = checkpoints.resume(log)
         sim.restore_state(parts["dem"])
         done, resume = meta["step"], parts["recorder"]
-        if rank == 0:
-            log(f"restart: from the checkpoint at step {done} (t = {meta['time']:.6e} s)")
     recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt_dem, resume=resume)
     progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
 

@@ -211,14 +211,12 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print, restart=Fals
     deviation = {"max": 0.0}
     floored, first, resume = 0, 1, None
     if restart:
-        meta, parts = checkpoints.load()
+        meta, parts = checkpoints.resume(log)
         run.restore_state(parts)
         loop = parts["loop"]
         clock = {key: float(loop[key]) for key in clock}
         deviation["max"], floored = float(loop["deviation"]), int(loop["floored"])
         first, resume = meta["step"] + 1, parts["recorder"]
-        if rank == 0:
-            log(f"restart: from the checkpoint at step {meta['step']} (t = {meta['time']:.6e} s)")
     recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt,
                                 extra_columns=("sph_density_deviation [-]",), resume=resume)
     kept = None if resume is None else len(resume["t"])
