@@ -68,6 +68,28 @@ def load_history(pid, n_real, nbr_start, nbr_list, hist_id, hist_xi, pair_xi, pa
                     pair_xi[m, k] = 0.0
 
 
+@numba.njit(cache=True)
+def near_walls(x, radius, n_real, walls, reach, wall_xi, near_start, near_list):
+    """Per wall, the real particles within ``radius + reach`` of it (CSR into ``near_start``
+    (n_walls+1), ``near_list``); returns their count. The others cannot touch the wall before
+    the next rebuild (nothing moves ``reach`` = the skin in between), so their wall springs
+    are cleared here and the wall loop skips them.
+    """
+    c = 0
+    for k in range(walls.shape[0]):
+        axis = int(walls[k, 0])
+        near_start[k] = c
+        for i in range(n_real):
+            if walls[k, 2] * (x[i, axis] - walls[k, 1]) < radius[i] + reach:
+                near_list[c] = i
+                c += 1
+            else:
+                for q in range(3):
+                    wall_xi[i, k, q] = 0.0
+    near_start[walls.shape[0]] = c
+    return c
+
+
 _COMPILED = {}
 
 
@@ -96,30 +118,46 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
         kt = kt_ratio * kn
         ct = ct_ratio * cn
         contacts = 0
+        widest = 0
+        for i in range(n_real):
+            widest = max(widest, nbr_start[i + 1] - nbr_start[i])
+        touching = np.empty(widest, np.int64)
         for i in range(n_real):
             xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
             vi0, vi1, vi2 = v[i, 0], v[i, 1], v[i, 2]
             wi0, wi1, wi2 = w[i, 0], w[i, 1], w[i, 2]
             ri = radius[i]
             mi = mass[i]
+            sm_equal = np.sqrt(0.5 * mi)  # sqrt(m*) with an equal-mass partner (the common case)
             fi0 = fi1 = fi2 = 0.0         # accumulated here, stored once per particle
             ti0 = ti1 = ti2 = 0.0
+            # pass 1, branch-free: which listed pairs touch (a contact is a minority of the
+            # list, so testing and computing in one loop mispredicts the branch often)
+            nt = 0
             for m in range(nbr_start[i], nbr_start[i + 1]):
+                j = nbr_list[m]
+                d0 = x[j, 0] - xi0
+                d1 = x[j, 1] - xi1
+                d2 = x[j, 2] - xi2
+                rsum = ri + radius[j]
+                inside = d0 * d0 + d1 * d1 + d2 * d2 < rsum * rsum
+                if pair_active[m] and not inside:     # contact ended: its spring goes
+                    pair_xi[m, 0] = 0.0
+                    pair_xi[m, 1] = 0.0
+                    pair_xi[m, 2] = 0.0
+                pair_active[m] = inside
+                touching[nt] = m
+                nt += inside
+            # pass 2: the contacts
+            for q in range(nt):
+                m = touching[q]
                 j = nbr_list[m]
                 d0 = x[j, 0] - xi0
                 d1 = x[j, 1] - xi1
                 d2 = x[j, 2] - xi2
                 dist2 = d0 * d0 + d1 * d1 + d2 * d2
                 rsum = ri + radius[j]
-                if dist2 >= rsum * rsum:
-                    if pair_active[m]:
-                        pair_active[m] = 0
-                        pair_xi[m, 0] = 0.0
-                        pair_xi[m, 1] = 0.0
-                        pair_xi[m, 2] = 0.0
-                    continue
                 contacts += 1
-                pair_active[m] = 1
                 dist = np.sqrt(dist2)
                 inv = 1.0 / dist
                 n0 = d0 * inv
@@ -135,7 +173,8 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
                 vr1 = vi1 - v[j, 1] + (a2 * n0 - a0 * n2)
                 vr2 = vi2 - v[j, 2] + (a0 * n1 - a1 * n0)
                 vn = vr0 * n0 + vr1 * n1 + vr2 * n2
-                sm = np.sqrt(mi * mass[j] / (mi + mass[j]))
+                mj = mass[j]
+                sm = sm_equal if mj == mi else np.sqrt(mi * mj / (mi + mj))
                 fn = normal_law(delta, vn, sm, kn, cn)
                 ft0, ft1, ft2, s0, s1, s2 = tangential_law(
                     pair_xi[m, 0], pair_xi[m, 1], pair_xi[m, 2],
@@ -184,11 +223,13 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
         return contacts
 
     @numba.njit(cache=False, error_model="numpy", boundscheck=False)
-    def wall_forces(x, v, w, radius, mass, inertia, n_real, walls, wall_xi, params, dt, f, t):
+    def wall_forces(x, v, w, radius, mass, inertia, near_start, near_list, walls, wall_xi, params, dt, f, t):
         """Add forces of the static planar walls; ``walls[k] = (axis, position, inward sign)``.
 
-        Contact with wall k exists where the sphere crosses the plane; history in
-        ``wall_xi[i, k]``. Returns the number of wall contacts.
+        Only the particles ``near_list[near_start[k]:near_start[k + 1]]`` can touch wall k
+        (:func:`near_walls`, made with the neighbour list). Contact with wall k exists where
+        the sphere crosses the plane; history in ``wall_xi[i, k]``. Returns the number of
+        wall contacts.
         """
         kn, cn, kt_ratio, ct_ratio, mu, mu_r = params[0], params[1], params[2], params[3], params[5], params[6]
         kt = kt_ratio * kn
@@ -198,7 +239,8 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
             axis = int(walls[k, 0])
             pos = walls[k, 1]
             sign = walls[k, 2]
-            for i in range(n_real):
+            for c in range(near_start[k], near_start[k + 1]):
+                i = near_list[c]
                 gap = sign * (x[i, axis] - pos)        # centre's distance into the domain
                 delta = radius[i] - gap
                 if delta <= 0.0:

@@ -46,16 +46,25 @@ def kick(v, w, f, t, mass, inertia, gamma, u_fluid, h, n_real):
 
 
 @numba.njit(cache=True)
-def advance_to_prediction(x, v, w, vh, wh, f, t, mass, inertia, gamma, u_fluid, dt, n_real, x_ref):
+def advance_to_prediction(x, v, w, vh, wh, f, t, f_ext, mass, inertia, gamma, u_fluid, dt, n_real, x_ref,
+                          finish_previous):
     """Half kick, drift, then predict end-of-step velocities for the force evaluation.
 
-    Keeps the half-step velocities in ``vh``, ``wh`` (restored by :func:`finish_step`).
-    One pass over the particles. Returns the largest squared displacement since ``x_ref``
-    (the list-rebuild test).
+    Keeps the half-step velocities in ``vh``, ``wh`` (restored by :func:`finish_step`), then
+    sets ``f`` to the body forces ``f_ext`` and ``t`` to 0, ready for the contact loops (the
+    old forces are used up). With ``finish_previous`` it first applies the previous step's
+    :func:`finish_step` to the particle, the same operations in the same order, so a run of
+    steps makes one pass over the particles per step instead of three. Returns the largest
+    squared displacement since ``x_ref`` (the list-rebuild test).
     """
     half = 0.5 * dt
     worst = 0.0
     for i in range(n_real):
+        if finish_previous:
+            for k in range(3):
+                v[i, k] = vh[i, k]
+                w[i, k] = wh[i, k]
+            _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, half, i)
         _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, half, i)
         d2 = 0.0
         for k in range(3):
@@ -66,6 +75,9 @@ def advance_to_prediction(x, v, w, vh, wh, f, t, mass, inertia, gamma, u_fluid, 
             wh[i, k] = w[i, k]
         worst = max(worst, d2)
         _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, half, i)
+        for k in range(3):
+            f[i, k] = f_ext[i, k]
+            t[i, k] = 0.0
     return worst
 
 

@@ -22,7 +22,7 @@ import numpy as np
 from fesed.dem import integrator
 from fesed.dem.contact_laws import ContactParameters
 from fesed.dem.decomposition import SlabDecomposition
-from fesed.dem.forces import load_history, make_contact_forces, store_history
+from fesed.dem.forces import load_history, make_contact_forces, near_walls, store_history
 from fesed.dem.neighbours import verlet_list
 from fesed.dem.state import FIELDS, ParticleState, add_spheres
 
@@ -112,6 +112,10 @@ class DEMSimulation:
             active = np.zeros(len(lst), np.uint8)
             load_history(s.pid, s.n_real, start, lst, s.hist_id, s.hist_xi, pair_xi, active)
             self._nbr = (start, lst, pair_xi, active)
+            if len(self._walls):
+                self._near_walls = (np.empty(len(self._walls) + 1, np.int64),
+                                    np.empty(len(self._walls) * s.n_real, np.int64))
+                near_walls(s.x, s.radius, s.n_real, self._walls, self._skin, s.wall_xi, *self._near_walls)
         s.x_ref[: s.n_real] = s.x[: s.n_real]
         n = s.n_real
         s.f_ext[:n] = 0.0
@@ -131,17 +135,20 @@ class DEMSimulation:
             raise RuntimeError(f"{lost} particle(s) left the domain through a non-periodic side "
                                "(no wall contacts in this scene, or a time step too large for them)")
 
-    def _forces(self):
+    def _forces(self, reset=True):
+        """Forces at the predicted state; ``reset=False`` where the step's advance already set
+        f = f_ext, t = 0 (and no rebuild reordered the particles since)."""
         s = self.state
         n = s.n_real
-        integrator.reset_forces(s.f, s.t, s.f_ext, n)
+        if reset:
+            integrator.reset_forces(s.f, s.t, s.f_ext, n)
         if self.contacts:
             start, lst, pair_xi, active = self._nbr
             self._pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.inertia, n, start, lst, pair_xi, active,
                               self._params, self.config.dt, s.f, s.t)
             if len(self._walls):
-                self._wall_forces(s.x, s.v, s.w, s.radius, s.mass, s.inertia, n, self._walls, s.wall_xi,
-                                  self._params, self.config.dt, s.f, s.t)
+                self._wall_forces(s.x, s.v, s.w, s.radius, s.mass, s.inertia, *self._near_walls, self._walls,
+                                  s.wall_xi, self._params, self.config.dt, s.f, s.t)
         eps = None
         if self.fluid is not None:
             u, eps, extra = self.fluid.sample(s)
@@ -169,22 +176,26 @@ class DEMSimulation:
         s = self.state
         dt = self.config.dt
         limit = (0.5 * self._skin) ** 2 if self.contacts else math.inf
-        for _ in range(nsteps):
-            moved = integrator.advance_to_prediction(s.x, s.v, s.w, s.vh, s.wh, s.f, s.t, s.mass, s.inertia,
-                                                     s.gamma, s.u_fluid, dt, s.n_real, s.x_ref)
+        for k in range(nsteps):
+            # the previous step's closing half kick is fused into this step's advance
+            moved = integrator.advance_to_prediction(s.x, s.v, s.w, s.vh, s.wh, s.f, s.t, s.f_ext, s.mass,
+                                                     s.inertia, s.gamma, s.u_fluid, dt, s.n_real, s.x_ref,
+                                                     k > 0)
             rebuild = self._force_rebuild or self._any_rank(moved > limit)
-            if rebuild or (not self.contacts and self._every_so_often()):
+            rebuild = rebuild or (not self.contacts and self._every_so_often())
+            if rebuild:
                 self._force_rebuild = False
                 self._rebuild()
                 if self.contacts:
                     self.decomp.update_ghosts(s)
             elif self.contacts:
                 self.decomp.update_ghosts(s)
-            self._forces()
-            integrator.finish_step(s.v, s.w, s.vh, s.wh, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid,
-                                   dt, s.n_real)
+            self._forces(reset=rebuild)
             self.time += dt
             self.counters["steps"] += 1
+        if nsteps > 0:
+            integrator.finish_step(s.v, s.w, s.vh, s.wh, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid,
+                                   dt, s.n_real)
 
     # -- checkpoints (fesed/checkpoint.py) ---------------------------------------------------
     #: Work arrays a step carries over to the next (forces at the end of the step, drag).
