@@ -140,8 +140,8 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
                 d1 = x[j, 1] - xi1
                 d2 = x[j, 2] - xi2
                 rsum = ri + radius[j]
-                inside = d0 * d0 + d1 * d1 + d2 * d2 < rsum * rsum
-                if pair_active[m] and not inside:     # contact ended: its spring goes
+                inside = np.uint8(d0 * d0 + d1 * d1 + d2 * d2 < rsum * rsum)
+                if pair_active[m] > inside:     # contact ended: its spring goes (one rare branch)
                     pair_xi[m, 0] = 0.0
                     pair_xi[m, 1] = 0.0
                     pair_xi[m, 2] = 0.0
