@@ -7,7 +7,8 @@ The beds (1k, 10k, 100k spheres; Hookean spring-dashpot with history and Coulomb
 periodic x/y, frictional wall at z = 0, gravity; ../shared/bench/lammps/README.md) are made
 once by the peer's own make_data.sh (about 2 minutes) into results/bench/lammps. Both codes
 start from exactly the same particles. Prints particle-steps per second on 1 and 2 ranks,
-peak memory per rank, the ratio fesed / LAMMPS and the 2-rank speed-up, and writes
+peak memory per rank, the ratio fesed / LAMMPS (the median over back-to-back pairs of runs)
+and the 2-rank speed-up, and writes
 results/bench/bench_dem.json. Needs `apt-get install lammps` for the peer (else fesed only).
 """
 
@@ -133,15 +134,20 @@ def main():
     for size in args.sizes.split(","):
         data = WORK / SIZES[size]
         for ranks in map(int, args.ranks.split(",")):
-            f = [run_fesed(data, ranks, args.steps, args.warmup, args.skin) for _ in range(args.repeat)]
+            # fesed and LAMMPS alternate, and the ratio is the median of the back-to-back pairs'
+            # ratios: this machine's speed drifts by tens of per cent over minutes
+            f, l_runs = [], []
+            for _ in range(args.repeat):
+                f.append(run_fesed(data, ranks, args.steps, args.warmup, args.skin))
+                if have_lammps:
+                    l_runs.append(run_lammps(data, ranks, args.steps))
             fr = median([r["rate"] for r in f])
-            lr, lmem = None, None
-            if have_lammps:
-                l_runs = [run_lammps(data, ranks, args.steps) for _ in range(args.repeat)]
-                lr = median([r["rate"] for r in l_runs])
-                lmem = l_runs[0]["peak_mb_per_rank"]
+            lr = median([r["rate"] for r in l_runs]) if l_runs else None
+            lmem = l_runs[0]["peak_mb_per_rank"] if l_runs else None
+            pair_ratios = [a["rate"] / b["rate"] for a, b in zip(f, l_runs)]
             row = {"size": size, "n": f[0]["n"], "ranks": ranks, "fesed_rate": fr, "lammps_rate": lr,
-                   "ratio": fr / lr if lr else None, "fesed_peak_mb_per_rank": max(r["peak_mb_per_rank"] for r in f),
+                   "ratio": median(pair_ratios) if pair_ratios else None, "pair_ratios": pair_ratios,
+                   "fesed_peak_mb_per_rank": max(r["peak_mb_per_rank"] for r in f),
                    "lammps_mb_per_rank": lmem, "fesed_rebuilds": f[0]["rebuilds"]}
             rows.append(row)
             ratio = f"{row['ratio']:.2f}x" if row["ratio"] else "-"

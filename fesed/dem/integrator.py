@@ -19,30 +19,29 @@ import math
 import numba
 
 
-@numba.njit(cache=True)
-def _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, h, i):
-    """One particle's kick (see the module docstring for the exact drag update)."""
+@numba.njit(cache=True, inline="always")
+def _kick_one(v, w, f, t, gamma, u_fluid, h, h_over_m, h_over_i, i):
+    """One particle's kick by ``h`` (see the module docstring for the exact drag update);
+    ``h_over_m`` = h/m_i and ``h_over_i`` = h/I_i, worked out once per particle by the caller."""
     g = gamma[i]
     if g > 0.0:
-        a = g * h / mass[i]
+        a = g * h_over_m
         decay = math.exp(-a)
         growth = -math.expm1(-a)
         for k in range(3):
             v[i, k] = v[i, k] * decay + (u_fluid[i, k] + f[i, k] / g) * growth
     else:
-        s = h / mass[i]
         for k in range(3):
-            v[i, k] += s * f[i, k]
-    s = h / inertia[i]
+            v[i, k] += h_over_m * f[i, k]
     for k in range(3):
-        w[i, k] += s * t[i, k]
+        w[i, k] += h_over_i * t[i, k]
 
 
 @numba.njit(cache=True)
 def kick(v, w, f, t, mass, inertia, gamma, u_fluid, h, n_real):
     """Half kick of velocities and spins by ``h`` [s]; ``gamma[i]`` [kg/s] may be 0."""
     for i in range(n_real):
-        _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, h, i)
+        _kick_one(v, w, f, t, gamma, u_fluid, h, h / mass[i], h / inertia[i], i)
 
 
 @numba.njit(cache=True)
@@ -60,12 +59,14 @@ def advance_to_prediction(x, v, w, vh, wh, f, t, f_ext, mass, inertia, gamma, u_
     half = 0.5 * dt
     worst = 0.0
     for i in range(n_real):
+        hm = half / mass[i]
+        hi = half / inertia[i]
         if finish_previous:
             for k in range(3):
                 v[i, k] = vh[i, k]
                 w[i, k] = wh[i, k]
-            _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, half, i)
-        _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, half, i)
+            _kick_one(v, w, f, t, gamma, u_fluid, half, hm, hi, i)
+        _kick_one(v, w, f, t, gamma, u_fluid, half, hm, hi, i)
         d2 = 0.0
         for k in range(3):
             x[i, k] += dt * v[i, k]
@@ -74,7 +75,7 @@ def advance_to_prediction(x, v, w, vh, wh, f, t, f_ext, mass, inertia, gamma, u_
             vh[i, k] = v[i, k]
             wh[i, k] = w[i, k]
         worst = max(worst, d2)
-        _kick_one(v, w, f, t, mass, inertia, gamma, u_fluid, half, i)
+        _kick_one(v, w, f, t, gamma, u_fluid, half, hm, hi, i)
         for k in range(3):
             f[i, k] = f_ext[i, k]
             t[i, k] = 0.0
