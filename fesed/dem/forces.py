@@ -121,7 +121,7 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
         widest = 0
         for i in range(n_real):
             widest = max(widest, nbr_start[i + 1] - nbr_start[i])
-        touching = np.empty(widest, np.int64)
+        touching = np.empty(widest, np.uint32)  # unsigned indices: no negative-index wraparound code
         for i in range(n_real):
             xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
             vi0, vi1, vi2 = v[i, 0], v[i, 1], v[i, 2]
@@ -197,23 +197,23 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
                     t[i, 0] += m0
                     t[i, 1] += m1
                     t[i, 2] += m2
-                    if j < n_real:
-                        t[j, 0] -= m0
-                        t[j, 1] -= m1
-                        t[j, 2] -= m2
+                    t[j, 0] -= m0
+                    t[j, 1] -= m1
+                    t[j, 2] -= m2
                 fi0 += fx
                 fi1 += fy
                 fi2 += fz
                 ti0 += tx
                 ti1 += ty
                 ti2 += tz
-                if j < n_real:
-                    f[j, 0] -= fx
-                    f[j, 1] -= fy
-                    f[j, 2] -= fz
-                    t[j, 0] += rj * tx
-                    t[j, 1] += rj * ty
-                    t[j, 2] += rj * tz
+                # the reaction, also onto ghost rows (no branch): those rows of f and t are
+                # scratch that nothing reads, since the ghost's owner computes its own side
+                f[j, 0] -= fx
+                f[j, 1] -= fy
+                f[j, 2] -= fz
+                t[j, 0] += rj * tx
+                t[j, 1] += rj * ty
+                t[j, 2] += rj * tz
             f[i, 0] += fi0
             f[i, 1] += fi1
             f[i, 2] += fi2

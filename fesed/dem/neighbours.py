@@ -4,7 +4,8 @@ Local particles are stored real first (``0 <= i < n_real``) then ghosts (periodi
 and other ranks' halo copies, already shifted into place), so the lists need no minimum
 image. The list is half for real-real pairs (``j > i``) and holds every real-ghost pair
 (the ghost's owner computes the mirror pair), with a skin so that it stays valid until some
-particle has moved half the skin.
+particle has moved half the skin. Partner indices are unsigned (``uint32``): Numba indexes
+with them without the code for negative indices.
 """
 
 import numba
@@ -93,14 +94,14 @@ def verlet_list(x, radius, n_real, n_total, skin, nbr_list=None):
     """Build the list, growing the pair buffer as needed; returns (start, list, npairs)."""
     start = np.zeros(n_real + 1, dtype=np.int64)
     if nbr_list is None:
-        nbr_list = np.empty(max(16, 8 * n_real), dtype=np.int64)
+        nbr_list = np.empty(max(16, 8 * n_real), dtype=np.uint32)
     if n_real == 0:
         return start, nbr_list, 0
     cell = 2.0 * float(radius[:n_total].max()) + skin
     if nbr_list is None:
-        nbr_list = np.empty(max(16, 8 * n_real), dtype=np.int64)
+        nbr_list = np.empty(max(16, 8 * n_real), dtype=np.uint32)
     while True:
         n = build_verlet_list(x, radius, n_real, n_total, skin, cell, start, nbr_list)
         if n >= 0:
             return start, nbr_list, n
-        nbr_list = np.empty(int(-n * 1.3) + 16, dtype=np.int64)
+        nbr_list = np.empty(int(-n * 1.3) + 16, dtype=np.uint32)
