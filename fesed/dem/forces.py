@@ -39,7 +39,7 @@ def store_history(pid, n_real, nbr_start, nbr_list, pair_xi, pair_active, hist_i
         for m in range(nbr_start[i], nbr_start[i + 1]):
             if not pair_active[m]:
                 continue
-            j = nbr_list[m]
+            j = np.int64(nbr_list[m])
             for a, b, sign in ((i, j, 1.0), (j, i, -1.0)):
                 if a >= n_real:
                     continue
