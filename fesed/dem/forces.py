@@ -1,6 +1,6 @@
-"""The one pair loop and the wall loop: contact forces and torques with history.
+"""The one contact loop (pairs and walls): contact forces and torques with history.
 
-``make_contact_forces(normal_law, tangential_law)`` compiles the loops around two small
+``make_contact_forces(normal_law, tangential_law)`` compiles the loop around two small
 law functions (:mod:`fesed.dem.contact_laws`); a new law is a new pair of functions, not a
 new loop. Contact history (tangential springs) is kept in list order while the list lives, and in
 per-particle slots keyed by the partner's global id across rebuilds, so that it travels with
@@ -69,25 +69,19 @@ def load_history(pid, n_real, nbr_start, nbr_list, hist_id, hist_xi, pair_xi, pa
 
 
 @numba.njit(cache=True)
-def near_walls(x, radius, n_real, walls, reach, wall_xi, near_start, near_list):
-    """Per wall, the real particles within ``radius + reach`` of it (CSR into ``near_start``
-    (n_walls+1), ``near_list``); returns their count. The others cannot touch the wall before
-    the next rebuild (nothing moves ``reach`` = the skin in between), so their wall springs
-    are cleared here and the wall loop skips them.
+def near_walls(x, radius, n_real, walls, reach, wall_xi, near):
+    """``near[i]`` gets bit k where real particle i is within ``radius + reach`` of wall k.
+    The others cannot touch that wall before the next rebuild (nothing moves ``reach`` = the
+    skin in between), so their wall springs are cleared here and the force loop skips them.
     """
-    c = 0
-    for k in range(walls.shape[0]):
-        axis = int(walls[k, 0])
-        near_start[k] = c
-        for i in range(n_real):
-            if walls[k, 2] * (x[i, axis] - walls[k, 1]) < radius[i] + reach:
-                near_list[c] = i
-                c += 1
+    for i in range(n_real):
+        near[i] = 0
+        for k in range(walls.shape[0]):
+            if walls[k, 2] * (x[i, int(walls[k, 0])] - walls[k, 1]) < radius[i] + reach:
+                near[i] |= np.uint8(1 << k)
             else:
                 for q in range(3):
                     wall_xi[i, k, q] = 0.0
-    near_start[walls.shape[0]] = c
-    return c
 
 
 _COMPILED = {}
@@ -95,7 +89,8 @@ _COMPILED = {}
 
 def make_contact_forces(normal_law=linear_spring_dashpot, tangential_law=cundall_strack,
                         rolling_law=constant_rolling_torque):
-    """``pair_forces(...)`` and ``wall_forces(...)`` compiled for the given laws (once per process)."""
+    """``contact_forces(...)`` (pairs and walls in one pass over the particles) compiled for the
+    given laws (once per process)."""
     key = (normal_law, tangential_law, rolling_law)
     if key not in _COMPILED:
         _COMPILED[key] = _compile(normal_law, tangential_law, rolling_law)
@@ -107,14 +102,19 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
     # FMA contraction keeps the pair computation exactly antisymmetric (both sides of a pair run
     # the same instructions on negated inputs, and rounding commutes with negation).
     @numba.njit(cache=False, error_model="numpy", boundscheck=False, fastmath={"contract"})
-    def pair_forces(x, v, w, radius, mass, inertia, n_real, nbr_start, nbr_list, pair_xi, pair_active,
-                    params, dt, f, t):
-        """Add contact forces/torques of all listed pairs to f, t (real particles only).
+    def contact_forces(x, v, w, radius, mass, inertia, n_real, nbr_start, nbr_list, pair_xi, pair_active,
+                       walls, near, wall_xi, params, dt, f, t):
+        """Add contact forces/torques of all listed pairs and of the walls to f, t.
 
         ``pair_xi[m]`` is the tangential spring of pair m (first body's view), kept in list
-        order between rebuilds. Returns the number of contacts.
+        order between rebuilds. ``walls[k] = (axis, position, inward sign)`` are static
+        planes; particle i is tested against wall k where bit k of ``near[i]`` is set
+        (:func:`near_walls`), its spring in ``wall_xi[i, k]``. A particle's wall contacts are
+        worked out in the same pass as its pairs, while its data are at hand. Returns the
+        number of contacts (pairs and walls).
         """
-        kn, cn, kt_ratio, ct_ratio, mu, mu_r = params[0], params[1], params[2], params[3], params[4], params[6]
+        kn, cn, kt_ratio, ct_ratio, mu, mu_w, mu_r = (params[0], params[1], params[2], params[3], params[4],
+                                                      params[5], params[6])
         kt = kt_ratio * kn
         ct = ct_ratio * cn
         contacts = 0
@@ -214,6 +214,47 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
                 t[j, 0] += rj * tx
                 t[j, 1] += rj * ty
                 t[j, 2] += rj * tz
+            if near[i]:
+                for k in range(walls.shape[0]):
+                    if not (near[i] >> k) & 1:
+                        continue
+                    axis = int(walls[k, 0])
+                    sign = walls[k, 2]
+                    delta = ri - sign * (x[i, axis] - walls[k, 1])   # radius - centre's distance
+                    if delta <= 0.0:
+                        wall_xi[i, k, 0] = 0.0
+                        wall_xi[i, k, 1] = 0.0
+                        wall_xi[i, k, 2] = 0.0
+                        continue
+                    contacts += 1
+                    # n points from the particle to the wall
+                    n0 = -sign if axis == 0 else 0.0
+                    n1 = -sign if axis == 1 else 0.0
+                    n2 = -sign if axis == 2 else 0.0
+                    a0, a1, a2 = ri * wi0, ri * wi1, ri * wi2
+                    vr0 = vi0 + (a1 * n2 - a2 * n1)
+                    vr1 = vi1 + (a2 * n0 - a0 * n2)
+                    vr2 = vi2 + (a0 * n1 - a1 * n0)
+                    vn = vr0 * n0 + vr1 * n1 + vr2 * n2
+                    sm = np.sqrt(mi)
+                    fn = normal_law(delta, vn, sm, kn, cn)
+                    ft0, ft1, ft2, s0, s1, s2 = tangential_law(
+                        wall_xi[i, k, 0], wall_xi[i, k, 1], wall_xi[i, k, 2],
+                        vr0 - vn * n0, vr1 - vn * n1, vr2 - vn * n2, n0, n1, n2, fn, sm, kt, ct, mu_w, dt)
+                    wall_xi[i, k, 0] = s0
+                    wall_xi[i, k, 1] = s1
+                    wall_xi[i, k, 2] = s2
+                    fi0 += -fn * n0 + ft0
+                    fi1 += -fn * n1 + ft1
+                    fi2 += -fn * n2 + ft2
+                    ti0 += n1 * ft2 - n2 * ft1
+                    ti1 += n2 * ft0 - n0 * ft2
+                    ti2 += n0 * ft1 - n1 * ft0
+                    if mu_r > 0.0:
+                        m0, m1, m2 = rolling_law(wi0, wi1, wi2, fn, ri, mu_r, inertia[i], dt)
+                        t[i, 0] += m0
+                        t[i, 1] += m1
+                        t[i, 2] += m2
             f[i, 0] += fi0
             f[i, 1] += fi1
             f[i, 2] += fi2
@@ -222,62 +263,4 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
             t[i, 2] += ri * ti2
         return contacts
 
-    @numba.njit(cache=False, error_model="numpy", boundscheck=False)
-    def wall_forces(x, v, w, radius, mass, inertia, near_start, near_list, walls, wall_xi, params, dt, f, t):
-        """Add forces of the static planar walls; ``walls[k] = (axis, position, inward sign)``.
-
-        Only the particles ``near_list[near_start[k]:near_start[k + 1]]`` can touch wall k
-        (:func:`near_walls`, made with the neighbour list). Contact with wall k exists where
-        the sphere crosses the plane; history in ``wall_xi[i, k]``. Returns the number of
-        wall contacts.
-        """
-        kn, cn, kt_ratio, ct_ratio, mu, mu_r = params[0], params[1], params[2], params[3], params[5], params[6]
-        kt = kt_ratio * kn
-        ct = ct_ratio * cn
-        contacts = 0
-        for k in range(walls.shape[0]):
-            axis = int(walls[k, 0])
-            pos = walls[k, 1]
-            sign = walls[k, 2]
-            for c in range(near_start[k], near_start[k + 1]):
-                i = near_list[c]
-                gap = sign * (x[i, axis] - pos)        # centre's distance into the domain
-                delta = radius[i] - gap
-                if delta <= 0.0:
-                    wall_xi[i, k, 0] = 0.0
-                    wall_xi[i, k, 1] = 0.0
-                    wall_xi[i, k, 2] = 0.0
-                    continue
-                contacts += 1
-                # n points from the particle to the wall
-                n0 = -sign if axis == 0 else 0.0
-                n1 = -sign if axis == 1 else 0.0
-                n2 = -sign if axis == 2 else 0.0
-                r = radius[i]
-                a0, a1, a2 = r * w[i, 0], r * w[i, 1], r * w[i, 2]
-                vr0 = v[i, 0] + (a1 * n2 - a2 * n1)
-                vr1 = v[i, 1] + (a2 * n0 - a0 * n2)
-                vr2 = v[i, 2] + (a0 * n1 - a1 * n0)
-                vn = vr0 * n0 + vr1 * n1 + vr2 * n2
-                sm = np.sqrt(mass[i])
-                fn = normal_law(delta, vn, sm, kn, cn)
-                ft0, ft1, ft2, s0, s1, s2 = tangential_law(
-                    wall_xi[i, k, 0], wall_xi[i, k, 1], wall_xi[i, k, 2],
-                    vr0 - vn * n0, vr1 - vn * n1, vr2 - vn * n2, n0, n1, n2, fn, sm, kt, ct, mu, dt)
-                wall_xi[i, k, 0] = s0
-                wall_xi[i, k, 1] = s1
-                wall_xi[i, k, 2] = s2
-                f[i, 0] += -fn * n0 + ft0
-                f[i, 1] += -fn * n1 + ft1
-                f[i, 2] += -fn * n2 + ft2
-                t[i, 0] += r * (n1 * ft2 - n2 * ft1)
-                t[i, 1] += r * (n2 * ft0 - n0 * ft2)
-                t[i, 2] += r * (n0 * ft1 - n1 * ft0)
-                if mu_r > 0.0:
-                    m0, m1, m2 = rolling_law(w[i, 0], w[i, 1], w[i, 2], fn, r, mu_r, inertia[i], dt)
-                    t[i, 0] += m0
-                    t[i, 1] += m1
-                    t[i, 2] += m2
-        return contacts
-
-    return pair_forces, wall_forces
+    return contact_forces

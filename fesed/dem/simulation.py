@@ -62,7 +62,7 @@ class DEMSimulation:
         self.counters = {"steps": 0, "rebuilds": 0, "migrated": 0}
         self.contacts = config.contact is not None
         if self.contacts:
-            self._pair_forces, self._wall_forces = make_contact_forces()
+            self._contact_forces = make_contact_forces()
             self._params = config.contact.as_array()
         self._walls = np.array(config.walls, float).reshape(-1, 3) if self.contacts else np.zeros((0, 3))
         self._nbr = None
@@ -108,14 +108,12 @@ class DEMSimulation:
             self.decomp.build_ghosts(s)
             start, lst, npairs = verlet_list(s.x, s.radius, s.n_real, s.n_total, self._skin,
                                              None if self._nbr is None else self._nbr[1])
-            pair_xi = np.zeros((len(lst), 3))
-            active = np.zeros(len(lst), np.uint8)
+            pair_xi = np.zeros((max(npairs, 1), 3))
+            active = np.zeros(max(npairs, 1), np.uint8)
             load_history(s.pid, s.n_real, start, lst, s.hist_id, s.hist_xi, pair_xi, active)
             self._nbr = (start, lst, pair_xi, active)
-            if len(self._walls):
-                self._near_walls = (np.empty(len(self._walls) + 1, np.int64),
-                                    np.empty(len(self._walls) * s.n_real, np.int64))
-                near_walls(s.x, s.radius, s.n_real, self._walls, self._skin, s.wall_xi, *self._near_walls)
+            self._near_walls = np.zeros(s.n_real, np.uint8)
+            near_walls(s.x, s.radius, s.n_real, self._walls, self._skin, s.wall_xi, self._near_walls)
         s.x_ref[: s.n_real] = s.x[: s.n_real]
         n = s.n_real
         s.f_ext[:n] = 0.0
@@ -144,11 +142,8 @@ class DEMSimulation:
             integrator.reset_forces(s.f, s.t, s.f_ext, n)
         if self.contacts:
             start, lst, pair_xi, active = self._nbr
-            self._pair_forces(s.x, s.v, s.w, s.radius, s.mass, s.inertia, n, start, lst, pair_xi, active,
-                              self._params, self.config.dt, s.f, s.t)
-            if len(self._walls):
-                self._wall_forces(s.x, s.v, s.w, s.radius, s.mass, s.inertia, *self._near_walls, self._walls,
-                                  s.wall_xi, self._params, self.config.dt, s.f, s.t)
+            self._contact_forces(s.x, s.v, s.w, s.radius, s.mass, s.inertia, n, start, lst, pair_xi, active,
+                                 self._walls, self._near_walls, s.wall_xi, self._params, self.config.dt, s.f, s.t)
         eps = None
         if self.fluid is not None:
             u, eps, extra = self.fluid.sample(s)
