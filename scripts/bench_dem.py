@@ -7,8 +7,8 @@ The beds (1k, 10k, 100k spheres; Hookean spring-dashpot with history and Coulomb
 periodic x/y, frictional wall at z = 0, gravity; ../shared/bench/lammps/README.md) are made
 once by the peer's own make_data.sh (about 2 minutes) into results/bench/lammps. Both codes
 start from exactly the same particles. Prints particle-steps per second on 1 and 2 ranks,
-peak memory per rank, the ratio fesed / LAMMPS (the median over back-to-back pairs of runs)
-and the 2-rank speed-up, and writes
+peak memory per rank, the ratio fesed / LAMMPS and the 2-rank speed-ups of both (medians over
+the repeats of back-to-back runs), and writes
 results/bench/bench_dem.json. Needs `apt-get install lammps` for the peer (else fesed only).
 """
 
@@ -131,38 +131,47 @@ def main():
         print("LAMMPS (lmp) not found: `apt-get install -y lammps` to measure the peer; fesed only")
     ensure_beds() if have_lammps else None
     rows = []
+    rank_list = list(map(int, args.ranks.split(",")))
     for size in args.sizes.split(","):
         data = WORK / SIZES[size]
-        for ranks in map(int, args.ranks.split(",")):
-            # fesed and LAMMPS alternate, and the ratio is the median of the back-to-back pairs'
-            # ratios: this machine's speed drifts by tens of per cent over minutes
-            f, l_runs = [], []
-            for _ in range(args.repeat):
-                f.append(run_fesed(data, ranks, args.steps, args.warmup, args.skin))
+        # every repeat runs fesed and LAMMPS back to back on each rank count, and ratios are
+        # medians over the repeats' own pairs: this machine's speed drifts by tens of per cent
+        # over minutes, so rates measured minutes apart do not compare
+        f = {r: [] for r in rank_list}
+        l_runs = {r: [] for r in rank_list}
+        for _ in range(args.repeat):
+            for ranks in rank_list:
+                f[ranks].append(run_fesed(data, ranks, args.steps, args.warmup, args.skin))
                 if have_lammps:
-                    l_runs.append(run_lammps(data, ranks, args.steps))
-            fr = median([r["rate"] for r in f])
-            lr = median([r["rate"] for r in l_runs]) if l_runs else None
-            lmem = l_runs[0]["peak_mb_per_rank"] if l_runs else None
-            pair_ratios = [a["rate"] / b["rate"] for a, b in zip(f, l_runs)]
-            row = {"size": size, "n": f[0]["n"], "ranks": ranks, "fesed_rate": fr, "lammps_rate": lr,
+                    l_runs[ranks].append(run_lammps(data, ranks, args.steps))
+        for ranks in rank_list:
+            fr = median([r["rate"] for r in f[ranks]])
+            lr = median([r["rate"] for r in l_runs[ranks]]) if l_runs[ranks] else None
+            pair_ratios = [a["rate"] / b["rate"] for a, b in zip(f[ranks], l_runs[ranks])]
+            one = rank_list[0]
+            speedups = ([a["rate"] / b["rate"] for a, b in zip(f[ranks], f[one])] if ranks != one else [])
+            lammps_speedups = ([a["rate"] / b["rate"] for a, b in zip(l_runs[ranks], l_runs[one])]
+                               if ranks != one and l_runs[ranks] else [])
+            row = {"size": size, "n": f[ranks][0]["n"], "ranks": ranks, "fesed_rate": fr, "lammps_rate": lr,
                    "ratio": median(pair_ratios) if pair_ratios else None, "pair_ratios": pair_ratios,
-                   "fesed_peak_mb_per_rank": max(r["peak_mb_per_rank"] for r in f),
-                   "lammps_mb_per_rank": lmem, "fesed_rebuilds": f[0]["rebuilds"]}
+                   "speedup": median(speedups) if speedups else None, "speedups": speedups,
+                   "lammps_speedup": median(lammps_speedups) if lammps_speedups else None,
+                   "fesed_peak_mb_per_rank": max(r["peak_mb_per_rank"] for r in f[ranks]),
+                   "lammps_mb_per_rank": l_runs[ranks][0]["peak_mb_per_rank"] if l_runs[ranks] else None,
+                   "fesed_rebuilds": f[ranks][0]["rebuilds"]}
             rows.append(row)
             ratio = f"{row['ratio']:.2f}x" if row["ratio"] else "-"
             lr_s = f"{lr:.3e}" if lr else "-"
             print(f"N={row['n']:>6d} ranks={ranks}: fesed {fr:.3e} particle-steps/s "
                   f"(peak {row['fesed_peak_mb_per_rank']:.0f} MB/rank), LAMMPS {lr_s}, fesed/LAMMPS {ratio}",
                   flush=True)
-    print("\n| N | ranks | fesed [particle-steps/s] | LAMMPS [particle-steps/s] | fesed / LAMMPS | fesed 2-rank speed-up | fesed peak MB/rank |")
-    print("|---|---|---|---|---|---|---|")
+    print("\n| N | ranks | fesed [particle-steps/s] | LAMMPS [particle-steps/s] | fesed / LAMMPS "
+          "| fesed 2-rank speed-up | LAMMPS 2-rank speed-up | fesed peak MB/rank |")
+    print("|---|---|---|---|---|---|---|---|")
+    fmt = lambda v, spec: "-" if v is None else format(v, spec)   # noqa: E731
     for row in rows:
-        one = next((r for r in rows if r["n"] == row["n"] and r["ranks"] == 1), None)
-        speed = row["fesed_rate"] / one["fesed_rate"] if one and row["ranks"] > 1 else None
-        print(f"| {row['n']} | {row['ranks']} | {row['fesed_rate']:.3e} | "
-              f"{row['lammps_rate'] and format(row['lammps_rate'], '.3e') or '-'} | "
-              f"{row['ratio'] and format(row['ratio'], '.2f') or '-'} | {speed and format(speed, '.2f') or '-'} | "
+        print(f"| {row['n']} | {row['ranks']} | {row['fesed_rate']:.3e} | {fmt(row['lammps_rate'], '.3e')} | "
+              f"{fmt(row['ratio'], '.2f')} | {fmt(row['speedup'], '.2f')} | {fmt(row['lammps_speedup'], '.2f')} | "
               f"{row['fesed_peak_mb_per_rank']:.0f} |")
     out = REPO / "results" / "bench" / "bench_dem.json"
     out.parent.mkdir(parents=True, exist_ok=True)
