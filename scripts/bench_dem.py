@@ -109,7 +109,8 @@ def ensure_beds():
 
 def median(xs):
     xs = sorted(xs)
-    return xs[len(xs) // 2]
+    k = len(xs) // 2
+    return xs[k] if len(xs) % 2 else 0.5 * (xs[k - 1] + xs[k])
 
 
 def main():
@@ -156,6 +157,7 @@ def main():
                    "ratio": median(pair_ratios) if pair_ratios else None, "pair_ratios": pair_ratios,
                    "speedup": median(speedups) if speedups else None, "speedups": speedups,
                    "lammps_speedup": median(lammps_speedups) if lammps_speedups else None,
+                   "lammps_speedups": lammps_speedups,
                    "fesed_peak_mb_per_rank": max(r["peak_mb_per_rank"] for r in f[ranks]),
                    "lammps_mb_per_rank": l_runs[ranks][0]["peak_mb_per_rank"] if l_runs[ranks] else None,
                    "fesed_rebuilds": f[ranks][0]["rebuilds"]}
