@@ -7,7 +7,8 @@
 For each cell size of the seed's 4 x 4 x 6 mm column (periodic x, y) on 1 and 2 ranks (the
 ``--big`` size on 2 ranks only): Taylor-Hood dofs, assembly and solve wall time per step
 (median of ``--steps`` timed steps after one warm-up step; with ``--repeat`` the fastest of
-that many runs, since this machine's speed drifts by tens of percent), Krylov iterations per step,
+that many runs, since this machine's speed drifts by tens of percent; a size's 1- and 2-rank
+points run back to back and the 2-rank speed-up is the median of those pairs), Krylov iterations per step,
 peak memory, and the same mesh solved as a plain Taylor-Hood Stokes time step (eps = 1, no
 convection, no exchange, same dt and BDF2) with the same solver, so the cost of the volume
 averaging is a ratio; the steady Stokes solve (no mass term, the hardest case for the Schur
@@ -138,15 +139,21 @@ def main():
 
     sizes = [float(s) for s in args.sizes.split(",") if s]
     big = [float(s) for s in args.big.split(",") if s]
-    points = [(h, r) for r in (1, 2) for h in sizes] + [(h, 2) for h in big]
+    # a size's 1- and 2-rank points run back to back in every repeat, so that the speed-up can
+    # be taken pair by pair (this machine's speed drifts by tens of percent over minutes)
+    points = [(h, r) for h in sizes for r in (1, 2)] + [(h, 2) for h in big]
+    runs = {p: [] for p in points}
+    for _ in range(args.repeat):
+        for h, r in points:
+            runs[(h, r)].append(run_point(h, r, args.steps, args.solver, args.timeout, args.steady_max_dofs))
     rows = []
     print(f"{'ranks':>5} {'h [m]':>8} {'dofs':>8} {'assemble':>9} {'solve':>8} {'step':>8} {'its':>4} "
           f"{'Stokes':>8} {'its':>4} {'ratio':>6} {'MB/rank':>8} {'steady':>8} {'its':>4}", flush=True)
     for h, r in points:
-        runs = [run_point(h, r, args.steps, args.solver, args.timeout, args.steady_max_dofs)
-                for _ in range(args.repeat)]
-        row = min(runs, key=lambda x: x["step_s"])
-        row["step_s_all"] = [x["step_s"] for x in runs]
+        row = min(runs[(h, r)], key=lambda x: x["step_s"])
+        row["step_s_all"] = [x["step_s"] for x in runs[(h, r)]]
+        if r == 2 and (h, 1) in runs:
+            row["speedup_pairs"] = [a["step_s"] / b["step_s"] for a, b in zip(runs[(h, 1)], runs[(h, 2)])]
         rows.append(row)
         stokes = row["stokes_assemble_s"] + row["stokes_solve_s"]
         print(f"{r:>5} {h:>8.2e} {row['dofs']:>8} {row['assemble_s']:>8.2f}s {row['solve_s']:>7.2f}s "
@@ -161,8 +168,9 @@ def main():
         checks.append((f"step at {one['dofs']} dofs on 1 core <= 5 s", f"{one['step_s']:.2f} s", one["step_s"] <= 5.0))
     two = by.get((2, 2.5e-4))
     if one and two:
-        s = one["step_s"] / two["step_s"]
-        checks.append(("2-rank speed-up at 135k dofs >= 1.6", f"{s:.2f}", s >= 1.6))
+        s = statistics.median(two["speedup_pairs"])
+        checks.append(("2-rank speed-up at 135k dofs >= 1.6 (median of back-to-back pairs)",
+                       f"{s:.2f} (pairs {', '.join(f'{x:.2f}' for x in two['speedup_pairs'])})", s >= 1.6))
     two_rows = sorted((r for r in rows if r["ranks"] == 2), key=lambda r: r["dofs"])
     small = [r for r in two_rows if r["dofs"] >= 15000]
     if len(small) >= 2:
