@@ -131,8 +131,8 @@ def _compile(normal_law, tangential_law, rolling_law=constant_rolling_torque):
             sm_equal = np.sqrt(0.5 * mi)  # sqrt(m*) with an equal-mass partner (the common case)
             fi0 = fi1 = fi2 = 0.0         # accumulated here, stored once per particle
             ti0 = ti1 = ti2 = 0.0
-            # pass 1, branch-free: which listed pairs touch (a contact is a minority of the
-            # list, so testing and computing in one loop mispredicts the branch often)
+            # pass 1, branch-free: which listed pairs touch (in a bed about half of them do, so
+            # testing and computing in one loop mispredicted the branch on every other pair)
             nt = 0
             for m in range(nbr_start[i], nbr_start[i + 1]):
                 j = nbr_list[m]

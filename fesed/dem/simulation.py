@@ -112,7 +112,7 @@ class DEMSimulation:
             active = np.zeros(max(npairs, 1), np.uint8)
             load_history(s.pid, s.n_real, start, lst, s.hist_id, s.hist_xi, pair_xi, active)
             self._nbr = (start, lst, pair_xi, active)
-            self._near_walls = np.zeros(s.n_real, np.uint8)
+            self._near_walls = np.empty(s.n_real, np.uint8)    # near_walls writes every entry
             near_walls(s.x, s.radius, s.n_real, self._walls, self._skin, s.wall_xi, self._near_walls)
         s.x_ref[: s.n_real] = s.x[: s.n_real]
         n = s.n_real
