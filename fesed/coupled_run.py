@@ -67,29 +67,51 @@ class SampledFluid:
         return self.u[ids], self.eps[ids], None if self.force is None else self.force[ids]
 
 
-def fluid_solver(case, comm):
-    """(VANSSolver, mesh) of the case's column, terms from its effects."""
+def cell_grid(case):
+    """(CellGrid, mesh planes z) of the cell porosity scheme: the lattice cells of a block
+    arrangement (whose top and bottom become mesh faces) unless numerics.pic_cell_size is set,
+    else cells of about numerics.cell_size."""
+    from fesed.config.schema import Block
+    from fesed.coupling.cells import lattice_grid, uniform_grid
+    from fesed.dem.arrangements import lattice_block
+
+    d, num, arr = case.domain, case.numerics, case.particles.arrangement
+    if isinstance(arr, Block) and num.pic_cell_size is None:
+        pos, spacing = lattice_block(arr, case.particles.diameter, d.size, d.periodic)
+        grid = lattice_grid(pos[0], spacing, d.size, d.periodic)
+        faces = (pos[:, 2].min() - 0.5 * spacing[2], pos[:, 2].max() + 0.5 * spacing[2])
+        tol = 1e-9 * d.size[2]
+        planes = () if d.periodic[2] else tuple(z for z in faces if tol < z < d.size[2] - tol)
+        return grid, planes
+    return uniform_grid(d.size, num.pic_cell_size or num.cell_size), ()
+
+
+def fluid_solver(case, comm, planes_z=()):
+    """(VANSSolver, mesh) of the case's column, terms from its effects; ``planes_z``: heights
+    the mesh must have faces at."""
     from fesed.fem.mesh import column_mesh
     from fesed.fem.terms import fluid_terms, solver_settings
     from fesed.fem.vans import VANSSolver
 
     d = case.domain
-    mesh, _, facets = column_mesh(comm, d.size, case.numerics.cell_size, d.periodic)
+    mesh, _, facets = column_mesh(comm, d.size, case.numerics.cell_size, d.periodic, planes_z=planes_z)
     gravity = (0.0, 0.0, -case.effect("gravity").g) if case.has("gravity") else None
     solver, options = solver_settings(case)
+    space = "DG0" if case.numerics.porosity_scheme == "cell" else "P1"
     fluid = VANSSolver(mesh, facets, d.size, fluid_terms(case, coupled=True), gravity=gravity,
-                       solver=solver, petsc_options={**COUPLED_PETSC, **options})
+                       solver=solver, petsc_options={**COUPLED_PETSC, **options}, coupling_space=space)
     return fluid, mesh
 
 
 class Exchange:
     """Steps 2 and 4 of the module docstring for one DEM and one fluid."""
 
-    def __init__(self, case, sim, fluid, effects):
+    def __init__(self, case, sim, fluid, effects, grid=None):
         self.case, self.sim, self.fluid = case, sim, fluid
         params = case.effect("two_way")
-        self.coupling = MeshCoupling(fluid, case.domain.size, case.domain.periodic, case.kernel_radius,
-                                     params.porosity_floor)
+        radius = None if grid is not None else case.kernel_radius
+        self.coupling = MeshCoupling(fluid, case.domain.size, case.domain.periodic, radius,
+                                     params.porosity_floor, grid=grid)
         self.drag = effects["drag"]
         self.pressure = case.has("pressure_gradient")
         self.sampled = sim.fluid
@@ -143,14 +165,16 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print, restart=
     sample_every = max(1, int(round((case.output.sample_interval or dt) / dt)))
 
     t0 = time.perf_counter()
-    fluid, mesh = fluid_solver(case, comm)
+    cells = case.numerics.porosity_scheme == "cell"
+    grid, planes = cell_grid(case) if cells else (None, ())
+    fluid, mesh = fluid_solver(case, comm, planes)
     from fesed.dem.arrangements import initial_particles
 
     particles = initial_particles(case)
     n_particles = len(particles[0])
     sampled = SampledFluid(n_particles, case.has("pressure_gradient"))
     sim = build_dem(case, comm, effects, dt_dem, fluid=sampled, particles=particles, setup=False)
-    ex = Exchange(case, sim, fluid, effects)
+    ex = Exchange(case, sim, fluid, effects, grid)
     if case.has("gravity"):                    # start from hydrostatic rest
         rho, g, top = case.fluid.density, case.effect("gravity").g, case.domain.size[2]
         fluid.p.interpolate(lambda X: rho * g * (top - X[2]))
@@ -159,8 +183,11 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print, restart=
     sim.setup()                # once, with the sampled fluid: each force call advances contact springs
     setup_s = time.perf_counter() - t0
     if rank == 0:
+        scheme = (f"cell porosity on {'x'.join(map(str, grid.shape))} grid cells"
+                  + (f", mesh faces at z = {', '.join(f'{z:.6g}' for z in planes)} m" if planes else "")
+                  if cells else f"kernel radius {case.kernel_radius:g} m")
         log(f"DEM-CFD two-way: {n_particles} particle(s), fluid {fluid.dofs} dofs (h = {case.numerics.cell_size:g} m), "
-            f"kernel radius {case.kernel_radius:g} m, dt = {dt:.4e} s ({n_steps} steps), "
+            f"{scheme}, dt = {dt:.4e} s ({n_steps} steps), "
             f"{substeps} DEM sub-steps of {dt_dem:.4e} s; solid volume on the mesh {volume:.6e} m^3")
 
     marks = sample_steps(n_steps, sample_every)
@@ -246,7 +273,9 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print, restart=
         "fluid_steps": n_steps,
         "fluid_dofs": fluid.dofs,
         "cell_size": case.numerics.cell_size,
-        "kernel_radius": case.kernel_radius,
+        "porosity_scheme": case.numerics.porosity_scheme,
+        "kernel_radius": None if cells else case.kernel_radius,
+        "pic_cells": list(grid.shape) if cells else None,
         "steps": sim.counters["steps"],
         "fluid_krylov_iterations": iterations,
         "momentum_exchange_imbalance": ex.imbalance,

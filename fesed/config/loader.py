@@ -205,11 +205,15 @@ def validate(case):
         raise CaseError(file, "domain.periodic", list(periodic),
                         "two-way coupling solves the fluid in a column with walls at z = 0 and z = Lz: "
                         "periodic z is not supported (use [true, true, false])")
-    if case.has("two_way") and num.kernel_width is not None and num.kernel_width < num.cell_size:
+    if num.pic_cell_size is not None and num.pic_cell_size > min(size):
+        raise CaseError(file, "numerics.pic_cell_size", num.pic_cell_size,
+                        f"must be at most the smallest box side ({min(size):g} m)")
+    kernel = case.has("two_way") and num.porosity_scheme == "kernel"
+    if kernel and num.kernel_width is not None and num.kernel_width < num.cell_size:
         raise CaseError(file, "numerics.kernel_width", num.kernel_width,
                         f"must be at least numerics.cell_size = {num.cell_size:g} m, so that kernels reach "
                         "mesh nodes (or leave it unset: 2 max(d, cell_size); one that reaches none stops the run)")
-    if case.has("two_way") and num.kernel_width is None and case.kernel_radius > 0.5 * min(size):
+    if kernel and num.kernel_width is None and case.kernel_radius > 0.5 * min(size):
         raise CaseError(file, "numerics.cell_size", num.cell_size,
                         f"gives the default kernel radius 2 max(d, cell_size) = {case.kernel_radius:g} m, more "
                         f"than half the smallest box side ({0.5 * min(size):g} m); refine or set numerics.kernel_width")

@@ -161,6 +161,14 @@ class Numerics:
     cell_size: float = param(5.0e-4, unit="m", rule=POSITIVE, doc="fluid mesh cell size")
     kernel_width: float | None = param(None, unit="m", rule=POSITIVE,
                                        doc="support radius of the coupling kernel; default 2 max(d, cell_size)")
+    porosity_scheme: str = param("kernel", rule=OneOf(("kernel", "cell")),
+                                 doc="particles -> fluid (DEM-CFD): 'kernel' smoothing onto P1 nodes "
+                                     "(kernel_width), or 'cell' volume counting in the boxes of a grid, one "
+                                     "value per mesh cell (the seed's DEM-CFD; fesed/coupling/cells.py)")
+    pic_cell_size: float | None = param(None, unit="m", rule=POSITIVE,
+                                        doc="cell scheme: grid cell edge; default the lattice cells of a block "
+                                            "arrangement (the mesh then has the block's top and bottom as faces), "
+                                            "else cell_size")
     fluid_model: str = param("A", rule=OneOf(("A", "B")),
                              doc="volume-averaged NS: A (-eps grad p, seed eq 2) or B (-grad p, beta/eps)")
     fluid_solver: str = param("iterative", rule=OneOf(("iterative", "mumps")),

@@ -34,13 +34,16 @@ from fesed.coupling import kernel
 
 
 class MeshCoupling:
-    """The kernel exchange between the particles and one :class:`fesed.fem.vans.VANSSolver`.
+    """The exchange between the particles and one :class:`fesed.fem.vans.VANSSolver`.
 
-    ``radius``: kernel support radius [m]; ``porosity_floor``: the smallest porosity the
-    fluid is given (nodes below it are raised to it; :attr:`floored` counts them).
+    Kernel scheme (``grid`` None, the fluid's coupling space P1): ``radius`` is the kernel's
+    support radius [m]. Cell scheme (``grid`` a :class:`fesed.coupling.cells.CellGrid`, the
+    coupling space DG0): particles are counted in the grid's cells. ``porosity_floor``: the
+    smallest porosity the fluid is given (values below it are raised to it; :attr:`floored`
+    counts them).
     """
 
-    def __init__(self, fluid, box, periodic, radius, porosity_floor=0.05):
+    def __init__(self, fluid, box, periodic, radius=None, porosity_floor=0.05, grid=None):
         import ufl
         from dolfinx import fem
         import dolfinx.fem.petsc  # noqa: F401
@@ -48,13 +51,25 @@ class MeshCoupling:
         self.fluid, self.comm = fluid, fluid.comm
         self.box = np.asarray(box, float)
         self.periodic = np.asarray(periodic, dtype=np.bool_)
-        self.radius, self.floor = float(radius), float(porosity_floor)
+        self.floor = float(porosity_floor)
+        self.radius = None if radius is None else float(radius)
         S = fluid.beta.function_space
-        if fluid.eps.function_space.ufl_element() != S.ufl_element():
-            raise ValueError("the particle coupling needs a P1 porosity (porosity_degree = 1)")
+        wanted = "P1" if grid is None else "DG0"
+        if fluid.coupling_space != wanted or fluid.eps.function_space.ufl_element() != S.ufl_element():
+            raise ValueError(f"the {'kernel' if grid is None else 'cell'} scheme needs the fluid's eps, beta "
+                             f"and m in {wanted} (VANSSolver coupling_space = {wanted!r})")
         self.n_owned = S.dofmap.index_map.size_local
-        self.nodes = np.ascontiguousarray(S.tabulate_dof_coordinates()[: self.n_owned])
-        self.grid = kernel.node_search(self.nodes, self.box, self.radius)
+        if grid is None:
+            nodes = np.ascontiguousarray(S.tabulate_dof_coordinates()[: self.n_owned])
+            counts, start, order = kernel.node_search(nodes, self.box, self.radius)
+            self._pairs = lambda x: kernel.kernel_pairs(nodes, counts, start, order, self.box, self.periodic,
+                                                        self.radius, x)
+        else:
+            from fesed.coupling.cells import CellWeights
+            from fesed.fem.compat import cell_tetrahedra
+
+            self.cells = CellWeights(cell_tetrahedra(S), grid)
+            self._pairs = self.cells.pairs
         self.lumped = self._assemble(fem.form(ufl.TestFunction(S) * ufl.dx)).reshape(-1, 1)
         psi = ufl.TestFunction(fluid.particle_momentum.function_space)
         self._velocity_form = fem.form(ufl.inner(fluid.u, psi) * ufl.dx)
@@ -76,14 +91,16 @@ class MeshCoupling:
         return out
 
     def locate(self, positions):
-        """Kernel pairs of the (global) particle positions with the owned nodes, and D_j."""
+        """Pairs of the (global) particle positions with the owned nodes (cells), and D_j."""
         x = np.ascontiguousarray(positions, dtype=float).reshape(-1, 3)
-        counts, start, order = self.grid
-        pairs = kernel.kernel_pairs(self.nodes, counts, start, order, self.box, self.periodic, self.radius, x)
+        pairs = self._pairs(x)
         norm = kernel.particle_sums(*pairs, self.lumped)[:, 0]
         norm = self._sum(norm)
         if np.any(norm <= 0.0):                                # the same on every rank
             j = int(np.argmin(norm))
+            if self.radius is None:
+                raise ValueError(f"particle {j} at {x[j].tolist()} lies in a grid cell that overlaps no mesh cell "
+                                 "(is it outside the box?)")
             raise ValueError(f"particle {j} at {x[j].tolist()} reaches no mesh node: the kernel radius "
                              f"{self.radius:g} m is too small for this mesh")
         self.pairs, self.inverse_norm = pairs, 1.0 / norm
@@ -113,7 +130,9 @@ class MeshCoupling:
 
     # -- particle -> mesh ------------------------------------------------------------------
     def project(self, volume, gamma=None, velocity=None, porosity=True):
-        """Fill the fluid's eps (and beta, m when gamma is given) from the located particles.
+        """Fill the fluid's eps (and beta, m when gamma is given; and the solid volume flux
+        J = sum V_j v_j W_j when the fluid takes its porosity source as a flux) from the
+        located particles.
 
         Returns the solid volume deposited before the floor [m^3] (global).
         """
@@ -128,6 +147,10 @@ class MeshCoupling:
             eps[low] = self.floor
             f.eps.x.array[:n] = eps
             f.eps.x.scatter_forward()
+        if f.solid_flux is not None:                # the particles' volume flux J = sum V_j v_j W_j
+            f.solid_flux.x.array[: 3 * n] = self.deposit(np.asarray(volume, float)[:, None]
+                                                         * np.asarray(velocity, float)).ravel()
+            f.solid_flux.x.scatter_forward()
         if gamma is not None:
             g = np.asarray(gamma, float)
             f.beta.x.array[:n] = self.deposit(g)

@@ -157,11 +157,12 @@ def evaluate(function, points, comm, tolerance=1e-10):
     return values
 
 
-def scalar_space(mesh, degree=1):
-    """Continuous Lagrange scalar space of the given degree (porosity, pressure-like fields)."""
+def scalar_space(mesh, degree=1, family="Lagrange"):
+    """Scalar space of the given family and degree: continuous Lagrange (porosity,
+    pressure-like fields) or "DG" (degree 0: one value per cell, the cell-volume porosity)."""
     from dolfinx import fem
 
-    return fem.FunctionSpace(mesh, ("Lagrange", degree))
+    return fem.FunctionSpace(mesh, (family, degree))
 
 
 def xdmf_file(comm, path, mode="w"):
@@ -171,8 +172,26 @@ def xdmf_file(comm, path, mode="w"):
     return io.XDMFFile(comm, str(path), mode)
 
 
-def vector_space(mesh, degree=1):
-    """Continuous Lagrange vector space (P1 for output: 0.5.2 writes P2 as vertex values only)."""
+def vector_space(mesh, degree=1, family="Lagrange"):
+    """Vector space of the given family (P1 for output: 0.5.2 writes P2 as vertex values only)."""
     from dolfinx import fem
 
-    return fem.VectorFunctionSpace(mesh, ("Lagrange", degree))
+    return fem.VectorFunctionSpace(mesh, (family, degree))
+
+
+def cell_tetrahedra(space):
+    """Vertex coordinates (n, 4, 3) of the owned cells of a DG0 space's mesh, in the order of
+    the space's owned dofs (row i is the cell of dof i). Affine tetrahedra only."""
+    mesh = space.mesh
+    n = space.dofmap.index_map.size_local
+    n_cells = mesh.topology.index_map(mesh.topology.dim).size_local
+    if n != n_cells or space.dofmap.index_map_bs != 1:
+        raise ValueError("cell_tetrahedra needs a scalar space with one dof per cell (DG0)")
+    geometry = np.asarray(mesh.geometry.dofmap.array).reshape(-1, 4)[:n_cells]
+    dofs = np.asarray(space.dofmap.list.array).reshape(-1)[:n_cells]
+    out = np.empty((n, 4, 3))
+    owned = dofs < n
+    out[dofs[owned]] = mesh.geometry.x[geometry[owned]]
+    if not np.all(owned) or len(np.unique(dofs[owned])) != n:
+        raise RuntimeError("cell_tetrahedra: owned cells and owned DG0 dofs do not match one to one")
+    return out

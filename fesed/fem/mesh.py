@@ -3,7 +3,10 @@
 The box is [0, Lx] x [0, Ly] x [0, Lz] (the seed's column is 4 x 4 x 6 mm). Opposite faces
 of every periodic axis get identical node sets (``setPeriodic`` with a translation), which
 the periodic constraints of the fluid solver need. Facet tags name the six sides.
-A mesh is made once per (size, cell size, periodicity) and kept in ``meshes/``.
+A mesh is made once per (size, cell size, periodicity, interior planes) and kept in
+``meshes/``. Interior planes z = const (``planes_z``) are faces of the mesh: a porous block's
+top and bottom, so that the cell-volume porosity (fesed/coupling/cells.py) jumps across
+mesh faces, not inside cells.
 """
 
 import hashlib
@@ -17,41 +20,58 @@ FLUID = 1
 MESH_DIR = pathlib.Path(__file__).resolve().parents[2] / "meshes"
 
 
-def mesh_name(size, cell_size, periodic):
+def mesh_name(size, cell_size, periodic, planes_z=()):
     key = f"{tuple(float(s) for s in size)}|{float(cell_size)}|{tuple(bool(p) for p in periodic)}"
+    if len(planes_z):
+        key += f"|z={tuple(float(z) for z in planes_z)}"
     digest = hashlib.sha1(key.encode()).hexdigest()[:10]
     return f"column_{size[0]:.3g}x{size[1]:.3g}x{size[2]:.3g}_h{cell_size:.3g}_{digest}.msh"
 
 
-def make_column_msh(path, size, cell_size, periodic=(True, True, False)):
-    """Write a tetrahedral gmsh mesh of the column to ``path`` (serial; call on one rank)."""
+def make_column_msh(path, size, cell_size, periodic=(True, True, False), planes_z=()):
+    """Write a tetrahedral gmsh mesh of the column to ``path`` (serial; call on one rank).
+
+    ``planes_z``: heights strictly inside (0, Lz) that must be mesh faces; the column is then
+    built as stacked boxes fragmented into one conforming mesh."""
     import gmsh
 
     lx, ly, lz = map(float, size)
+    cuts = sorted(float(z) for z in planes_z)
+    if any(not 0.0 < z < lz for z in cuts):
+        raise ValueError(f"planes_z = {cuts} must lie strictly inside (0, {lz:g}) m")
+    levels = [0.0, *cuts, lz]
     gmsh.initialize()
     gmsh.option.setNumber("General.Terminal", 0)
     gmsh.model.add("column")
     occ = gmsh.model.occ
-    vol = occ.addBox(0, 0, 0, lx, ly, lz)
+    boxes = [occ.addBox(0, 0, z0, lx, ly, z1 - z0) for z0, z1 in zip(levels[:-1], levels[1:])]
+    if len(boxes) > 1:
+        occ.fragment([(3, boxes[0])], [(3, b) for b in boxes[1:]])
     occ.synchronize()
-    faces = {}
+    volumes = [tag for _, tag in gmsh.model.getEntities(3)]
+    faces = {name: [] for name in FACETS}
+    centres = {}
     tol = 1e-9 * max(size)
     for dim, tag in gmsh.model.getEntities(2):
         c = gmsh.model.occ.getCenterOfMass(dim, tag)
+        centres[tag] = c
         for name, axis, value in (("bottom", 2, 0), ("top", 2, lz), ("x0", 0, 0), ("x1", 0, lx),
                                   ("y0", 1, 0), ("y1", 1, ly)):
             if abs(c[axis] - value) < tol:
-                faces[name] = tag
-    for name, tag in faces.items():
-        gmsh.model.addPhysicalGroup(2, [tag], FACETS[name])
+                faces[name].append(tag)
+    for name, tags in faces.items():
+        gmsh.model.addPhysicalGroup(2, tags, FACETS[name])
         gmsh.model.setPhysicalName(2, FACETS[name], name)
-    gmsh.model.addPhysicalGroup(3, [vol], FLUID)
+    gmsh.model.addPhysicalGroup(3, volumes, FLUID)
     gmsh.model.setPhysicalName(3, FLUID, "fluid")
     for axis, (lo, hi), length in ((0, ("x0", "x1"), lx), (1, ("y0", "y1"), ly), (2, ("bottom", "top"), lz)):
         if periodic[axis]:
             shift = np.eye(4)
             shift[axis, 3] = length
-            gmsh.model.mesh.setPeriodic(2, [faces[hi]], [faces[lo]], shift.ravel().tolist())
+            for slave in faces[hi]:            # each face to the one it is a translate of
+                target = np.array(centres[slave]) - length * np.eye(3)[axis]
+                master = min(faces[lo], key=lambda t: np.linalg.norm(np.array(centres[t]) - target))
+                gmsh.model.mesh.setPeriodic(2, [slave], [master], shift.ravel().tolist())
     gmsh.option.setNumber("Mesh.CharacteristicLengthMin", cell_size)
     gmsh.option.setNumber("Mesh.CharacteristicLengthMax", cell_size)
     gmsh.model.mesh.generate(3)
@@ -65,20 +85,20 @@ def make_column_msh(path, size, cell_size, periodic=(True, True, False)):
     return path
 
 
-def column_mesh_file(size, cell_size, periodic=(True, True, False), comm=None, directory=MESH_DIR):
+def column_mesh_file(size, cell_size, periodic=(True, True, False), comm=None, directory=MESH_DIR, planes_z=()):
     """Path of the cached mesh, made on rank 0 if it is not there yet (collective if comm)."""
-    path = pathlib.Path(directory) / mesh_name(size, cell_size, periodic)
+    path = pathlib.Path(directory) / mesh_name(size, cell_size, periodic, planes_z)
     rank = comm.Get_rank() if comm is not None else 0
     if rank == 0 and not path.exists():
-        make_column_msh(path, size, cell_size, periodic)
+        make_column_msh(path, size, cell_size, periodic, planes_z)
     if comm is not None:
         comm.Barrier()
     return path
 
 
-def column_mesh(comm, size, cell_size, periodic=(True, True, False), path=None):
+def column_mesh(comm, size, cell_size, periodic=(True, True, False), path=None, planes_z=()):
     """(mesh, cell_tags, facet_tags) of the column on ``comm``: from ``path`` or the cache."""
     from fesed.fem.compat import read_gmsh
 
-    path = path or column_mesh_file(size, cell_size, periodic, comm)
+    path = path or column_mesh_file(size, cell_size, periodic, comm, planes_z=planes_z)
     return read_gmsh(path, comm)

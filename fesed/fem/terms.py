@@ -27,6 +27,7 @@ def fluid_terms(case, coupled=False):
         picard_iterations=p.picard_iterations if inertia else 1,
         picard_tol=p.picard_tol if inertia else 1e-8,
         porosity=coupled, porosity_source=coupled, exchange=coupled,
+        porosity_flux=coupled and n.porosity_scheme == "cell",
         top=case.domain.top, bottom=case.domain.bottom, periodic=tuple(case.domain.periodic))
 
 

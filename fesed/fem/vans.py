@@ -87,20 +87,27 @@ ITERATIVE = {
 #: hypre then failed on the pressure block of one rank.)
 TIME_STEP_VELOCITY_PC = {"fieldsplit_u_pc_type": "sor"}
 
+#: The spaces of eps, beta and m: (family, degree).
+COUPLING_SPACES = {"P1": ("Lagrange", 1), "DG0": ("DG", 0)}
+
 #: BDF coefficients (c0, c1, c2): du/dt ~ (c0 u^{n+1} + c1 u^n + c2 u^{n-1}) / dt.
 BDF = {1: (1.0, -1.0, 0.0), 2: (1.5, -2.0, 0.5)}
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class FluidTerms:
-    """Which terms the fluid equations hold, and their constants (frozen: one per solver).
+    r"""Which terms the fluid equations hold, and their constants (frozen: one per solver).
 
     density [kg/m^3] and viscosity [Pa s] of the fluid; ``inertia`` adds the BDF time
     derivative (False: steady); ``convection`` "none", "oseen" or "picard" (needs inertia
     or, steady, "picard"); ``porosity`` makes eps a field (else eps = 1 and the porosity
     terms are not in the form); ``porosity_source`` adds -d(eps)/dt to continuity (needs
     porosity; without inertia :meth:`VANSSolver.step` is then a quasi-steady Stokes solve
-    with that source); ``exchange`` adds beta u - m; ``bottom`` and ``top``:
+    with that source); ``porosity_flux`` writes that source as the divergence of the
+    particles' volume flux at the new time, :math:`\partial_t\varepsilon = \nabla\cdot J`,
+    :math:`J = \sum_j V_j v_j W_j` [m/s], a field the caller fills (:attr:`VANSSolver.solid_flux`),
+    tested by parts: a cell-volume porosity is constant while a block moves inside its cells,
+    so its own time derivative would miss the fluid the block displaces; ``exchange`` adds beta u - m; ``bottom`` and ``top``:
     "no-slip" (u = 0) or "free-slip" (w = 0, no tangential traction).
     """
 
@@ -114,6 +121,7 @@ class FluidTerms:
     picard_tol: float = 1e-8
     porosity: bool = False
     porosity_source: bool = False
+    porosity_flux: bool = False
     exchange: bool = False
     top: str = "no-slip"
     bottom: str = "no-slip"
@@ -137,6 +145,8 @@ class FluidTerms:
             bad("convection", self.convection, "'picard' or 'none' for a steady problem (inertia = False)")
         if self.porosity_source and not self.porosity:
             bad("porosity_source", self.porosity_source, "True only with porosity = True")
+        if self.porosity_flux and not self.porosity_source:
+            bad("porosity_flux", self.porosity_flux, "True only with porosity_source = True")
         if self.top not in WALLS:
             bad("top", self.top, WALLS)
         if self.bottom not in WALLS:
@@ -165,9 +175,13 @@ def _mpi_land():
 class VANSSolver:
     """Volume-averaged NS on one column mesh; see the module docstring for the equations.
 
-    Fields the caller fills (P1 unless ``porosity_degree`` says otherwise): :attr:`eps`
-    (porosity, 1 by default), :attr:`beta` [kg/(m^3 s)], :attr:`particle_momentum` [N/m^3]
-    (vector P1, beta u_p; or :meth:`set_particle_velocity`). Results: :attr:`u` (P2),
+    Fields the caller fills, in ``coupling_space`` ("P1", or "DG0": one value per cell, the
+    cell-volume porosity scheme of fesed/coupling/cells.py): :attr:`eps` (porosity, 1 by
+    default), :attr:`beta` [kg/(m^3 s)], :attr:`particle_momentum` [N/m^3] (a vector field,
+    beta u_p; or :meth:`set_particle_velocity`). With a discontinuous eps the divergence terms
+    are taken by parts, -int q div(eps u) dx = int eps u . grad q dx (u.n = 0 on the walls,
+    periodic sides cancel): the same discrete equations for a continuous eps, and the right
+    ones across eps's jumps, which UFL's cell-wise div would drop. Results: :attr:`u` (P2),
     :attr:`p` (P1), after :meth:`solve` or :meth:`step`.
     ``gravity`` [m/s^2] (3 numbers) adds eps rho g; ``source`` a UFL vector [N/m^3];
     ``mass_source`` a UFL scalar g [1/s] in continuity. UFL inputs may hold ``fem.Constant``
@@ -177,7 +191,7 @@ class VANSSolver:
     """
 
     def __init__(self, mesh, facets, box, terms, gravity=None, source=None, mass_source=None,
-                 solver="iterative", petsc_options=None, options_prefix="fesed_fluid_", porosity_degree=1,
+                 solver="iterative", petsc_options=None, options_prefix="fesed_fluid_", coupling_space="P1",
                  source_degree=None):
         import ufl
         from dolfinx import fem
@@ -197,12 +211,18 @@ class VANSSolver:
         self.bcs = self._wall_conditions(facets)
         self.mpc = periodic_constraint(W, box, terms.periodic, self.bcs)
 
-        S = scalar_space(mesh, porosity_degree)
+        if coupling_space not in COUPLING_SPACES:
+            raise ValueError(f"coupling_space = {coupling_space!r} is not allowed; allowed: {tuple(COUPLING_SPACES)}")
+        family, degree = COUPLING_SPACES[coupling_space]
+        self.coupling_space = coupling_space
+        S = scalar_space(mesh, degree, family)
         self.eps, self.eps_n, self.eps_nn = (fem.Function(S, name="porosity") for _ in range(3))
         for e in (self.eps, self.eps_n, self.eps_nn):
             e.x.array[:] = 1.0
-        self.beta = fem.Function(scalar_space(mesh, 1), name="beta")
-        self.particle_momentum = fem.Function(vector_space(mesh, 1), name="particle_momentum")
+        self.beta = fem.Function(scalar_space(mesh, degree, family), name="beta")
+        self.particle_momentum = fem.Function(vector_space(mesh, degree, family), name="particle_momentum")
+        self.solid_flux = fem.Function(vector_space(mesh, degree, family), name="solid_flux") \
+            if terms.porosity_flux else None
         same = np.array_equal(self.beta.function_space.tabulate_dof_coordinates(),
                               self.particle_momentum.function_space.tabulate_dof_coordinates())
         if not comm.allreduce(same, op=_mpi_land()):     # m = beta u_p node by node needs one numbering
@@ -220,8 +240,13 @@ class VANSSolver:
         u, p = ufl.TrialFunctions(W)
         v, q = ufl.TestFunctions(W)
         eps = self.eps if terms.porosity else 1.0
-        a = eps * mu * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx - q * ufl.div(eps * u) * ufl.dx
-        a += -p * ufl.div(eps * v if terms.model == "A" else v) * ufl.dx
+        jumps = terms.porosity and coupling_space == "DG0"
+
+        def minus_div(w, r):            # -int r div(eps w) dx (by parts when eps jumps)
+            return eps * ufl.inner(w, ufl.grad(r)) * ufl.dx if jumps else -r * ufl.div(eps * w) * ufl.dx
+
+        a = eps * mu * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx + minus_div(u, q)
+        a += minus_div(v, p) if terms.model == "A" else -p * ufl.div(v) * ufl.dx
         rhs = []
         if terms.inertia:
             a += rho * eps * self._inv_dt * c[0] * ufl.inner(u, v) * ufl.dx
@@ -240,7 +265,7 @@ class VANSSolver:
         if source is not None:
             rhs.append(ufl.inner(source, v) * dxs)
         continuity = 0                      # -div(eps u) = d(eps)/dt - g, tested with q
-        if terms.porosity_source:
+        if terms.porosity_source and not terms.porosity_flux:
             continuity = self._inv_dt * (c[0] * self.eps + c[1] * self.eps_n + c[2] * self.eps_nn)
         if mass_source is not None:
             continuity = continuity - mass_source
@@ -249,11 +274,16 @@ class VANSSolver:
             volume = comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ufl.dx(domain=mesh))))
             self._continuity = fem.form(continuity / volume * dxs)
             rhs.append(q * (continuity - self._source_mean) * dxs)
+        self._flux_source = None        # int q d(eps)/dt = int q div J = -int J . grad q (J.n = 0 on walls)
+        if terms.porosity_flux:
+            flux = -ufl.inner(self.solid_flux, ufl.grad(q)) * ufl.dx
+            rhs.append(flux)
+            self._flux_source = fem.form(flux)
         if not rhs:
             rhs.append(ufl.inner(fem.Constant(mesh, np.zeros(3, dtype=PETSc.ScalarType)), v) * ufl.dx)
         L = sum(rhs[1:], rhs[0])
         # the discrete continuity residual of a solution: int q (div(eps u) + d(eps)/dt - g - mean)
-        self._divergence = fem.form(q * ufl.div(eps * self.u) * ufl.dx)
+        self._divergence = fem.form(-minus_div(self.u, q))
         self._mass_source = None if isinstance(continuity, int) else fem.form(q * (continuity - self._source_mean) * dxs)
         self.forms = {"a": a, "L": L}                       # the UFL, to see which terms are in
         self._a = fem.form(a)
@@ -391,6 +421,8 @@ class VANSSolver:
         div = vector(self._divergence)
         if self._mass_source is not None:
             div += vector(self._mass_source)
+        if self._flux_source is not None:
+            div += vector(self._flux_source)
         q_owned = self._q_map[self._q_map < len(div)]
         resid = self.comm.allreduce(float(np.abs(div[q_owned]).max(initial=0.0)), op=MPI.MAX)
         n_owned = self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs
