@@ -81,7 +81,8 @@ _AIR_WALLED = ("domain.periodic=[true, true, false]", "effects.buoyancy=false", 
 _TIGHT_SHORT = ("numerics.petsc={ksp_rtol='1e-13'}", "numerics.t_end=7.8e-4")
 _SMALL_BLOCK = ("domain.size=[2e-3, 2e-3, 3e-3]", "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]",
                 "particles.arrangement.extent=[2e-3, 2e-3, 2e-3]", "numerics.cell_size=5e-4",
-                "numerics.kernel_width=5e-4", "numerics.t_end=3.12e-3", "output.xdmf=false")
+                "numerics.porosity_scheme=kernel", "numerics.kernel_width=5e-4", "numerics.t_end=3.12e-3",
+                "output.xdmf=false")
 _BED = ("domain.size=[1e-3, 1e-3, 3e-3]", "particles.arrangement.region_min=[0.0, 0.0, 5.2e-5]",
         "particles.arrangement.region_max=[1e-3, 1e-3, 2.8e-3]", "fluid.name=water",
         "effects.drag={law='di_felice'}", "effects.two_way={}", "effects.pressure_gradient={}",

@@ -46,7 +46,8 @@ def run(case, sets, ranks, one_way=False):
 
 def row(case, summary, h=None, radius=None):
     d = summary["diagnostics"]
-    return {"case": case, "h": h, "radius": radius, "dofs": d.get("fluid_dofs"), "error": d["terminal_velocity_error"],
+    return {"case": case, "h": h, "radius": radius, "scheme": d.get("porosity_scheme", "kernel"),
+            "dofs": d.get("fluid_dofs"), "error": d["terminal_velocity_error"],
             "terminal_velocity": d["terminal_velocity"], "reference": d["terminal_velocity_reference"],
             "wall_s": summary["wall_time"], "fluid_solves": summary["counters"]["fluid_solves"],
             "imbalance": d.get("momentum_exchange_imbalance")}
@@ -58,7 +59,7 @@ def table(rows):
     for r in rows:
         seed = SEED.get(r["case"])
         h = "one-way" if r["h"] is None else f"{r['h']:.2e}"
-        radius = "-" if r["radius"] is None else f"{r['radius']:.2e}"
+        radius = "-" if r["h"] is None else f"{r['radius']:.2e}" if r["radius"] is not None else "cells"
         lines.append(f"| {r['case']} | {h} | {radius} | "
                      f"{r['dofs'] or '-'} | {100 * r['error']:.3f} | {'-' if seed is None else f'{100 * seed:g}'} | "
                      f"{r['wall_s']:.1f} | {r['fluid_solves']} |")
@@ -77,7 +78,8 @@ def plot(rows, path):
         mine = [r for r in rows if r["case"] == case and r["h"] is not None]
         ax.loglog([r["wall_s"] for r in mine], [100 * max(r["error"], 1e-6) for r in mine], "o-", label=case)
         for r in mine:
-            ax.annotate(f"h={r['h'] * 1e3:g}mm R={r['radius'] * 1e3:g}mm", (r["wall_s"], 100 * max(r["error"], 1e-6)),
+            knob = "cells" if r["radius"] is None else f"R={r['radius'] * 1e3:g}mm"
+            ax.annotate(f"h={r['h'] * 1e3:g}mm {knob}", (r["wall_s"], 100 * max(r["error"], 1e-6)),
                         fontsize=6)
     ax.set_xlabel("wall time [s]")
     ax.set_ylabel("terminal velocity error vs reference [%]")
@@ -96,6 +98,8 @@ def main(argv=None):
     ap.add_argument("--radii", default="1,2,4", help="kernel radius in units of h")
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--cpb", default="", help="block porosities to run (cases cpb_0XX), e.g. 0.6,0.9")
+    ap.add_argument("--cpb-schemes", default="cell,kernel",
+                    help="porosity schemes for the blocks (kernel: R = the case's kernel_width)")
     args = ap.parse_args(argv)
     rows = []
     for case in filter(None, args.cases.split(",")):
@@ -118,12 +122,14 @@ def main(argv=None):
                       f"wall {r['wall_s']:.1f} s ({r['wall_s'] / one['wall_time']:.0f}x one-way)", flush=True)
     for eps in filter(None, args.cpb.split(",")):
         name = f"cpb_{round(100 * float(eps)):03d}"
-        s = run(name, [], args.ranks)
-        if s is None:
-            continue
-        d = s["diagnostics"]
-        rows.append(row(name, s, d["cell_size"], d["kernel_radius"]))
-        print(f"{name}: error {100 * rows[-1]['error']:.2f} %, wall {rows[-1]['wall_s']:.1f} s", flush=True)
+        for scheme in filter(None, args.cpb_schemes.split(",")):
+            s = run(name, [f"numerics.porosity_scheme={scheme}"], args.ranks)
+            if s is None:
+                continue
+            d = s["diagnostics"]
+            rows.append(row(name, s, d["cell_size"], d["kernel_radius"]))
+            print(f"{name} ({scheme}): error {100 * rows[-1]['error']:.2f} %, wall {rows[-1]['wall_s']:.1f} s",
+                  flush=True)
     out = REPO / "results" / "bench"
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench_coupling.json").write_text(json.dumps(rows, indent=1))

@@ -1,4 +1,4 @@
-"""Two-way constant-porosity block (seed section 4.2) in a narrow periodic column.
+"""Two-way constant-porosity block (seed section 4.2) in a narrow periodic column, by kernel and by cell volume.
 
 The block spans the periodic cross-section, so the flow is one-dimensional and a 1 x 1 mm
 cross-section gives the same block velocity as the seed's 4 x 4 mm (the lattice tiles both;
@@ -19,11 +19,12 @@ from tests.conftest import CASES
 NARROW = ["domain.size=[1e-3, 1e-3, 6e-3]", "particles.arrangement.center=[5e-4, 5e-4, 3e-3]",
           "particles.arrangement.extent=[1e-3, 1e-3, 4e-3]", "numerics.t_end=3.12e-3",
           "output.xdmf=false", "output.progress_interval=0", "numerics.cell_size=2.5e-4"]
+KERNEL = "numerics.porosity_scheme=kernel"
 
 
 def block(comm, tmp_path_factory, radius):
     out = comm.bcast(str(tmp_path_factory.mktemp("block")) if comm.Get_rank() == 0 else None)
-    case = load_case_collective(CASES / "cpb_060.toml", [*NARROW, f"numerics.kernel_width={radius}"], comm)
+    case = load_case_collective(CASES / "cpb_060.toml", [*NARROW, KERNEL, f"numerics.kernel_width={radius}"], comm)
     return run_case(case, comm, out=out, log=lambda *a, **k: None)["diagnostics"]
 
 
@@ -45,3 +46,24 @@ def test_block_error_is_the_smoothed_edge_and_shrinks_with_the_kernel(blocks):
         assert d["terminal_velocity"] > d["terminal_velocity_reference"]
         assert d["plateau_spread"] < 0.01
     assert narrow["terminal_velocity_error"] < 0.7 * wide["terminal_velocity_error"]
+
+
+@pytest.fixture(scope="module")
+def cell_block(comm, tmp_path_factory):
+    out = comm.bcast(str(tmp_path_factory.mktemp("block_cell")) if comm.Get_rank() == 0 else None)
+    case = load_case_collective(CASES / "cpb_060.toml", [*NARROW, "numerics.porosity_scheme=cell"], comm)
+    return run_case(case, comm, out=out, log=lambda *a, **k: None)["diagnostics"]
+
+
+def test_cell_porosity_block_settles_at_eq_20(cell_block):
+    """The cell-volume scheme (the lattice's own cells, the block's faces on mesh faces) gives
+    every particle the block's porosity, so the edge error is gone: what is left is the fluid's
+    approximation of a porosity jump (measured 0.003 % here, 0.09 % in the seed's 4 x 4 mm
+    column, against 4.7 % for the kernel at R = h). The 1 % bound is a third of issue 5's 3 %."""
+    d = cell_block
+    n, vol = d["particles"], np.pi / 6 * 1e-12
+    assert d["porosity_scheme"] == "cell" and d["pic_cells"] == [9, 9, 58]
+    assert abs(d["solid_volume_on_mesh"] - n * vol) <= 1e-10 * n * vol and d["solid_volume_error_max"] <= 1e-10
+    assert d["momentum_exchange_imbalance"] <= 1e-10 and d["porosity_floored_nodes"] == 0
+    assert d["continuity_residual_max"] <= 1e-5
+    assert d["terminal_velocity_error"] < 0.01

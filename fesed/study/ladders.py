@@ -65,7 +65,7 @@ def sph_kernel(scene, factor, dx=5e-4):
 def block(eps, method, h=2.5e-4, radius=None, knob="porosity", value=None):
     scene = f"cpb_{round(100 * eps):03d}"
     if method == "dem-cfd":
-        sets = (f"numerics.cell_size={h!r}", f"numerics.kernel_width={(radius or h)!r}")
+        sets = (f"numerics.cell_size={h!r}", "numerics.porosity_scheme=kernel", f"numerics.kernel_width={(radius or h)!r}")
     else:
         sets = (f"numerics.sph.spacing={h!r}",) + SPH_BLOCK
     return StudyPoint(scene, method, knob, eps if value is None else value, sets)
