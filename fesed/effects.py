@@ -145,7 +145,7 @@ class TwoWayParams:
 register(EffectSpec(
     "two_way", TwoWayParams,
     "two-way DEM-CFD coupling: the fluid is solved with the particles' porosity and the reaction "
-    "of their drag, kernel-smoothed (numerics.kernel_width)",
+    "of their drag, kernel-smoothed (numerics.kernel_width) or counted in cells (numerics.porosity_scheme)",
     "fesed.coupling.effects:two_way", requires=("drag",)))
 register(EffectSpec(
     "pressure_gradient", NoParams,
