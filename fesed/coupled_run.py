@@ -99,8 +99,27 @@ def fluid_solver(case, comm, planes_z=()):
     solver, options = solver_settings(case)
     space = "DG0" if case.numerics.porosity_scheme == "cell" else "P1"
     fluid = VANSSolver(mesh, facets, d.size, fluid_terms(case, coupled=True), gravity=gravity,
-                       solver=solver, petsc_options={**COUPLED_PETSC, **options}, coupling_space=space)
+                       solver=solver, petsc_options={**COUPLED_PETSC, **options}, coupling_space=space,
+                       mean_pressure_gradient=mean_pressure_gradient(case) if d.periodic[2] else None)
     return fluid, mesh
+
+
+def mean_pressure_gradient(case):
+    """G [Pa/m] of a column periodic in z: the mean pressure gradient that carries the weight of
+    fluid and particles, since no wall does. The fluid feels -eps G (model A; -G in model B)
+    and, with ``pressure_gradient``, each particle -V G, so G times the volume they act on is
+    the total weight: G = (rho_f V_fluid + rho_p V_solid) g / (V_fluid [or V_box] + V_solid)."""
+    from fesed.dem.arrangements import initial_particles
+    from fesed.analytic import particle_volume
+
+    if not case.has("gravity"):
+        return np.zeros(3)
+    g = np.array([0.0, 0.0, -case.effect("gravity").g])
+    box = float(np.prod(case.domain.size))
+    solid = len(initial_particles(case)[0]) * particle_volume(case.particles.diameter)
+    weight = case.fluid.density * (box - solid) + case.particles.density * solid
+    acted = (box - solid if case.numerics.fluid_model == "A" else box) + (solid if case.has("pressure_gradient") else 0.0)
+    return weight * g / acted
 
 
 class Exchange:
@@ -139,6 +158,8 @@ class Exchange:
         """Step 4: mesh -> particles. ``check``: record the drag balance (costs 3 assemblies)."""
         u, eps, gradp = self.coupling.sample()
         g, gamma = self._last
+        if self.fluid.mean_pressure_gradient is not None:
+            gradp = gradp + self.fluid.mean_pressure_gradient
         force = -g["volume"][:, None] * gradp if self.pressure else None
         self.sampled.update(u, eps, force)
         if check:
@@ -175,7 +196,8 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print, restart=
     sampled = SampledFluid(n_particles, case.has("pressure_gradient"))
     sim = build_dem(case, comm, effects, dt_dem, fluid=sampled, particles=particles, setup=False)
     ex = Exchange(case, sim, fluid, effects, grid)
-    if case.has("gravity"):                    # start from hydrostatic rest
+    periodic_z = bool(case.domain.periodic[2])
+    if case.has("gravity") and not periodic_z:     # start from hydrostatic rest (periodic z: p~ = 0, G carries it)
         rho, g, top = case.fluid.density, case.effect("gravity").g, case.domain.size[2]
         fluid.p.interpolate(lambda X: rho * g * (top - X[2]))
     volume = ex.deposit(first=True)
@@ -212,7 +234,7 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print, restart=
     recorder = SettlingRecorder(case, folder, rank, np.array(marks, dtype=float) * dt, resume=resume,
                                 extra_columns=("fluid_krylov_iterations [-]", "continuity_residual [-]",
                                                "pressure_disturbance [Pa]"))
-    g = case.effect("gravity").g if case.has("gravity") else 0.0
+    g = case.effect("gravity").g if case.has("gravity") and not periodic_z else 0.0   # p's disturbance: p - p_h, or p~
     fields = FieldXDMF(folder.path, mesh, keep_until=t_resume) if case.output.xdmf else None
     progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
 
@@ -274,6 +296,7 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print, restart=
         "fluid_dofs": fluid.dofs,
         "cell_size": case.numerics.cell_size,
         "porosity_scheme": case.numerics.porosity_scheme,
+        "mean_pressure_gradient": None if fluid.mean_pressure_gradient is None else fluid.mean_pressure_gradient.tolist(),
         "kernel_radius": None if cells else case.kernel_radius,
         "pic_cells": list(grid.shape) if cells else None,
         "steps": sim.counters["steps"],

@@ -86,3 +86,31 @@ def test_fluid_step_of_ten_relaxation_times_reaches_the_same_terminal_velocity(c
     assert len(vb) == len(vs) == 5 and np.allclose(tb, ts)
     assert abs(vb[-1] - vs[-1]) <= 0.01 * vs[-1]
     assert np.all(np.diff(vb) >= 0)                      # no overshoot, no oscillation
+
+
+def test_two_way_air_in_a_column_periodic_in_z_follows_eq18(comm, tmp_path_factory):
+    """Air, two-way, the fluid periodic in z as well (the particle falls 60 columns in 13 tau_p):
+    the mean pressure gradient carries the weight of air and particle, the solved fluid is the
+    particle's disturbance. Over the first 0.4 tau_p (40 fluid steps) v(t) stays within 1 % of
+    eq 18's transient (measured 0.2 %; 0.64 % slower than eq 18 at the end of the full run,
+    tests marked slow), and the exchange balances."""
+    from fesed.analytic import stokes_settling_velocity
+
+    summary, t, v = run(comm, tmp_path_factory, "sps_air_two_way", ["numerics.method='dem-cfd'"], max_steps=40)
+    d = summary["diagnostics"]
+    assert d["method"] == "dem-cfd (two-way)" and summary["counters"]["fluid_solves"] == 40
+    rho, mu = 1.1839, 1.86e-5                                   # seed Table 3, air
+    weight = (1.1839 * (4e-3 * 4e-3 * 6e-3 - np.pi / 6e12) + 2500.0 * np.pi / 6e12) * 9.81
+    assert d["mean_pressure_gradient"][2] == pytest.approx(-weight / (4e-3 * 4e-3 * 6e-3), rel=1e-12)
+    ref = stokes_settling_velocity(t[1:], 1e-4, 2500.0, rho, mu)
+    assert np.abs(v[1:] / ref - 1).max() <= 0.01
+    assert d["momentum_exchange_imbalance"] <= 1e-10
+
+
+@pytest.mark.slow
+def test_two_way_air_terminal_velocity_within_three_percent_of_eq18(comm, tmp_path_factory):
+    """The whole 0.6 s (8 tau_p, 804 fluid steps, about 100 s on 2 ranks): issue 5's 3 % for air
+    (measured 0.69 %, slower than eq 18: in a periodic column the air flows back up past the
+    particle, 1.2 % of its speed here, which outweighs the kernel's own-disturbance bias)."""
+    summary, _, _ = run(comm, tmp_path_factory, "sps_air_two_way", ["numerics.method='dem-cfd'"])
+    assert summary["diagnostics"]["terminal_velocity_error"] <= 0.03

@@ -201,10 +201,10 @@ def validate(case):
                         f"must be at most half the smallest box side ({0.5 * min(size):g} m)")
     if sph:
         return
-    if case.has("two_way") and periodic[2]:
+    if case.has("two_way") and periodic[2] and not case.has("fluid_inertia"):
         raise CaseError(file, "domain.periodic", list(periodic),
-                        "two-way coupling solves the fluid in a column with walls at z = 0 and z = Lz: "
-                        "periodic z is not supported (use [true, true, false])")
+                        "a two-way DEM-CFD column periodic in z needs the fluid_inertia effect (without walls "
+                        "only the fluid's mass term fixes its velocity); name it or use [true, true, false]")
     if num.pic_cell_size is not None and num.pic_cell_size > min(size):
         raise CaseError(file, "numerics.pic_cell_size", num.pic_cell_size,
                         f"must be at most the smallest box side ({min(size):g} m)")

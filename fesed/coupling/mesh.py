@@ -92,7 +92,9 @@ class MeshCoupling:
 
     def locate(self, positions):
         """Pairs of the (global) particle positions with the owned nodes (cells), and D_j."""
-        x = np.ascontiguousarray(positions, dtype=float).reshape(-1, 3)
+        x = np.array(positions, dtype=float).reshape(-1, 3)
+        # the DEM wraps periodic coordinates at its list rebuilds only; the images need them in the box
+        x[:, self.periodic] = np.mod(x[:, self.periodic], self.box[self.periodic])
         pairs = self._pairs(x)
         norm = kernel.particle_sums(*pairs, self.lumped)[:, 0]
         norm = self._sum(norm)

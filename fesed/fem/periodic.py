@@ -3,8 +3,8 @@
 ``create_periodic_constraint_*`` on the blocked velocity sub-space of a mixed space gives
 wrong slaves without any error (dolfinx_mpc issue 235, fixed only in 0.11; shared/PLATFORM.md).
 So each velocity component ``W.sub(0).sub(i)`` and the pressure ``W.sub(1)`` are constrained
-separately, with ONE relation that maps x = Lx and y = Ly together: the (Lx, Ly, z) edge goes
-straight to (0, 0, z) and no slave is also a master. The Dirichlet conditions are passed so
+separately, with ONE relation that maps x = Lx, y = Ly (and z = Lz) together: the (Lx, Ly, z)
+edge goes straight to (0, 0, z) and no slave is also a master. The Dirichlet conditions are passed so
 that wall dofs on periodic edges are not made slaves.
 """
 
@@ -12,12 +12,11 @@ import numpy as np
 
 
 def periodic_constraint(W, box, periodic, bcs):
-    """A finalized ``dolfinx_mpc.MultiPointConstraint`` making W periodic along x and/or y."""
+    """A finalized ``dolfinx_mpc.MultiPointConstraint`` making W periodic along any of x, y, z
+    (one relation for all periodic axes, so edges and corners go straight to the origin's)."""
     import dolfinx_mpc
 
-    axes = [k for k in (0, 1) if periodic[k]]
-    if periodic[2]:
-        raise NotImplementedError("periodicity along z is not supported by the column fluid solver")
+    axes = [k for k in (0, 1, 2) if periodic[k]]
     tol = 1e-9 * max(box)
 
     def on_slave_side(x):

@@ -34,7 +34,11 @@ Every term is in the form only when :class:`FluidTerms` calls for it, so a scene
 fluid inertia is solved as (Brinkman-)Stokes and a scene without particles as plain Stokes.
 
 Boundaries: at z = 0 and z = Lz each no-slip (the seed's bottom) or free-slip (w = 0, natural tangential
-traction); periodic in x and y through :mod:`fesed.fem.periodic`. The pressure null space of
+traction); periodic in x and y through :mod:`fesed.fem.periodic`. A column periodic in z too
+(``terms.periodic[2]``, inertia required: without walls the mass term is what fixes the
+velocity) has no walls, and nothing there carries the weight: the caller gives the mean
+pressure gradient G [Pa/m] that does (``mean_pressure_gradient``: p = p~ + G.x with p~
+periodic, so the fluid feels -eps G in model A and -G in model B). The pressure null space of
 the closed column (1 on the non-slave pressure dofs of the constrained system) is attached to
 the matrix and removed from the right-hand side; MUMPS is told to expect it (ICNTL(24)).
 
@@ -151,6 +155,8 @@ class FluidTerms:
             bad("top", self.top, WALLS)
         if self.bottom not in WALLS:
             bad("bottom", self.bottom, WALLS)
+        if self.periodic[2] and not self.inertia:
+            bad("periodic", self.periodic, "periodic z only with inertia = True (the mass term fixes the velocity)")
         if not self.picard_iterations >= 1:
             bad("picard_iterations", self.picard_iterations, ">= 1")
 
@@ -192,7 +198,7 @@ class VANSSolver:
 
     def __init__(self, mesh, facets, box, terms, gravity=None, source=None, mass_source=None,
                  solver="iterative", petsc_options=None, options_prefix="fesed_fluid_", coupling_space="P1",
-                 source_degree=None):
+                 source_degree=None, mean_pressure_gradient=None):
         import ufl
         from dolfinx import fem
         import dolfinx.fem.petsc  # noqa: F401  (registers fem.petsc)
@@ -261,6 +267,10 @@ class VANSSolver:
         if gravity is not None:
             g = fem.Constant(mesh, np.asarray(gravity, dtype=PETSc.ScalarType))
             rhs.append(eps * rho * ufl.inner(g, v) * ufl.dx)
+        self.mean_pressure_gradient = None if mean_pressure_gradient is None else np.asarray(mean_pressure_gradient, float)
+        if mean_pressure_gradient is not None:
+            G = fem.Constant(mesh, np.asarray(mean_pressure_gradient, dtype=PETSc.ScalarType))
+            rhs.append(-(eps if terms.model == "A" else 1.0) * ufl.inner(G, v) * ufl.dx)
         dxs = ufl.dx if source_degree is None else ufl.dx(degree=source_degree)
         if source is not None:
             rhs.append(ufl.inner(source, v) * dxs)
@@ -309,7 +319,7 @@ class VANSSolver:
 
         W, V = self.W, self.V
         walls = {"no-slip": [], "free-slip": []}
-        for side in ("bottom", "top"):
+        for side in ("bottom", "top") if not self.terms.periodic[2] else ():
             walls[getattr(self.terms, side)].append(facets.find(FACETS[side]))
         bcs = []
         if walls["no-slip"]:

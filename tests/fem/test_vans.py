@@ -127,7 +127,7 @@ def test_moving_porous_layer_displaces_the_fluid(comm, mesh_dir):
     The porosity is a P1 field, so the error falls as h^2 (measured: 9.5 %, 5.2 %, 2.7 % of the
     peak at h = 0.5, 0.35, 0.25 mm; the time error is below 0.1 %)."""
     V, A, zc, dt, n = -1e-3, 0.4, 3e-3, 0.02, 5
-    errors = []
+    errors, w = [], {}
     for h in (5e-4, 3.5e-4):
         mesh, _, facets = load(comm, h, mesh_dir)
         terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, porosity=True, porosity_source=True)
@@ -251,3 +251,42 @@ def test_terms_that_need_others_say_so():
         FluidTerms(density=RHO, viscosity=MU, convection="oseen")
     with pytest.raises(ValueError, match="porosity_source"):
         FluidTerms(density=RHO, viscosity=MU, inertia=True, porosity_source=True)
+
+
+def test_fully_periodic_shear_wave_and_the_mean_pressure_gradient(comm, mesh_dir):
+    """Periodic in x, y and z (no walls): one BDF1 step from rest with the body force
+    f = F sin(k z) x gives u_x = F sin(k z) / (rho/dt + mu k^2) exactly in the continuum; the
+    P2 velocity converges at order 3 in L2 (measured 3.0e-3, 9.6e-4, 4.2e-4 relative at
+    h = 0.5, 0.35, 0.25 mm: order 3.2, then 2.4 on the last, unstructured, pair), and is
+    periodic in z to round-off. Gravity is carried by the mean pressure gradient G = rho g:
+    without G the wall-less fluid falls freely, w = -g dt after the step, exactly (a uniform
+    field is in P2), on top of the same wave."""
+    import ufl
+
+    box, F, dt = (2e-3, 2e-3, 4e-3), 50.0, 0.05
+    k = 2 * np.pi / box[2]
+    amp = F / (RHO / dt + MU * k**2)
+    errors, w = [], {}
+    for h in (5e-4, 3.5e-4):
+        path = column_mesh_file(box, h, (True, True, True), comm, directory=mesh_dir)
+        mesh, _, facets = column_mesh(comm, box, h, (True, True, True), path=path)
+        x = ufl.SpatialCoordinate(mesh)
+        terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, bdf_order=1, periodic=(True, True, True))
+        for G in ((0, 0, 0), (0, 0, -RHO * 9.81)) if h == 5e-4 else ((0, 0, -RHO * 9.81),):
+            s = VANSSolver(mesh, facets, box, terms, solver="mumps", options_prefix="periodic_z_",
+                           source=ufl.as_vector([F * ufl.sin(k * x[2]), 0, 0]), gravity=(0, 0, -9.81),
+                           mean_pressure_gradient=G)
+            s.step(dt)
+            w[G[2]] = s.u.x.array.reshape(-1, 3)[:, 2].copy()
+            if G[2] == 0:
+                s.destroy()
+        exact = ufl.as_vector([amp * ufl.sin(k * x[2]), 0, 0])
+        errors.append(norm(comm, ufl.inner(s.u - exact, s.u - exact)) / norm(comm, ufl.inner(exact, exact)))
+        pts = np.array([[0.3e-3, 1.1e-3, 0.0], [1.7e-3, 0.4e-3, 0.0]])
+        bottom, top = evaluate(s.u, pts, comm), evaluate(s.u, pts + [0, 0, box[2]], comm)
+        assert np.abs(bottom - top).max() <= 1e-10 * amp
+        if h == 5e-4:
+            assert np.abs(w[0.0] - w[-RHO * 9.81] + 9.81 * dt).max() <= 1e-8 * 9.81 * dt
+        s.destroy()
+    assert np.log(errors[0] / errors[1]) / np.log(5e-4 / 3.5e-4) >= 2.8
+    assert errors[1] <= 1.5e-3
