@@ -5,7 +5,7 @@ this runs the case under ``mpirun -n RANKS`` and reads its summary.json: the ter
 error against seed eq 18, the wall time, fluid dofs. The same scene one-way (``--one-way``)
 gives the one-way error and the speed ratio. Constant-porosity blocks run with --cpb.
 
-    .venv/bin/python scripts/bench_coupling.py [--cases sps_water,sps_water_glycerol]
+    .venv/bin/python scripts/bench_coupling.py [--cases sps_water,sps_water_glycerol,sps_air_two_way]
         [--cells 1e-3,5e-4] [--radii 1,2,4] [--ranks 2] [--cpb 0.6,0.7,0.8,0.9]
 
 ``--radii`` are multiples of h. Writes results/bench/bench_coupling.{json,md} and error-vs-time
@@ -21,14 +21,15 @@ import sys
 import tempfile
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-TIMEOUT_S = 400
-SEED = {"sps_air": 0.05, "sps_water": 0.03, "sps_water_glycerol": 0.01}   # seed section 4.1
+TIMEOUT_S = 900
+SEED = {"sps_air": 0.05, "sps_air_two_way": 0.05, "sps_water": 0.03, "sps_water_glycerol": 0.01}   # seed section 4.1
 
 
 def run(case, sets, ranks, one_way=False):
     out = tempfile.mkdtemp(prefix="fesed_bench_")
     cmd = ["mpirun", "-n", str(ranks), sys.executable, "-m", "fesed", "run", str(REPO / "cases" / f"{case}.toml"),
-           "--out", out, "--set", "output.xdmf=false", "--set", "output.progress_interval=0"]
+           "--out", out, "--set", "output.xdmf=false", "--set", "output.progress_interval=0",
+           "--set", "numerics.method=dem-cfd"]
     for s in sets:
         cmd += ["--set", s]
     if one_way:

@@ -72,10 +72,13 @@ def test_block_exchange_is_equal_and_opposite(comm):
     assert np.all(np.isfinite(r.fluid.u))
 
 
-def test_dem_cfd_refuses_periodic_z_but_sph_runs_it(comm):
+def test_a_periodic_z_column_needs_fluid_inertia_in_dem_cfd_and_sph(comm):
     from fesed.config import CaseError
 
-    with pytest.raises(CaseError, match="periodic z"):
-        load_case_collective(CASES / "sps_air_two_way.toml", ["numerics.method=dem-cfd"], comm)
+    case = load_case_collective(CASES / "sps_air_two_way.toml", ["numerics.method=dem-cfd"], comm)
+    assert case.domain.periodic[2] and case.has("fluid_inertia")          # runs: tests/test_two_way.py
+    with pytest.raises(CaseError, match="periodic in z needs the fluid_inertia"):
+        load_case_collective(CASES / "sps_air_two_way.toml", ["numerics.method=dem-cfd", "effects.fluid_inertia=false"],
+                             comm)
     with pytest.raises(CaseError, match="fluid_inertia"):
         load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", "effects.fluid_inertia=false"], comm)
