@@ -48,16 +48,25 @@ def _cpp_mesh():
 
 def slab_partitioner(cells, x, comm):
     """A graph partitioner (dolfinx 0.5 signature) that gives cell i to the rank of its
-    centroid's slab along x, ``floor(P (x_c - x_min) / (x_max - x_min))``, the split of the DEM
-    (fesed/dem/decomposition.py), and ghosts it on the ranks of its facet neighbours.
-    Deterministic. Needs every cell on one rank (as read from gmsh)."""
+    centroid's slab along the mesh's longest side a (z in the seed's column; the last of equal
+    sides), ``floor(P (x_c - x_min) / (x_max - x_min))`` along a, and ghosts it on the ranks of
+    its facet neighbours. Deterministic. Needs every cell on one rank (as read from gmsh).
+
+    Slabs across the longest side have the smallest interface a slab cut can have, and across
+    z they do not cut the periodic x and y faces apart: a cut along x (the DEM's split) also
+    made the periodic constraint couple the two ranks at x = 0 and x = Lx, and at 135k dofs it
+    gave a 2-rank speed-up of 1.20 against 1.55 for the cut along z, measured back to back.
+    The coupling does not depend on the fluid's partition (it gathers the particles)."""
     import dolfinx.cpp.graph
 
     cells = np.asarray(cells)
     x = np.asarray(x)
-    centroid = x[cells, 0].mean(axis=1) if len(cells) else np.zeros(0)
-    lo, hi = comm.allreduce(float(x[:, 0].min(initial=np.inf)), op=_min()), comm.allreduce(
-        float(x[:, 0].max(initial=-np.inf)), op=_max())
+    lows = [comm.allreduce(float(x[:, k].min(initial=np.inf)), op=_min()) for k in range(3)]
+    highs = [comm.allreduce(float(x[:, k].max(initial=-np.inf)), op=_max()) for k in range(3)]
+    sides = np.subtract(highs, lows)
+    axis = int(np.flatnonzero(sides >= sides.max() * (1 - 1e-9))[-1])
+    centroid = x[cells, axis].mean(axis=1) if len(cells) else np.zeros(0)
+    lo, hi = lows[axis], highs[axis]
 
     def partition(comm_, nparts, graph, ghosting):
         n = graph.num_nodes
