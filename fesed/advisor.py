@@ -218,7 +218,7 @@ def _relaxation(case, tau, dt, dt_dem):
 def _dem_cfd(case, v, dt):
     num, p = case.numerics, case.particles
     out = []
-    h, radius = num.cell_size, case.kernel_radius
+    h = num.cell_size
     if v and dt:
         c = v * dt / h
         if c > 1.0:
@@ -226,8 +226,36 @@ def _dem_cfd(case, v, dt):
                              1.0, "lower numerics.dt or coarsen numerics.cell_size"))
         else:
             out.append(_info("courant_number", c, "v dt / h of the settling velocity"))
-    phi0 = analytic.particle_volume(p.diameter) * 21.0 / (2.0 * math.pi * radius**3)
     floor = case.effect("two_way").porosity_floor
+    if num.porosity_scheme == "cell":
+        out += _cell_scheme(case, floor)
+    else:
+        out += _kernel_scheme(case, floor)
+    if isinstance(p.arrangement, Block) and case.has("pressure_gradient") and v and dt:
+        out += _block_coupling(case, v, dt)
+    return out
+
+
+def _cell_scheme(case, floor):
+    p, num = case.particles, case.numerics
+    if isinstance(p.arrangement, Block) and num.pic_cell_size is None:
+        return [_info("cell_solid_fraction", 1.0 - p.arrangement.porosity, "cell-volume porosity on the block's "
+                      "lattice cells: one particle per cell, the block's solid fraction exactly, up to its faces")]
+    size = num.pic_cell_size or num.cell_size
+    phi = analytic.particle_volume(p.diameter) / size**3
+    msg = f"solid fraction of one particle in one grid cell of {size:g} m (cell-volume porosity)"
+    if phi >= 1.0 - floor:
+        return [_refuse("cell_solid_fraction", phi, msg + f": the porosity would fall below the floor {floor:g}",
+                        1.0 - floor, f"numerics.pic_cell_size > {(analytic.particle_volume(p.diameter) / (1.0 - floor)) ** (1 / 3):.3g} m",
+                        "numerics.pic_cell_size")]
+    return [_info("cell_solid_fraction", phi, msg + "; the count, and so the porosity, jumps as particles cross cell faces")]
+
+
+def _kernel_scheme(case, floor):
+    num, p = case.numerics, case.particles
+    out = []
+    h, radius = num.cell_size, case.kernel_radius
+    phi0 = analytic.particle_volume(p.diameter) * 21.0 / (2.0 * math.pi * radius**3)
     msg = (f"solid fraction an isolated particle deposits at its centre, V W(0) with kernel radius R = {radius:g} m "
            f"(R/d = {radius / p.diameter:.3g}, R/h = {radius / h:.3g})")
     if phi0 >= 1.0 - floor:
@@ -241,8 +269,6 @@ def _dem_cfd(case, v, dt):
                          f"numerics.kernel_width >= 2 d = {2 * p.diameter:g} m"))
     else:
         out.append(_info("kernel_solid_fraction", phi0, msg))
-    if isinstance(p.arrangement, Block) and case.has("pressure_gradient") and v and dt:
-        out += _block_coupling(case, v, dt)
     if h < p.diameter:
         out.append(_info("cell_over_diameter", h / p.diameter, "cells smaller than a particle: the kernel smoothing "
                          "keeps the porosity bounded (the cell-volume scheme would not)"))

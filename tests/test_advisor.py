@@ -98,6 +98,7 @@ def test_block_coupling_verdicts_are_where_the_hard_case_suite_measured_them():
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=5e-4"], "numerics.sph.sound_speed"),
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.density_diffusion=0.0"], "numerics.sph.density_diffusion"),
     ("cpb_060", ["particles.arrangement.porosity=0.5"], "numerics.dt"),                 # lambda = -0.92
+    ("sps_water", ["numerics.porosity_scheme=cell", "numerics.pic_cell_size=8e-5"], "numerics.pic_cell_size"),
 ])
 def test_unsafe_settings_are_refused_naming_the_key(name, sets, key):
     with pytest.raises(CaseError) as err:
@@ -125,3 +126,13 @@ def test_check_command_and_a_refused_run_leave_no_output(tmp_path, comm):
     run = fesed("run", CASES / "sps_water.toml", *bad, "--out", out)
     assert run.returncode == 2 and "stability advisor" in run.stderr and "Traceback" not in run.stderr
     assert not out.exists()
+
+
+def test_the_cell_scheme_is_judged_by_its_cells_not_by_a_kernel():
+    """A cell-volume case is not refused for a kernel it does not use; a block on its lattice
+    cells has exactly the block's solid fraction; one particle in a 1.1 d cell, 0.39, passes."""
+    block = by(advise(case("cpb_060", "numerics.kernel_width=1.1e-4")))
+    assert "kernel_solid_fraction" not in block
+    assert block["cell_solid_fraction"][0].value == pytest.approx(0.4) and block["cell_solid_fraction"][0].level == "info"
+    single = by(advise(case("sps_water", "numerics.porosity_scheme=cell", "numerics.pic_cell_size=1.1e-4")))
+    assert single["cell_solid_fraction"][0].level == "info"

@@ -1,8 +1,9 @@
 r"""The cell-volume ("particle in cell") porosity: particles counted in the boxes of a grid.
 
-The classic DEM-CFD void fraction (the seed's DEM-CFD, seed section 2.1; Tsuji et al. 1993):
-a particle belongs wholly to the grid cell that holds its centre, and a cell's solid fraction
-is the volume of its particles over the cell volume,
+The classic DEM-CFD void fraction (the seed's DEM-CFD, seed section 2.1; for the porous block
+its mesh is aligned with the lattice, 8 particles per cell, seed section 3): a particle belongs
+wholly to the grid cell that holds its centre, and a cell's solid fraction is the volume of
+its particles over the cell volume,
 
 .. math:: 1 - \varepsilon_c = \frac{1}{|C_c|}\sum_{j \in c} V_j .
 
