@@ -86,9 +86,10 @@ def cell_grid(case):
     return uniform_grid(d.size, num.pic_cell_size or num.cell_size), ()
 
 
-def fluid_solver(case, comm, planes_z=()):
+def fluid_solver(case, comm, planes_z=(), solid_volume=0.0):
     """(VANSSolver, mesh) of the case's column, terms from its effects; ``planes_z``: heights
-    the mesh must have faces at."""
+    the mesh must have faces at; ``solid_volume`` [m^3] of the particles (a column periodic in
+    z carries their weight by its mean pressure gradient)."""
     from fesed.fem.mesh import column_mesh
     from fesed.fem.terms import fluid_terms, solver_settings
     from fesed.fem.vans import VANSSolver
@@ -100,23 +101,20 @@ def fluid_solver(case, comm, planes_z=()):
     space = "DG0" if case.numerics.porosity_scheme == "cell" else "P1"
     fluid = VANSSolver(mesh, facets, d.size, fluid_terms(case, coupled=True), gravity=gravity,
                        solver=solver, petsc_options={**COUPLED_PETSC, **options}, coupling_space=space,
-                       mean_pressure_gradient=mean_pressure_gradient(case) if d.periodic[2] else None)
+                       mean_pressure_gradient=mean_pressure_gradient(case, solid_volume) if d.periodic[2] else None)
     return fluid, mesh
 
 
-def mean_pressure_gradient(case):
+def mean_pressure_gradient(case, solid):
     """G [Pa/m] of a column periodic in z: the mean pressure gradient that carries the weight of
     fluid and particles, since no wall does. The fluid feels -eps G (model A; -G in model B)
     and, with ``pressure_gradient``, each particle -V G, so G times the volume they act on is
-    the total weight: G = (rho_f V_fluid + rho_p V_solid) g / (V_fluid [or V_box] + V_solid)."""
-    from fesed.dem.arrangements import initial_particles
-    from fesed.analytic import particle_volume
-
+    the total weight: G = (rho_f V_fluid + rho_p V_solid) g / (V_fluid [or V_box] + V_solid),
+    ``solid`` = V_solid [m^3]."""
     if not case.has("gravity"):
         return np.zeros(3)
     g = np.array([0.0, 0.0, -case.effect("gravity").g])
     box = float(np.prod(case.domain.size))
-    solid = len(initial_particles(case)[0]) * particle_volume(case.particles.diameter)
     weight = case.fluid.density * (box - solid) + case.particles.density * solid
     acted = (box - solid if case.numerics.fluid_model == "A" else box) + (solid if case.has("pressure_gradient") else 0.0)
     return weight * g / acted
@@ -188,11 +186,12 @@ def run_coupled(case, comm, effects, folder, max_steps=None, log=print, restart=
     t0 = time.perf_counter()
     cells = case.numerics.porosity_scheme == "cell"
     grid, planes = cell_grid(case) if cells else (None, ())
-    fluid, mesh = fluid_solver(case, comm, planes)
+    from fesed.analytic import particle_volume
     from fesed.dem.arrangements import initial_particles
 
     particles = initial_particles(case)
     n_particles = len(particles[0])
+    fluid, mesh = fluid_solver(case, comm, planes, n_particles * particle_volume(case.particles.diameter))
     sampled = SampledFluid(n_particles, case.has("pressure_gradient"))
     sim = build_dem(case, comm, effects, dt_dem, fluid=sampled, particles=particles, setup=False)
     ex = Exchange(case, sim, fluid, effects, grid)

@@ -16,6 +16,8 @@ from fesed.fem.compat import evaluate
 from fesed.fem.mesh import column_mesh, column_mesh_file
 from fesed.fem.vans import FluidTerms, VANSSolver
 
+from tests.coupling.test_mesh_coupling import measure
+
 BOX = (4e-3, 4e-3, 6e-3)
 PERIODIC = (True, True, False)
 PLANES = (2e-3, 4e-3)
@@ -96,19 +98,7 @@ def exchange(comm, directory):
     fluid = dg0_fluid(comm, directory)
     c = MeshCoupling(fluid, BOX, PERIODIC, porosity_floor=0.05, grid=GRID)
     x, v, gamma, vol = particles()
-    c.locate(x)
-    deposited = c.project(vol, gamma, v)
-    k = 2 * np.pi / BOX[0]
-    fluid.u.interpolate(lambda X: np.vstack([1e-3 * np.sin(k * X[0]) * X[2] / BOX[2], 2e-3 * np.cos(k * X[1]),
-                                             -1e-3 * np.sin(np.pi * X[2] / BOX[2])]))
-    fluid.p.interpolate(lambda X: 9810.0 * (BOX[2] - X[2]) + 5.0 * np.sin(k * X[0]))
-    u_bar, eps_bar, gradp = c.sample()
-    out = dict(solid=c.integral(1.0 - fluid.eps), deposited=deposited, beta=c.integral(fluid.beta),
-               momentum=np.array([c.integral(fluid.particle_momentum[k]) for k in range(3)]),
-               drag_particles=np.sum(gamma[:, None] * (u_bar - v), axis=0), drag_fluid=c.fluid_exchange(),
-               pressure_particles=np.sum(vol[:, None] * gradp, axis=0),
-               pressure_fluid=np.array([c.integral((1.0 - fluid.eps) * fluid.p.dx(k)) for k in range(3)]),
-               u_bar=u_bar, eps_bar=eps_bar, gradp=gradp, sums=(vol.sum(), gamma.sum(), gamma @ v))
+    out = measure(fluid, c, x, v, gamma, vol)
     # brute force: the porosity of each grid cell from its count, at the mesh cells' centroids
     cell = GRID.cell_of(x)
     sizes = [np.diff(p) for p in GRID.planes]
@@ -117,9 +107,7 @@ def exchange(comm, directory):
     centroids = fluid.eps.function_space.tabulate_dof_coordinates()[: c.n_owned]
     out["eps_error"] = comm.allreduce(float(np.abs(fluid.eps.x.array[: c.n_owned]
                                                    - expected[GRID.cell_of(centroids)]).max(initial=0.0)), op=MPI.MAX)
-    out["eps_bar_error"] = float(np.abs(eps_bar - expected[cell]).max())
-    fluid.u.x.array[:] = np.tile([1e-3, -2e-3, 3e-3], len(fluid.u.x.array) // 3)
-    out["u_uniform"], _, _ = c.sample()
+    out["eps_bar_error"] = float(np.abs(out["eps_bar"] - expected[cell]).max())
     fluid.destroy()
     return out
 
@@ -143,6 +131,7 @@ def test_cell_deposit_conserves_and_balances(world):
     scale = np.abs(world["pressure_particles"]).max()
     assert np.abs(world["pressure_particles"] - world["pressure_fluid"]).max() <= 1e-10 * scale
     assert np.abs(world["u_uniform"] - [1e-3, -2e-3, 3e-3]).max() <= 1e-12 * 3e-3
+    assert np.abs(world["gradp_linear"] - [7.0, 0.0, -9810.0]).max() <= 1e-10 * 9810.0
 
 
 def test_cell_exchange_two_ranks_equal_one_rank(comm, mesh_dir, world):

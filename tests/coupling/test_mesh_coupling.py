@@ -90,7 +90,14 @@ def smooth_fields(fluid):
 
 def exchange(comm, directory):
     fluid, c = coupled(comm, directory)
-    x, v, gamma, vol = particles()
+    out = measure(fluid, c, *particles())
+    fluid.destroy()
+    return out
+
+
+def measure(fluid, c, x, v, gamma, vol):
+    """Deposit the particles, then read smooth, uniform and linear fields back: the sums and
+    forces the conservation and balance tests compare (shared with the cell scheme's tests)."""
     c.locate(x)
     deposited = c.project(vol, gamma, v)
     smooth_fields(fluid)
@@ -104,7 +111,6 @@ def exchange(comm, directory):
     fluid.u.x.array[:] = np.tile([1e-3, -2e-3, 3e-3], len(fluid.u.x.array) // 3)
     fluid.p.interpolate(lambda X: 9810.0 * (BOX[2] - X[2]) + 7.0 * X[0])
     out["u_uniform"], _, out["gradp_linear"] = c.sample()
-    fluid.destroy()
     return out
 
 
