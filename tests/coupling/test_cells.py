@@ -177,8 +177,9 @@ def test_a_moving_slab_displaces_the_fluid_through_its_flux(comm, mesh_dir):
     time, the source is div J with J = (1 - eps) V. Continuity: eps w + (1 - eps) V = 0, so the
     fluid rises through the slab at w = -(1 - eps) V / eps and is at rest outside it (a closed
     periodic column: the flow is 1-D, so a 1 x 1 mm cross-section shows it). The P2 velocity
-    cannot jump at the slab's faces (it overshoots by about 20 % there); 1 mm from them the
-    error is 0.3 % of the jump at h = 0.5 and 0.25 mm, 0.03 % at 0.125 mm (measured)."""
+    cannot jump at the slab's faces (it overshoots by about 20 % there); over the slab's middle
+    half (0.75-1.25 mm from them) the error is at most 0.4 % of the jump at h = 0.5 and 0.25 mm,
+    0.03 % at 0.125 mm (measured); at its centre, 0.4 % and 0.03 % at h = 0.5 and 0.25 mm."""
     eps, V = 0.6, -1e-3
     terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, porosity=True, porosity_source=True,
                        porosity_flux=True)
