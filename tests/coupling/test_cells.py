@@ -16,7 +16,8 @@ from fesed.fem.compat import evaluate
 from fesed.fem.mesh import column_mesh, column_mesh_file
 from fesed.fem.vans import FluidTerms, VANSSolver
 
-from tests.coupling.test_mesh_coupling import measure
+from tests.coupling.test_mesh_coupling import (assert_balanced, assert_conserved, assert_exact_read_back,
+                                                assert_same_exchange, measure)
 
 BOX = (4e-3, 4e-3, 6e-3)
 PERIODIC = (True, True, False)
@@ -122,25 +123,15 @@ def test_cell_porosity_is_the_count_over_the_cell_volume(world):
 
 
 def test_cell_deposit_conserves_and_balances(world):
-    vol, gam, mom = world["sums"]
-    assert abs(world["solid"] - vol) <= 1e-10 * vol and abs(world["deposited"] - vol) <= 1e-10 * vol
-    assert abs(world["beta"] - gam) <= 1e-10 * gam
-    assert np.abs(world["momentum"] - mom).max() <= 1e-10 * np.abs(mom).max()
-    scale = np.abs(world["drag_particles"]).max()
-    assert np.abs(world["drag_particles"] + world["drag_fluid"]).max() <= 1e-10 * scale
-    scale = np.abs(world["pressure_particles"]).max()
-    assert np.abs(world["pressure_particles"] - world["pressure_fluid"]).max() <= 1e-10 * scale
-    assert np.abs(world["u_uniform"] - [1e-3, -2e-3, 3e-3]).max() <= 1e-12 * 3e-3
-    assert np.abs(world["gradp_linear"] - [7.0, 0.0, -9810.0]).max() <= 1e-10 * 9810.0
+    assert_conserved(world)
+    assert_balanced(world)
+    assert_exact_read_back(world)
 
 
 def test_cell_exchange_two_ranks_equal_one_rank(comm, mesh_dir, world):
     if comm.Get_size() == 1:
         pytest.skip("needs 2 ranks")
-    alone = exchange(MPI.COMM_SELF, mesh_dir)
-    for key in ("u_bar", "gradp", "eps_bar", "drag_fluid"):
-        a, b = np.asarray(world[key]), np.asarray(alone[key])
-        assert np.abs(a - b).max() <= 1e-12 * max(np.abs(b).max(), 1e-300), key
+    assert_same_exchange(world, exchange(MPI.COMM_SELF, mesh_dir))
 
 
 def test_unaligned_grid_conserves_solid_volume(comm, mesh_dir):

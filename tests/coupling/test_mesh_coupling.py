@@ -119,7 +119,8 @@ def world(comm, mesh_dir):
     return exchange(comm, mesh_dir)
 
 
-def test_deposit_conserves_solid_volume_drag_coefficient_and_momentum(world):
+def assert_conserved(world):
+    """Solid volume, sum gamma and sum gamma v on the mesh equal the particles' (1e-10)."""
     vol, gam, mom = world["sums"]
     assert abs(world["solid"] - vol) <= 1e-10 * vol
     assert abs(world["deposited"] - vol) <= 1e-10 * vol
@@ -127,26 +128,44 @@ def test_deposit_conserves_solid_volume_drag_coefficient_and_momentum(world):
     assert np.abs(world["momentum"] - mom).max() <= 1e-10 * np.abs(mom).max()
 
 
-def test_drag_on_particles_is_minus_drag_on_fluid_and_pressure_forces_partition(world):
+def assert_balanced(world):
+    """Drag on particles = -drag on fluid; pressure forces partition -int grad p (1e-10)."""
     scale = np.abs(world["drag_particles"]).max()
     assert np.abs(world["drag_particles"] + world["drag_fluid"]).max() <= 1e-10 * scale
     scale = np.abs(world["pressure_particles"]).max()
     assert np.abs(world["pressure_particles"] - world["pressure_fluid"]).max() <= 1e-10 * scale
 
 
-def test_uniform_velocity_and_linear_pressure_are_read_back_exactly(world):
+def assert_exact_read_back(world):
+    """A uniform velocity and a linear pressure come back exactly."""
     assert np.abs(world["u_uniform"] - [1e-3, -2e-3, 3e-3]).max() <= 1e-12 * 3e-3
     assert np.abs(world["gradp_linear"] - [7.0, 0.0, -9810.0]).max() <= 1e-10 * 9810.0
+
+
+def assert_same_exchange(world, alone):
+    """The read-back of 2 ranks equals 1 rank's to 1e-12."""
+    for key in ("u_bar", "gradp", "eps_bar", "drag_fluid"):
+        a, b = np.asarray(world[key]), np.asarray(alone[key])
+        assert np.abs(a - b).max() <= 1e-12 * max(np.abs(b).max(), 1e-300), key
+
+
+def test_deposit_conserves_solid_volume_drag_coefficient_and_momentum(world):
+    assert_conserved(world)
+
+
+def test_drag_on_particles_is_minus_drag_on_fluid_and_pressure_forces_partition(world):
+    assert_balanced(world)
+
+
+def test_uniform_velocity_and_linear_pressure_are_read_back_exactly(world):
+    assert_exact_read_back(world)
     assert np.all(world["eps_bar"] < 1.0) and np.all(world["eps_bar"] > 0.99)
 
 
 def test_two_ranks_equal_one_rank(comm, mesh_dir, world):
     if comm.Get_size() == 1:
         pytest.skip("needs 2 ranks")
-    alone = exchange(MPI.COMM_SELF, mesh_dir)
-    for key in ("u_bar", "gradp", "eps_bar", "drag_fluid"):
-        a, b = np.asarray(world[key]), np.asarray(alone[key])
-        assert np.abs(a - b).max() <= 1e-12 * max(np.abs(b).max(), 1e-300), key
+    assert_same_exchange(world, exchange(MPI.COMM_SELF, mesh_dir))
 
 
 def test_a_kernel_that_reaches_no_node_is_an_error(comm, mesh_dir):
