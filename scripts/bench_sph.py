@@ -6,10 +6,13 @@ particles at the default spacing 1e-4 m. Each rank count runs as its own ``mpiru
 ``--warm`` steps (Numba compilation, first lists) ``--steps`` steps are timed. The figure is
 fluid particles x steps / wall time (wall particles are extra work, not counted).
 
-The peer named by the issue is PySPH's WCSPH scheme (``pip install --pre pysph``); if it is
-importable the script says so, but the comparison run itself is not written yet.
+The peer named by the issue, PySPH's WCSPH scheme, runs the same column in the same run
+(scripts/peer_pysph_column.py, serial) under the interpreter ``--peer-python`` (default
+``.venv-pysph/bin/python``, made by ``bash scripts/setup_pysph.sh``; PySPH needs its own NumPy,
+so it does not go into fesed's venv); the ratio printed is fesed on 1 rank over PySPH serial.
+Without that interpreter the peer is skipped and the script says so.
 
-    .venv/bin/python scripts/bench_sph.py [--spacing 1e-4] [--steps 10] [--ranks 1,2]
+    .venv/bin/python scripts/bench_sph.py [--spacing 1e-4] [--steps 10] [--ranks 1,2] [--peer-python PY]
 
 Writes results/bench/bench_sph.{json,md}.
 """
@@ -57,12 +60,27 @@ def worker(spacing, steps, warm, out):
         pathlib.Path(out).write_text(json.dumps(row))
 
 
+def run_peer(a, env):
+    """PySPH on the same column (scripts/peer_pysph_column.py): (its row, None), or (None, why not)."""
+    py = pathlib.Path(a.peer_python) if a.peer_python else None
+    if py is None or not py.exists():
+        return None, f"no interpreter with PySPH at {a.peer_python!r} (bash scripts/setup_pysph.sh makes one)"
+    cmd = [str(py), str(REPO / "scripts" / "peer_pysph_column.py"), "--spacing", str(a.spacing),
+           "--steps", str(a.steps), "--warm", str(a.warm)]
+    done = subprocess.run(cmd, env=env, cwd=REPO, capture_output=True, text=True)
+    if done.returncode != 0:
+        return None, f"the PySPH run failed (exit {done.returncode}): {done.stderr.strip()[-500:]}"
+    return json.loads(done.stdout.strip().splitlines()[-1]), None
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--spacing", type=float, default=1e-4)
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--warm", type=int, default=3)
     ap.add_argument("--ranks", default="1,2")
+    ap.add_argument("--peer-python", default=str(REPO / ".venv-pysph" / "bin" / "python"),
+                    help="interpreter with PySPH for the peer run ('' to skip it)")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker:
@@ -86,18 +104,27 @@ def main():
               f"peak {r['peak_mb_per_rank']:.0f} MB/rank", flush=True)
     if len(rows) > 1:
         print(f"speed-up {rows[0]['s_per_step'] / rows[-1]['s_per_step']:.2f}x on {rows[-1]['ranks']} ranks")
-    try:
-        import pysph  # noqa: F401
-        peer = "PySPH importable; the same-run comparison is not written yet"
-    except ImportError:
-        peer = "PySPH not installed (pip install --pre pysph): no peer ratio in this run"
-    print("peer:", peer)
-    (out_dir / "bench_sph.json").write_text(json.dumps({"rows": rows, "peer": peer}, indent=1))
+    peer, why = run_peer(a, env)
+    ratio = None
+    if peer is not None:
+        ratio = rows[0]["fluid_particle_steps_per_s"] / peer["fluid_particle_steps_per_s"]
+        print(f"PySPH WCSPH (serial): {peer['fluid_particles']} fluid + {peer['wall_particles']} wall particles, "
+              f"{peer['s_per_step']:.3f} s/step, {peer['fluid_particle_steps_per_s']:.3e} fluid particle-steps/s")
+        print(f"ratio fesed ({rows[0]['ranks']} rank) / PySPH serial: {ratio:.2f}x")
+    else:
+        print("peer: PySPH not run:", why)
+    (out_dir / "bench_sph.json").write_text(json.dumps({"rows": rows, "peer": peer, "ratio": ratio, "peer_skipped": why}, indent=1))
     lines = ["| ranks | fluid particles | wall particles | s/step | fluid particle-steps/s | peak MB/rank |",
              "|---|---|---|---|---|---|"]
     lines += [f"| {r['ranks']} | {r['fluid_particles']} | {r['wall_particles']} | {r['s_per_step']:.3f} | "
               f"{r['fluid_particle_steps_per_s']:.3e} | {r['peak_mb_per_rank']:.0f} |" for r in rows]
-    (out_dir / "bench_sph.md").write_text("\n".join(lines) + f"\n\npeer: {peer}\n")
+    if peer is not None:
+        lines.append(f"| PySPH WCSPH, serial | {peer['fluid_particles']} | {peer['wall_particles']} | "
+                     f"{peer['s_per_step']:.3f} | {peer['fluid_particle_steps_per_s']:.3e} | |")
+        lines.append(f"\nratio fesed ({rows[0]['ranks']} rank) / PySPH serial: {ratio:.2f}x")
+    else:
+        lines.append(f"\npeer: PySPH not run: {why}")
+    (out_dir / "bench_sph.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -27,7 +27,9 @@ Each fluid particle a carries a constant mass :math:`m_a` [kg], velocity :math:`
   :math:`P_w = [\sum_f P_f W_{wf} + (b - a_w)\cdot\sum_f\rho_f x_{wf}W_{wf}]/\sum_f W_{wf}`,
   density from the inverse equation of state, and in the viscous term the velocity
   :math:`2u_{wall} - \tilde u_w` (no-slip) or the mirrored normal component (free-slip).
-- Time stepping: symplectic Euler (kick with the rates at the current state, then drift).
+- Time stepping: symplectic Euler, staggered: kick the velocity with the momentum rate at the
+  current state, drift, then step the density with the continuity rate at the new positions
+  and velocities (:meth:`SPHFluid.advance`, :meth:`SPHFluid.pressures`).
 
 The body acceleration b of the fluid is :math:`g - \nabla p_h/\rho_f`: the caller may carry the
 hydrostatic pressure :math:`p_h` analytically (then b = 0 in a walled column and the SPH
@@ -126,18 +128,32 @@ def eos_density(p, eps, rho0, stiffness, exponent, background=0.0):
 
 
 @numba.njit(cache=True)
-def _omega_pressure(lo, start, index, x, m, rho, h, eps, box, per, rho0, stiff, gam, pbg, omega, p):
-    """Variable-h correction Omega_a (seed eq 6) and pressure (eq 9) of fluid particles."""
+def _omega_continuity(lo, start, index, nf, x, u, m, rho, h, eps, box, per, diffusion, omega, drho):
+    """Variable-h correction Omega_a (seed eq 6) and D rho_a/Dt (eq 5, with delta-SPH if
+    ``diffusion`` > 0) of fluid particles, at the positions and velocities given."""
     for i in range(start.shape[0] - 1):
         a = lo + i
         s = 0.0
+        dr = 0.0
+        ra = rho[a] / eps[a]
         for n in range(start[i], start[i + 1]):
             b = index[n]
-            r = separation(x[a], x[b], box, per)[3]
+            d0, d1, d2, r = separation(x[a], x[b], box, per)
             s += m[b] * kernel.dw_dh(r, h[a])
-        om = 1.0 + h[a] / (3.0 * rho[a]) * s
-        omega[a] = min(max(om, 0.5), 2.0)
-        p[a] = stiff * ((rho[a] / (eps[a] * rho0)) ** gam - 1.0) + pbg
+            if r == 0.0:
+                continue
+            dwa = kernel.dw_dr(r, h[a])
+            if b < nf:
+                v0, v1, v2 = u[b, 0], u[b, 1], u[b, 2]
+            else:                                   # walls: at rest for continuity
+                v0, v1, v2 = 0.0, 0.0, 0.0
+            dr += m[b] * ((u[a, 0] - v0) * d0 + (u[a, 1] - v1) * d1 + (u[a, 2] - v2) * d2) / r * dwa
+            if diffusion > 0.0:                     # delta-SPH on the intrinsic density rho / eps (walls too)
+                dr += diffusion * h[a] * 2.0 * (rho[b] / eps[b] - ra) * eps[a] * m[b] / rho[b] * (-r * dwa) \
+                    / (r * r + 0.01 * h[a] * h[a])
+        om = min(max(1.0 + h[a] / (3.0 * rho[a]) * s, 0.5), 2.0)
+        omega[a] = om
+        drho[a] = dr / om
 
 
 @numba.njit(cache=True)
@@ -189,13 +205,11 @@ def _walls(lo, start, index, nf, x, m, rho, h, u, p, box, per, accel, kind, axis
 
 
 @numba.njit(cache=True)
-def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, eps, box, per, nu, body, extra,
-           diffusion, drho, acc):
-    """Continuity (seed eq 5) and momentum (eq 7 + Morris viscosity) of fluid particles."""
+def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, box, per, nu, body, extra, acc):
+    """Momentum (seed eq 7 + Morris viscosity) of fluid particles."""
     for i in range(start.shape[0] - 1):
         a = lo + i
         pa = p[a] / (omega[a] * rho[a] * rho[a])
-        dr = 0.0
         a0 = body[0] + extra[a, 0] / m[a]
         a1 = body[1] + extra[a, 1] / m[a]
         a2 = body[2] + extra[a, 2] / m[a]
@@ -209,16 +223,10 @@ def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, eps, box, per, n
             dwa = kernel.dw_dr(r, h[a])
             dwb = kernel.dw_dr(r, h[b])
             if b < nf:
-                v0, v1, v2 = u[b, 0], u[b, 1], u[b, 2]
-                c0, c1, c2 = v0, v1, v2
-            else:                                   # walls: at rest for continuity
-                v0, v1, v2 = 0.0, 0.0, 0.0
+                c0, c1, c2 = u[b, 0], u[b, 1], u[b, 2]
+            else:                                   # walls: the Adami viscous velocity
                 c0, c1, c2 = uw[b, 0], uw[b, 1], uw[b, 2]
             e0, e1, e2 = d0 / r, d1 / r, d2 / r
-            dr += m[b] * ((u[a, 0] - v0) * e0 + (u[a, 1] - v1) * e1 + (u[a, 2] - v2) * e2) * dwa
-            if diffusion > 0.0:                     # delta-SPH on the intrinsic density rho / eps (walls too)
-                dr += diffusion * h[a] * 2.0 * (rho[b] / eps[b] - rho[a] / eps[a]) * eps[a] \
-                    * m[b] / rho[b] * (-r * dwa) / (r * r + 0.01 * h[a] * h[a])
             pb = p[b] / (omega[b] * rho[b] * rho[b])
             fp = m[b] * (pa * dwa + pb * dwb)
             a0 -= fp * e0
@@ -230,7 +238,6 @@ def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, eps, box, per, n
             a0 += visc * (u[a, 0] - c0)
             a1 += visc * (u[a, 1] - c1)
             a2 += visc * (u[a, 2] - c2)
-        drho[a] = dr / omega[a]
         acc[a, 0], acc[a, 1], acc[a, 2] = a0, a1, a2
 
 
@@ -296,6 +303,7 @@ class SPHFluid:
         self.acc = np.zeros((self.n, 3))
         self.extra = np.zeros((self.n, 3))        # coupling force on each fluid particle [N]
         self._m_new = self.m.copy()
+        self._pending = 0.0                       # the density step advance() left to pressures()
         self.fluid_ranges = split_ranges(nf, self.size)
         self.wall_ranges = [(nf + a, nf + b) for a, b in split_ranges(self.n - nf, self.size)]
         self.time = 0.0
@@ -371,7 +379,7 @@ class SPHFluid:
         """Particle arrays, time, counters, and the positions the Verlet lists were built at
         (a restart rebuilds the same lists from them)."""
         out = {name: getattr(self, name).copy() for name in self.STATE}
-        out.update(time=self.time, steps=self.steps, rebuilds=self.rebuilds)
+        out.update(time=self.time, steps=self.steps, rebuilds=self.rebuilds, pending=self._pending)
         if self._lists is not None:
             out.update(x_list=self._x_list, list_cut=self._list_cut)
         return out
@@ -380,6 +388,7 @@ class SPHFluid:
         for name in self.STATE:
             getattr(self, name)[...] = data[name]
         self.time, self.steps = float(data["time"]), int(data["steps"])
+        self._pending = float(data.get("pending", 0.0))
         self._lists = None
         if "x_list" in data:
             x = self.x.copy()
@@ -393,12 +402,26 @@ class SPHFluid:
         self.rebuilds = int(data["rebuilds"])
 
     def pressures(self):
-        """Omega and P of the fluid (porosity ``self.eps`` set by the caller), then the walls."""
+        """Continuity, Omega and P of the fluid (porosity ``self.eps`` set by the caller), then
+        the walls.
+
+        The density step of the last :meth:`advance` is taken here, with the rate at the new
+        positions and velocities (the second half of the symplectic Euler step, below); the
+        first call after construction or a restart takes none."""
         (fs, fi), (ws, wi) = self._lists
         lo, hi = self.owned
-        _omega_pressure(lo, fs, fi, self.x, self.m, self.rho, self.h, self.eps, self.box, self.per,
-                        self.rho0, self.B, self.gam, self.pbg, self.omega, self.p)
-        self.share((self.omega, self.p), self.fluid_ranges)
+        _omega_continuity(lo, fs, fi, self.nf, self.x, self.u, self.m, self.rho, self.h, self.eps, self.box,
+                          self.per, self.config.density_diffusion * self.config.sound_speed, self.omega,
+                          self.drho)
+        # after the loop: every sum above reads the old densities, whichever rank owns them
+        self.rho[lo:hi] += self._pending * self.drho[lo:hi]
+        self._pending = 0.0
+        self.p[lo:hi] = self.B * ((self.rho[lo:hi] / (self.eps[lo:hi] * self.rho0)) ** self.gam - 1.0) + self.pbg
+        self.share((self.omega, self.p, self.rho), self.fluid_ranges)
+        rho = self.rho[: self.nf]
+        if not np.all(np.isfinite(rho)) or np.any(rho <= 0):
+            raise FloatingPointError("SPH density became non-finite or non-positive: the time step is "
+                                     "too large for the sound speed or the coupling (see fesed check)")
         wlo, whi = self.owned_walls
         _walls(wlo, ws, wi, self.nf, self.x, self.m, self.rho, self.h, self.u, self.p, self.box, self.per,
                self.body, self.wall_kind, self.wall_axis, self.rho0, self.B, self.gam,
@@ -407,35 +430,42 @@ class SPHFluid:
         self.share((self.p, self.rho, self.uw, self.omega, self.m), self.wall_ranges)
 
     def rates(self):
-        """D rho/Dt and Du/Dt of owned fluid particles (``self.extra``: coupling forces [N])."""
+        """Du/Dt of owned fluid particles (``self.extra``: coupling forces [N])."""
         (fs, fi), _ = self._lists
         lo, _ = self.owned
         _rates(lo, fs, fi, self.nf, self.x, self.u, self.uw, self.m, self.rho, self.h, self.p,
-               self.omega, self.eps, self.box, self.per, self.nu, self.body, self.extra,
-               self.config.density_diffusion * self.config.sound_speed, self.drho, self.acc)
+               self.omega, self.box, self.per, self.nu, self.body, self.extra, self.acc)
 
     def advance(self, dt):
-        """Symplectic Euler for owned fluid particles, then everyone's new state to every rank."""
+        r"""Symplectic Euler, first half, for owned fluid particles: kick
+        :math:`u^{n+1} = u^n + \Delta t\,(Du/Dt)^n`, drift :math:`x^{n+1} = x^n + \Delta t\,u^{n+1}`;
+        then everyone's new state to every rank. The density follows in :meth:`pressures`,
+        :math:`\rho^{n+1} = \rho^n + \Delta t\,(D\rho/Dt)(x^{n+1}, u^{n+1}, \rho^n)`, so velocity
+        and density are staggered like momentum and position: with the density rate at the old
+        velocities instead (both rates at one state, explicit Euler for the acoustic pair), the
+        sound waves grow by :math:`\sqrt{1 + (\omega\Delta t)^2}` per step, and a closed
+        hydrostatic column blew up after 50 ms at CFL 0.25 (measured)."""
         lo, hi = self.owned
         self.u[lo:hi] += dt * self.acc[lo:hi]
-        self.rho[lo:hi] += dt * self.drho[lo:hi]
         self.x[lo:hi] += dt * self.u[lo:hi]
         for k in range(3):
             if self.per[k]:
                 self.x[lo:hi, k] = np.mod(self.x[lo:hi, k], self.box[k])
-        self.share((self.x, self.u, self.rho), self.fluid_ranges)
-        if not np.all(np.isfinite(self.rho[: self.nf])) or np.any(self.rho[: self.nf] <= 0):
-            raise FloatingPointError("SPH density became non-finite or non-positive: the time step is "
-                                     "too large for the sound speed or the coupling (see fesed check)")
+        self.share((self.x, self.u), self.fluid_ranges)
+        self._pending = dt
         self.time += dt
         self.steps += 1
 
     def step(self, dt):
-        """One step of a fluid without particles."""
-        self.update_lists()
-        self.pressures()
+        """One step of a fluid without particles: (the first time: the state's pressures),
+        rates, advance, lists and pressures at the new state."""
+        if self._lists is None:
+            self.update_lists()
+            self.pressures()
         self.rates()
         self.advance(dt)
+        self.update_lists()
+        self.pressures()
 
     # -- limits and diagnostics -------------------------------------------------------------
     def time_step_limits(self, extra_rate=0.0):

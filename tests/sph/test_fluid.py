@@ -78,10 +78,11 @@ def column(comm):
     return fl, c, RHO * g * H, np.array(speeds), dx
 
 
-@pytest.mark.xfail(strict=True, reason="known defect (issue 6 note): with the hydrostatics solved by SPH the "
-                   "top layers of the closed column develop a growing oscillation (umax 1e-4 -> 2e-3 m/s between "
-                   "15 and 27 ms); sedimentation runs carry the hydrostatics analytically instead")
 def test_hydrostatic_column(column):
+    """Issue 6: pressure within 3 % of rho g (H - z), speeds below 1e-3 c and not growing, no
+    clumping. Measured over 30 ms (1 rank): pressure within 0.5 %, umax <= 2.2e-5 m/s = 9e-6 c.
+    With the density stepped at the old velocities (explicit Euler for the acoustic pair) this
+    column blew up at 52 ms (umax 1e-4 -> 2e-3 m/s between 15 and 27 ms)."""
     fl, c, p_bottom, speeds, dx = column
     nf = fl.nf
     z = fl.x[:nf, 2]
