@@ -49,7 +49,7 @@ import numba
 import numpy as np
 
 from fesed.sph import kernel
-from fesed.sph.neighbours import max_displacement, neighbour_lists, separation
+from fesed.sph.neighbours import _wrap, max_displacement, neighbour_lists, separation
 
 NO_SLIP, FREE_SLIP = 1, 2
 WALL_KINDS = {"no-slip": NO_SLIP, "free-slip": FREE_SLIP}
@@ -127,30 +127,44 @@ def eos_density(p, eps, rho0, stiffness, exponent, background=0.0):
 # -- the sums (Numba; each over one range of query particles and its compressed lists) ------
 
 
-@numba.njit(cache=True)
-def _omega_continuity(lo, start, index, nf, x, u, m, rho, h, eps, box, per, diffusion, omega, drho):
+@numba.njit(cache=True, fastmath=True)
+def _omega_continuity(lo, start, index, nf, x, u, m, rho, h, ih, eps, intrinsic, vol, box, per, diffusion,
+                      omega, drho):
     """Variable-h correction Omega_a (seed eq 6) and D rho_a/Dt (eq 5, with delta-SPH if
-    ``diffusion`` > 0) of fluid particles, at the positions and velocities given."""
+    ``diffusion`` > 0) of fluid particles, at the positions and velocities given.
+
+    (``fastmath``: each particle's sum runs in its list's order on any rank, so ranks still
+    agree bitwise; the kernels take 1/h and x_ab (dW/dr)/r, so a pair costs one square root;
+    ``ih`` = 1/h, ``intrinsic`` = rho/eps and ``vol`` = m/rho per particle, to save divisions.)"""
     for i in range(start.shape[0] - 1):
         a = lo + i
         s = 0.0
         dr = 0.0
-        ra = rho[a] / eps[a]
+        iha = ih[a]
+        ra = intrinsic[a]
+        ua0, ua1, ua2 = u[a, 0], u[a, 1], u[a, 2]
+        xa0, xa1, xa2 = x[a, 0], x[a, 1], x[a, 2]
+        dcoef = diffusion * h[a] * 2.0 * eps[a]
+        soft = 0.01 * h[a] * h[a]
         for n in range(start[i], start[i + 1]):
             b = index[n]
-            d0, d1, d2, r = separation(x[a], x[b], box, per)
-            s += m[b] * kernel.dw_dh(r, h[a])
-            if r == 0.0:
+            d0 = _wrap(xa0 - x[b, 0], box[0], per[0])
+            d1 = _wrap(xa1 - x[b, 1], box[1], per[1])
+            d2 = _wrap(xa2 - x[b, 2], box[2], per[2])
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if r2 * iha * iha >= 4.0:               # outside the support 2 h_a (the lists' skin)
                 continue
-            dwa = kernel.dw_dr(r, h[a])
+            r = np.sqrt(r2)
+            s += m[b] * kernel.dw_dh_inv(r, iha)
+            if r2 == 0.0:
+                continue
+            fa = kernel.grad_factor(r, iha)
             if b < nf:
-                v0, v1, v2 = u[b, 0], u[b, 1], u[b, 2]
+                dr += m[b] * ((ua0 - u[b, 0]) * d0 + (ua1 - u[b, 1]) * d1 + (ua2 - u[b, 2]) * d2) * fa
             else:                                   # walls: at rest for continuity
-                v0, v1, v2 = 0.0, 0.0, 0.0
-            dr += m[b] * ((u[a, 0] - v0) * d0 + (u[a, 1] - v1) * d1 + (u[a, 2] - v2) * d2) / r * dwa
+                dr += m[b] * (ua0 * d0 + ua1 * d1 + ua2 * d2) * fa
             if diffusion > 0.0:                     # delta-SPH on the intrinsic density rho / eps (walls too)
-                dr += diffusion * h[a] * 2.0 * (rho[b] / eps[b] - ra) * eps[a] * m[b] / rho[b] * (-r * dwa) \
-                    / (r * r + 0.01 * h[a] * h[a])
+                dr -= dcoef * (intrinsic[b] - ra) * vol[b] * r2 * fa / (r2 + soft)
         om = min(max(1.0 + h[a] / (3.0 * rho[a]) * s, 0.5), 2.0)
         omega[a] = om
         drho[a] = dr / om
@@ -204,12 +218,18 @@ def _walls(lo, start, index, nf, x, m, rho, h, u, p, box, per, accel, kind, axis
             uw_out[w, k] = -uw_out[w, k]
 
 
-@numba.njit(cache=True)
-def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, box, per, nu, body, extra, acc):
-    """Momentum (seed eq 7 + Morris viscosity) of fluid particles."""
+@numba.njit(cache=True, fastmath=True)
+def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, box, per, nu, body, extra, acc):
+    """Momentum (seed eq 7 + Morris viscosity) of fluid particles (``fastmath``: as in
+    :func:`_omega_continuity`; per particle ``irho`` = 1/rho, ``ih`` = 1/h and
+    ``pf`` = P/(Omega rho^2))."""
     for i in range(start.shape[0] - 1):
         a = lo + i
-        pa = p[a] / (omega[a] * rho[a] * rho[a])
+        pa = pf[a]
+        iha = ih[a]
+        ira = irho[a]
+        ua0, ua1, ua2 = u[a, 0], u[a, 1], u[a, 2]
+        xa0, xa1, xa2 = x[a, 0], x[a, 1], x[a, 2]
         a0 = body[0] + extra[a, 0] / m[a]
         a1 = body[1] + extra[a, 1] / m[a]
         a2 = body[2] + extra[a, 2] / m[a]
@@ -217,27 +237,29 @@ def _rates(lo, start, index, nf, x, u, uw, m, rho, h, p, omega, box, per, nu, bo
             b = index[n]
             if b == a:
                 continue
-            d0, d1, d2, r = separation(x[a], x[b], box, per)
-            if r == 0.0:
+            d0 = _wrap(xa0 - x[b, 0], box[0], per[0])
+            d1 = _wrap(xa1 - x[b, 1], box[1], per[1])
+            d2 = _wrap(xa2 - x[b, 2], box[2], per[2])
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            ihb = ih[b]
+            if r2 == 0.0 or (r2 * iha * iha >= 4.0 and r2 * ihb * ihb >= 4.0):   # outside both supports
                 continue
-            dwa = kernel.dw_dr(r, h[a])
-            dwb = kernel.dw_dr(r, h[b])
+            r = np.sqrt(r2)
+            fa = kernel.grad_factor(r, iha)
+            fb = kernel.grad_factor(r, ihb)
             if b < nf:
                 c0, c1, c2 = u[b, 0], u[b, 1], u[b, 2]
             else:                                   # walls: the Adami viscous velocity
                 c0, c1, c2 = uw[b, 0], uw[b, 1], uw[b, 2]
-            e0, e1, e2 = d0 / r, d1 / r, d2 / r
-            pb = p[b] / (omega[b] * rho[b] * rho[b])
-            fp = m[b] * (pa * dwa + pb * dwb)
-            a0 -= fp * e0
-            a1 -= fp * e1
-            a2 -= fp * e2
+            fp = m[b] * (pa * fa + pf[b] * fb)
+            a0 -= fp * d0
+            a1 -= fp * d1
+            a2 -= fp * d2
             hb = 0.5 * (h[a] + h[b])
-            visc = m[b] * nu * (rho[a] + rho[b]) / (rho[a] * rho[b]) * (r * 0.5 * (dwa + dwb)) \
-                / (r * r + 0.01 * hb * hb)
-            a0 += visc * (u[a, 0] - c0)
-            a1 += visc * (u[a, 1] - c1)
-            a2 += visc * (u[a, 2] - c2)
+            visc = m[b] * nu * (ira + irho[b]) * (0.5 * r2 * (fa + fb)) / (r2 + 0.01 * hb * hb)
+            a0 += visc * (ua0 - c0)
+            a1 += visc * (ua1 - c1)
+            a2 += visc * (ua2 - c2)
         acc[a, 0], acc[a, 1], acc[a, 2] = a0, a1, a2
 
 
@@ -410,9 +432,9 @@ class SPHFluid:
         first call after construction or a restart takes none."""
         (fs, fi), (ws, wi) = self._lists
         lo, hi = self.owned
-        _omega_continuity(lo, fs, fi, self.nf, self.x, self.u, self.m, self.rho, self.h, self.eps, self.box,
-                          self.per, self.config.density_diffusion * self.config.sound_speed, self.omega,
-                          self.drho)
+        _omega_continuity(lo, fs, fi, self.nf, self.x, self.u, self.m, self.rho, self.h, 1.0 / self.h, self.eps,
+                          self.rho / self.eps, self.m / self.rho, self.box, self.per,
+                          self.config.density_diffusion * self.config.sound_speed, self.omega, self.drho)
         # after the loop: every sum above reads the old densities, whichever rank owns them
         self.rho[lo:hi] += self._pending * self.drho[lo:hi]
         self._pending = 0.0
@@ -433,8 +455,9 @@ class SPHFluid:
         """Du/Dt of owned fluid particles (``self.extra``: coupling forces [N])."""
         (fs, fi), _ = self._lists
         lo, _ = self.owned
-        _rates(lo, fs, fi, self.nf, self.x, self.u, self.uw, self.m, self.rho, self.h, self.p,
-               self.omega, self.box, self.per, self.nu, self.body, self.extra, self.acc)
+        _rates(lo, fs, fi, self.nf, self.x, self.u, self.uw, self.m, 1.0 / self.rho, self.h, 1.0 / self.h,
+               self.p / (self.omega * self.rho * self.rho), self.box, self.per, self.nu, self.body, self.extra,
+               self.acc)
 
     def advance(self, dt):
         r"""Symplectic Euler, first half, for owned fluid particles: kick

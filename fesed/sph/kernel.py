@@ -51,3 +51,26 @@ def dw_dh(r, h):
         return 0.0
     a = 1.0 - 0.5 * q
     return -SIGMA / (h * h * h * h) * (3.0 * a * a * a * a * (2.0 * q + 1.0) - 5.0 * q * q * a * a * a)
+
+
+@numba.njit(cache=True, inline="always")
+def grad_factor(r, inv_h):
+    """(dW/dr) / r [1/m^5] from 1/h: :math:`-\\frac{105}{16\\pi} h^{-5} (1 - q/2)^3`, so that
+    :math:`\\nabla_a W_{ab} = x_{ab}\\,` grad_factor, with no division by r (the SPH sums' form)."""
+    q = r * inv_h
+    if q >= 2.0:
+        return 0.0
+    a = 1.0 - 0.5 * q
+    ih2 = inv_h * inv_h
+    return -5.0 * SIGMA * ih2 * ih2 * inv_h * a * a * a
+
+
+@numba.njit(cache=True, inline="always")
+def dw_dh_inv(r, inv_h):
+    """dW/dh [1/m^4] from 1/h (the same as :func:`dw_dh`)."""
+    q = r * inv_h
+    if q >= 2.0:
+        return 0.0
+    a = 1.0 - 0.5 * q
+    ih2 = inv_h * inv_h
+    return -SIGMA * ih2 * ih2 * (3.0 * a * a * a * a * (2.0 * q + 1.0) - 5.0 * q * q * a * a * a)
