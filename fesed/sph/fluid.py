@@ -49,7 +49,7 @@ import numba
 import numpy as np
 
 from fesed.sph import kernel
-from fesed.sph.neighbours import _wrap, max_displacement, neighbour_lists, separation
+from fesed.sph.neighbours import wrap, max_displacement, neighbour_lists, separation
 
 NO_SLIP, FREE_SLIP = 1, 2
 WALL_KINDS = {"no-slip": NO_SLIP, "free-slip": FREE_SLIP}
@@ -148,9 +148,9 @@ def _omega_continuity(lo, start, index, nf, x, u, m, rho, h, ih, eps, intrinsic,
         soft = 0.01 * h[a] * h[a]
         for n in range(start[i], start[i + 1]):
             b = index[n]
-            d0 = _wrap(xa0 - x[b, 0], box[0], per[0])
-            d1 = _wrap(xa1 - x[b, 1], box[1], per[1])
-            d2 = _wrap(xa2 - x[b, 2], box[2], per[2])
+            d0 = wrap(xa0 - x[b, 0], box[0], per[0])
+            d1 = wrap(xa1 - x[b, 1], box[1], per[1])
+            d2 = wrap(xa2 - x[b, 2], box[2], per[2])
             r2 = d0 * d0 + d1 * d1 + d2 * d2
             if r2 * iha * iha >= 4.0:               # outside the support 2 h_a (the lists' skin)
                 continue
@@ -237,9 +237,9 @@ def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, box, per, nu, bod
             b = index[n]
             if b == a:
                 continue
-            d0 = _wrap(xa0 - x[b, 0], box[0], per[0])
-            d1 = _wrap(xa1 - x[b, 1], box[1], per[1])
-            d2 = _wrap(xa2 - x[b, 2], box[2], per[2])
+            d0 = wrap(xa0 - x[b, 0], box[0], per[0])
+            d1 = wrap(xa1 - x[b, 1], box[1], per[1])
+            d2 = wrap(xa2 - x[b, 2], box[2], per[2])
             r2 = d0 * d0 + d1 * d1 + d2 * d2
             ihb = ih[b]
             if r2 == 0.0 or (r2 * iha * iha >= 4.0 and r2 * ihb * ihb >= 4.0):   # outside both supports

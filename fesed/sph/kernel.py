@@ -36,21 +36,13 @@ def w(r, h):
 @numba.njit(cache=True, inline="always")
 def dw_dr(r, h):
     """dW/dr [1/m^4] (<= 0)."""
-    q = r / h
-    if q >= 2.0:
-        return 0.0
-    a = 1.0 - 0.5 * q
-    return -SIGMA / (h * h * h * h) * 5.0 * q * a * a * a
+    return r * grad_factor(r, 1.0 / h)
 
 
 @numba.njit(cache=True, inline="always")
 def dw_dh(r, h):
     """dW/dh [1/m^4]."""
-    q = r / h
-    if q >= 2.0:
-        return 0.0
-    a = 1.0 - 0.5 * q
-    return -SIGMA / (h * h * h * h) * (3.0 * a * a * a * a * (2.0 * q + 1.0) - 5.0 * q * q * a * a * a)
+    return dw_dh_inv(r, 1.0 / h)
 
 
 @numba.njit(cache=True, inline="always")
@@ -67,7 +59,7 @@ def grad_factor(r, inv_h):
 
 @numba.njit(cache=True, inline="always")
 def dw_dh_inv(r, inv_h):
-    """dW/dh [1/m^4] from 1/h (the same as :func:`dw_dh`)."""
+    """dW/dh [1/m^4] from 1/h."""
     q = r * inv_h
     if q >= 2.0:
         return 0.0

@@ -106,7 +106,7 @@ def neighbour_lists(query, points, box, periodic, cut, qlo=0, qhi=None):
 
 
 @numba.njit(cache=True, inline="always")
-def _wrap(d, length, periodic):
+def wrap(d, length, periodic):
     if periodic:
         if d > 0.5 * length:
             return d - length
@@ -119,9 +119,9 @@ def _wrap(d, length, periodic):
 def separation(xa, xb, box, periodic):
     """x_a - x_b by the minimum image along the periodic axes (positions wrapped into the
     box), and its length."""
-    d0 = _wrap(xa[0] - xb[0], box[0], periodic[0])
-    d1 = _wrap(xa[1] - xb[1], box[1], periodic[1])
-    d2 = _wrap(xa[2] - xb[2], box[2], periodic[2])
+    d0 = wrap(xa[0] - xb[0], box[0], periodic[0])
+    d1 = wrap(xa[1] - xb[1], box[1], periodic[1])
+    d2 = wrap(xa[2] - xb[2], box[2], periodic[2])
     return d0, d1, d2, np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
 
 
