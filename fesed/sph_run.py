@@ -86,7 +86,8 @@ class SPHDEM:
                            density=f.density, viscosity=f.viscosity, sound_speed=c,
                            body=tuple(gvec) if solved else (0.0, 0.0, 0.0), walls=(d.bottom, d.top),
                            h_factor=num.sph.smoothing_factor, cfl=num.sph.cfl,
-                           density_diffusion=num.sph.density_diffusion)
+                           density_diffusion=num.sph.density_diffusion,
+                           background_pressure=num.sph.background_pressure)
         top = d.size[2]
         hydro = (lambda z: f.density * g * (top - z)) if solved else None
         fluid = SPHFluid(comm, config, hydrostatic=hydro)

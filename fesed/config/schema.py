@@ -145,6 +145,10 @@ class SPHNumerics:
     density_diffusion: float = param(0.1, unit="-", rule=Interval(0.0, 1.0, lo_closed=True, hi_closed=True),
                                      doc="delta of delta-SPH density diffusion (Molteni & Colagrossi 2009) "
                                          "on rho/eps; 0 turns it off")
+    background_pressure: float = param(0.0, unit="Pa", rule=NON_NEGATIVE,
+                                       doc="P_0 added to the equation of state (seed eq 9): keeps the pressure "
+                                           "positive where the particles' disturbance is negative (tensile "
+                                           "instability); 0: none")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -122,6 +122,8 @@ RULES = [
         "domain.periodic=[true,true,true]", "numerics.sph.hydrostatic='solved'"],
      "numerics.sph.hydrostatic", "'solved'", "must be 'analytic'"),
     ("sph Courant number out of range", BASE, ["numerics.sph.cfl=0.9"], "numerics.sph.cfl", "0.9", "(0, 0.5]"),
+    ("sph negative background pressure", BASE, ["numerics.sph.background_pressure=-1.0"],
+     "numerics.sph.background_pressure", "-1.0", ">= 0"),
     ("two-way kernel narrower than a cell", BASE, ["effects.buoyancy=false", "effects.two_way={}",
                                                    "numerics.kernel_width=1e-4"],
      "numerics.kernel_width", "0.0001", "at least numerics.cell_size"),

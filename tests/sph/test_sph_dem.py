@@ -72,6 +72,22 @@ def test_block_exchange_is_equal_and_opposite(comm):
     assert np.all(np.isfinite(r.fluid.u))
 
 
+def test_background_pressure_reaches_the_equation_of_state(comm):
+    """numerics.sph.background_pressure = P0: the fluid starts at P = P0 plus the same disturbance
+    as without it (eq 9 + P0, densities from its inverse). (P0 is not force-free where h varies:
+    next to the particle it adds 0.016 m/s^2 at 500 Pa, 2.5e-5 of P0 / (rho h), measured.)"""
+    runs = []
+    for p0 in (0.0, 500.0):
+        case = load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", *QUIET,
+                                                               f"numerics.sph.background_pressure={p0}"], comm)
+        runs.append(SPHDEM(case, comm, build_effects(case)))
+    plain, shifted = runs
+    nf = shifted.fluid.nf
+    assert shifted.fluid.pbg == 500.0
+    assert np.abs(shifted.fluid.p[:nf] - plain.fluid.p[:nf] - 500.0).max() <= 1e-9 * 500.0
+    assert np.abs(shifted.fluid.rho[:nf] - plain.fluid.rho[:nf]).max() <= 1e-12 * plain.fluid.rho0
+
+
 def test_a_periodic_z_column_needs_fluid_inertia_in_dem_cfd_and_sph(comm):
     from fesed.config import CaseError
 
