@@ -28,7 +28,9 @@ the DEM sub-step also obeys the collision time when contacts are on. The sound s
 defaults to 10 times the largest of the expected settling velocity, :math:`\sqrt{\Delta p/\rho_f}`
 for the pressure :math:`\Delta p` the fluid must carry under the suspended particles (their
 net weight over the cross-section, or one particle's over :math:`4\pi h^2`), and, when the
-hydrostatics are solved, :math:`\sqrt{g L_z}` — so the density varies by about 1 %.
+hydrostatics are solved, :math:`\sqrt{g L_z}` — so the density varies by about 1 % — and for
+a block in a closed column at least :math:`2 L_z/\tau_p`, so that sound crosses the column
+within half a relaxation time (the block rides on the compressible fluid below it).
 """
 
 import math
@@ -36,7 +38,8 @@ import time
 
 import numpy as np
 
-from fesed.analytic import particle_volume
+from fesed.analytic import particle_volume, relaxation_time
+from fesed.config.schema import Block
 from fesed.coupled_run import SampledFluid
 from fesed.dem.arrangements import initial_particles
 from fesed.particle_run import SettlingRecorder, build_dem, collision_limited, sample_steps
@@ -61,6 +64,12 @@ def sound_speed(case, n_particles, g):
     if s.hydrostatic == "solved":
         speeds.append(math.sqrt(g * size[2]))
     c = 10.0 * max(speeds)
+    if isinstance(p.arrangement, Block) and not case.domain.periodic[2]:
+        # a block spanning a closed column rides on the fluid below it: sound must cross the
+        # column within tau_p / 2 (fesed/advisor.py, block_acoustic_crossing)
+        from fesed.advisor import BLOCK_ACOUSTIC_RATIO
+        tau = relaxation_time(p.diameter, p.density, f.viscosity)
+        c = max(c, size[2] / (BLOCK_ACOUSTIC_RATIO * tau))
     if c <= 0.0:
         raise ValueError("no velocity scale for the SPH sound speed in this scene: set numerics.sph.sound_speed")
     return c

@@ -71,7 +71,7 @@ def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.spacing=1e-4"], "smoothing_over_diameter"),
     ("pour_bed", ["numerics.dt_dem=8e-7", "effects.contacts.steps_per_collision=20"], "steps_per_collision"),
     ("cpb_060", ["particles.arrangement.porosity=0.5", "numerics.dt=1.2e-4"], "block_coupling_multiplier"),
-    ("cpb_080", ["numerics.method='sph-dem'"], "block_acoustic_crossing"),          # default c 1.08 m/s: 3.5 tau_p
+    ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=1.08"], "block_acoustic_crossing"),  # 3.5 tau_p
 ])
 def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
     findings = advise(case(name, *sets))

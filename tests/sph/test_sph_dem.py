@@ -88,6 +88,19 @@ def test_background_pressure_reaches_the_equation_of_state(comm):
     assert np.abs(shifted.fluid.rho[:nf] - plain.fluid.rho[:nf]).max() <= 1e-12 * plain.fluid.rho0
 
 
+def test_a_block_s_default_sound_speed_crosses_its_closed_column_within_half_tau_p(comm):
+    """Default c for a block in a closed column: 2 L_z / tau_p (7.69 m/s for cpb_080; the general
+    rule gives 1.08 m/s, at which the block's velocity swung between 0.55 and 2.35 times eq 20)."""
+    from fesed.analytic import relaxation_time
+    from fesed.sph_run import sound_speed
+
+    case = load_case_collective(CASES / "cpb_080.toml", ["numerics.method=sph-dem", *QUIET], comm)
+    tau = relaxation_time(case.particles.diameter, case.particles.density, case.fluid.viscosity)
+    assert sound_speed(case, 24389, 9.81) == pytest.approx(2 * case.domain.size[2] / tau, rel=1e-12)
+    single = load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", *QUIET], comm)
+    assert sound_speed(single, 1, 9.81) < 1.0                      # not a block: the general rule
+
+
 def test_a_periodic_z_column_needs_fluid_inertia_in_dem_cfd_and_sph(comm):
     from fesed.config import CaseError
 
