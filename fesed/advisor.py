@@ -319,7 +319,7 @@ def _block_coupling(case, v, dt):
 
 def _sph(case, v):
     from fesed.sph.fluid import step_limits
-    from fesed.sph_run import sound_speed
+    from fesed.sph_run import BLOCK_ACOUSTIC_RATIO, block_sound_speed, sound_speed
 
     s, p, f = case.numerics.sph, case.particles, case.fluid
     g = case.effect("gravity").g if case.has("gravity") else 0.0
@@ -352,8 +352,9 @@ def _sph(case, v):
     phi0 = analytic.particle_volume(p.diameter) * 21.0 / (16.0 * math.pi * h**3)
     out.append(_info("kernel_solid_fraction", phi0, f"solid fraction an isolated particle deposits at an SPH "
                      f"particle on top of it (eq 4, h = {h:.3g} m)"))
-    if isinstance(p.arrangement, Block) and not case.domain.periodic[2]:
-        out.append(_sph_block_acoustics(case, c))
+    need = block_sound_speed(case)
+    if need is not None:
+        out.append(_sph_block_acoustics(case, c, need, BLOCK_ACOUSTIC_RATIO))
     if isinstance(p.arrangement, Block) and s.density_diffusion == 0.0:
         out.append(_refuse("density_diffusion", 0.0, "a porous block without density diffusion grew a layered "
                            "pressure mode and blew up (measured)", 0.1, "numerics.sph.density_diffusion >= 0.1",
@@ -361,13 +362,10 @@ def _sph(case, v):
     return out
 
 
-#: Largest acoustic crossing time of a closed column over tau_p for an SPH block.
-BLOCK_ACOUSTIC_RATIO = 0.5
-
-
-def _sph_block_acoustics(case, c):
+def _sph_block_acoustics(case, c, need, limit):
     """A block spanning a closed column rides on the fluid below it, which SPH makes
-    compressible: the block settles only as fast as sound crosses the column. Measured (2 x 2 x
+    compressible: the block settles only as fast as sound crosses the column (``need``: the
+    sound speed that crosses it in ``limit`` tau_p, fesed/sph_run.py block_sound_speed). Measured (2 x 2 x
     6 mm column, eps = 0.8, tau_p = 1.56 ms, 8 ms): at c = 1.08 m/s (L/c = 3.6 tau_p) v swung
     between 0.55 and 2.35 times eq 20 (mean +58 % after 4 ms), at c = 10 m/s (0.38 tau_p) +3.8 %,
     at 20 m/s +3.0 %."""
@@ -377,11 +375,10 @@ def _sph_block_acoustics(case, c):
     ratio = crossing / tau
     msg = (f"acoustic crossing L_z / c = {crossing:.3g} s over tau_p = {tau:.3g} s with c = {c:.3g} m/s: a block "
            "spanning the closed column rides on the compressible SPH fluid below it")
-    if ratio > BLOCK_ACOUSTIC_RATIO:
-        need = case.domain.size[2] / (BLOCK_ACOUSTIC_RATIO * tau)
+    if ratio > limit:
         return _warn("block_acoustic_crossing", ratio, msg + " (at 3.6 tau_p it swung between 0.55 and 2.35 "
                      "times eq 20, measured)",
-                     BLOCK_ACOUSTIC_RATIO, f"numerics.sph.sound_speed >= {need:.3g} m/s")
+                     limit, f"numerics.sph.sound_speed >= {need:.3g} m/s")
     return _info("block_acoustic_crossing", ratio, msg)
 
 

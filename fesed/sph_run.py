@@ -49,6 +49,21 @@ from fesed.sph.coupling import DEMExchange
 from fesed.sph.fluid import SPHConfig, SPHFluid, eos_density
 
 
+#: Largest acoustic crossing time L_z / c of a closed column over tau_p for a block (a block
+#: spanning the column rides on the compressible fluid below it; fesed/advisor.py warns above it).
+BLOCK_ACOUSTIC_RATIO = 0.5
+
+
+def block_sound_speed(case):
+    """The least sound speed [m/s] of a block spanning a closed column, L_z / (0.5 tau_p), so
+    that sound crosses the column within half a relaxation time; None for any other scene."""
+    p = case.particles
+    if not isinstance(p.arrangement, Block) or case.domain.periodic[2]:
+        return None
+    tau = relaxation_time(p.diameter, p.density, case.fluid.viscosity)
+    return case.domain.size[2] / (BLOCK_ACOUSTIC_RATIO * tau)
+
+
 def sound_speed(case, n_particles, g):
     """The default artificial sound speed [m/s] of the module docstring."""
     s, f, p = case.numerics.sph, case.fluid, case.particles
@@ -63,13 +78,7 @@ def sound_speed(case, n_particles, g):
     speeds = [v, math.sqrt(dp / f.density)]
     if s.hydrostatic == "solved":
         speeds.append(math.sqrt(g * size[2]))
-    c = 10.0 * max(speeds)
-    if isinstance(p.arrangement, Block) and not case.domain.periodic[2]:
-        # a block spanning a closed column rides on the fluid below it: sound must cross the
-        # column within tau_p / 2 (fesed/advisor.py, block_acoustic_crossing)
-        from fesed.advisor import BLOCK_ACOUSTIC_RATIO
-        tau = relaxation_time(p.diameter, p.density, f.viscosity)
-        c = max(c, size[2] / (BLOCK_ACOUSTIC_RATIO * tau))
+    c = max(10.0 * max(speeds), block_sound_speed(case) or 0.0)
     if c <= 0.0:
         raise ValueError("no velocity scale for the SPH sound speed in this scene: set numerics.sph.sound_speed")
     return c
