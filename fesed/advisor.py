@@ -319,7 +319,7 @@ def _block_coupling(case, v, dt):
 
 def _sph(case, v):
     from fesed.sph.fluid import step_limits
-    from fesed.sph_run import BLOCK_ACOUSTIC_RATIO, block_sound_speed, sound_speed
+    from fesed.sph_run import BLOCK_ACOUSTIC_RATIO, block_rebound, block_sound_speed, sound_speed
 
     s, p, f = case.numerics.sph, case.particles, case.fluid
     g = case.effect("gravity").g if case.has("gravity") else 0.0
@@ -355,6 +355,9 @@ def _sph(case, v):
     need = block_sound_speed(case)
     if need is not None:
         out.append(_sph_block_acoustics(case, c, need, BLOCK_ACOUSTIC_RATIO))
+    rebound = block_rebound(case, c)
+    if rebound is not None:
+        out.append(_sph_block_rebound(c, rebound, need))
     if isinstance(p.arrangement, Block) and s.density_diffusion == 0.0:
         out.append(_refuse("density_diffusion", 0.0, "a porous block without density diffusion grew a layered "
                            "pressure mode and blew up (measured)", 0.1, "numerics.sph.density_diffusion >= 0.1",
@@ -380,6 +383,21 @@ def _sph_block_acoustics(case, c, need, limit):
                      "times eq 20, measured)",
                      limit, f"numerics.sph.sound_speed >= {need:.3g} m/s")
     return _info("block_acoustic_crossing", ratio, msg)
+
+
+def _sph_block_rebound(c, rebound, need):
+    """The block's rebound on the compressible fluid below it (fesed/sph_run.py block_rebound):
+    underdamped below a damping ratio of 1. Measured (2 x 2 x 6 mm column, eps = 0.6): zeta = 0.48
+    at c = 7.69 m/s, v swung between 0.38 and 2.0 times eq 20 with a period of 1.5 ms (the model
+    gives 1.46 ms); zeta = 1.24 at c = 20 m/s, settled within 1.5 ms."""
+    zeta, period = rebound
+    msg = (f"damping ratio of the block's rebound on the fluid below it at c = {c:.3g} m/s (period "
+           f"{period:.3g} s)")
+    if zeta < 1.0:
+        return _warn("block_rebound_damping", zeta, msg + ": the block bounces instead of settling (at 0.48 it "
+                     "swung between 0.38 and 2.0 times eq 20, measured)", 1.0,
+                     f"numerics.sph.sound_speed >= {need:.3g} m/s")
+    return _info("block_rebound_damping", zeta, msg)
 
 
 def _drag_law(case, v):

@@ -30,7 +30,8 @@ for the pressure :math:`\Delta p` the fluid must carry under the suspended parti
 net weight over the cross-section, or one particle's over :math:`4\pi h^2`), and, when the
 hydrostatics are solved, :math:`\sqrt{g L_z}` — so the density varies by about 1 % — and for
 a block in a closed column at least :math:`2 L_z/\tau_p`, so that sound crosses the column
-within half a relaxation time (the block rides on the compressible fluid below it).
+within half a relaxation time, and at least the speed at which the block's rebound on the
+compressible fluid below it has the damping ratio BLOCK_DAMPING (:func:`block_rebound`).
 """
 
 import math
@@ -53,15 +54,80 @@ from fesed.sph.fluid import SPHConfig, SPHFluid, eos_density
 #: spanning the column rides on the compressible fluid below it; fesed/advisor.py warns above it).
 BLOCK_ACOUSTIC_RATIO = 0.5
 
+#: Damping ratio the default sound speed gives a block's rebound on the fluid (1: critical).
+BLOCK_DAMPING = 1.25
+
+
+def block_rebound(case, sound_speed):
+    r"""The block's rebound on the compressible fluid of a closed column: (damping ratio,
+    period [s]), or None for any other scene.
+
+    The block (height :math:`H`, mass per area :math:`M = [(1-\varepsilon)\rho_p +
+    \varepsilon\rho_f] H`) rests on the fluid layers below and above it (:math:`L_1, L_2`), a
+    spring of stiffness per area :math:`k = \rho_f c^2 (1/L_1 + 1/L_2)`, in series with the
+    drag of the flow through it, a damper :math:`R = W / v_t` (net weight per area
+    :math:`W = (1-\varepsilon)|\rho_p - \rho_f| g H` over the terminal velocity of eq 20):
+    :math:`M\dot v = W - \Delta p`, :math:`\dot{\Delta p} = k (v - \Delta p / R)`, whose
+    characteristic equation :math:`s^2 + (k/R) s + k/M = 0` gives the damping ratio
+    :math:`\zeta = \sqrt{kM}/(2R)` and the period :math:`2\pi\sqrt{M/k}`. Measured (2 x 2 x 6 mm
+    column, eps = 0.6, dx = 0.25 mm): at c = 7.69 m/s (zeta = 0.48, period 1.46 ms) the block's
+    velocity swung between 0.38 and 2.0 times eq 20 with a period of about 1.5 ms; at c = 20 m/s
+    (zeta = 1.24) it settled within 1.5 ms."""
+    p, f, d = case.particles, case.fluid, case.domain
+    arr = p.arrangement
+    if not isinstance(arr, Block) or d.periodic[2] or not case.has("gravity"):
+        return None
+    ref = settling_reference(case)
+    if not ref or not ref["terminal_velocity"]:
+        return None
+    eps, height = arr.porosity, arr.extent[2]
+    below = arr.center[2] - 0.5 * height
+    above = d.size[2] - (arr.center[2] + 0.5 * height)
+    compliance = sum(1.0 / gap for gap in (below, above) if gap > 0.0)
+    if compliance == 0.0:
+        return None
+    weight = (1.0 - eps) * abs(p.density - f.density) * case.effect("gravity").g * height
+    damper = weight / abs(ref["terminal_velocity"])
+    mass = ((1.0 - eps) * p.density + eps * f.density) * height
+    stiffness = f.density * sound_speed**2 * compliance
+    return math.sqrt(stiffness * mass) / (2.0 * damper), 2.0 * math.pi * math.sqrt(mass / stiffness)
+
 
 def block_sound_speed(case):
-    """The least sound speed [m/s] of a block spanning a closed column, L_z / (0.5 tau_p), so
-    that sound crosses the column within half a relaxation time; None for any other scene."""
+    """The least sound speed [m/s] of a block spanning a closed column: the larger of
+    L_z / (0.5 tau_p), so that sound crosses the column within half a relaxation time, and the
+    speed at which the block's rebound (:func:`block_rebound`) has the damping ratio
+    BLOCK_DAMPING; None for any other scene."""
     p = case.particles
     if not isinstance(p.arrangement, Block) or case.domain.periodic[2]:
         return None
     tau = relaxation_time(p.diameter, p.density, case.fluid.viscosity)
-    return case.domain.size[2] / (BLOCK_ACOUSTIC_RATIO * tau)
+    crossing = case.domain.size[2] / (BLOCK_ACOUSTIC_RATIO * tau)
+    rebound = block_rebound(case, 1.0)               # zeta grows as c
+    damped = BLOCK_DAMPING / rebound[0] if rebound else 0.0
+    return max(crossing, damped)
+
+
+#: Default background pressure over the pressure the fluid carries under the particles.
+BACKGROUND_FACTOR = 10.0
+
+
+def carried_pressure(case, n_particles, g):
+    """The pressure [Pa] the fluid must carry under the suspended particles: their net weight
+    over the cross-section, or one particle's over 4 pi h^2, whichever is larger."""
+    p, f, size = case.particles, case.fluid, case.domain.size
+    net = particle_volume(p.diameter) * abs(p.density - f.density) * g
+    h = case.numerics.sph.smoothing_factor * case.sph_spacing
+    return max(n_particles * net / (size[0] * size[1]), net / (4.0 * math.pi * h * h))
+
+
+def background_pressure(case, n_particles, g):
+    """P_0 [Pa]: the case's, else BACKGROUND_FACTOR times :func:`carried_pressure` (the disturbance
+    pressure is of that size and negative above the particles; P_0 keeps the total positive)."""
+    s = case.numerics.sph
+    if s.background_pressure is not None:
+        return s.background_pressure
+    return BACKGROUND_FACTOR * carried_pressure(case, n_particles, g)
 
 
 def sound_speed(case, n_particles, g):
@@ -72,10 +138,7 @@ def sound_speed(case, n_particles, g):
     ref = settling_reference(case)
     v = ref["terminal_velocity"] if ref else 0.0
     size = case.domain.size
-    net = particle_volume(p.diameter) * abs(p.density - f.density) * g
-    h = s.smoothing_factor * case.sph_spacing
-    dp = max(n_particles * net / (size[0] * size[1]), net / (4.0 * math.pi * h * h))
-    speeds = [v, math.sqrt(dp / f.density)]
+    speeds = [v, math.sqrt(carried_pressure(case, n_particles, g) / f.density)]
     if s.hydrostatic == "solved":
         speeds.append(math.sqrt(g * size[2]))
     c = max(10.0 * max(speeds), block_sound_speed(case) or 0.0)
@@ -105,7 +168,7 @@ class SPHDEM:
                            body=tuple(gvec) if solved else (0.0, 0.0, 0.0), walls=(d.bottom, d.top),
                            h_factor=num.sph.smoothing_factor, cfl=num.sph.cfl,
                            density_diffusion=num.sph.density_diffusion,
-                           background_pressure=num.sph.background_pressure)
+                           background_pressure=background_pressure(case, n, g))
         top = d.size[2]
         hydro = (lambda z: f.density * g * (top - z)) if solved else None
         fluid = SPHFluid(comm, config, hydrostatic=hydro)
@@ -220,7 +283,8 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print, restart=Fals
     if rank == 0:
         lim = ", ".join(f"{k} {v:.3e}" for k, v in sorted(run.limits.items(), key=lambda kv: kv[1]))
         log(f"SPH-DEM two-way: {run.n_particles} particle(s), {fl.nf} SPH fluid + {fl.n - fl.nf} wall particles "
-            f"(spacing {case.sph_spacing:g} m, h = {fl.h_wall:.3g} m), sound speed {fl.config.sound_speed:.3g} m/s; "
+            f"(spacing {case.sph_spacing:g} m, h = {fl.h_wall:.3g} m), sound speed {fl.config.sound_speed:.3g} m/s, "
+            f"background pressure {fl.pbg:.3g} Pa; "
             f"dt = {dt:.4e} s set by {run.binding} (limits [s]: {lim}); {n_steps} steps, "
             f"{run.substeps} DEM sub-steps of {run.dt_dem:.4e} s")
     marks = sample_steps(n_steps, sample_every)
@@ -284,6 +348,7 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print, restart=Fals
         "sph_spacing": case.sph_spacing,
         "smoothing_length": fl.h_wall,
         "sound_speed": fl.config.sound_speed,
+        "background_pressure": fl.pbg,
         "hydrostatic": case.numerics.sph.hydrostatic,
         "mean_pressure_gradient": run.mean_gradient.tolist(),
         "dt_fluid": dt,

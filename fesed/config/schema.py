@@ -145,10 +145,12 @@ class SPHNumerics:
     density_diffusion: float = param(0.1, unit="-", rule=Interval(0.0, 1.0, lo_closed=True, hi_closed=True),
                                      doc="delta of delta-SPH density diffusion (Molteni & Colagrossi 2009) "
                                          "on rho/eps; 0 turns it off")
-    background_pressure: float = param(0.0, unit="Pa", rule=NON_NEGATIVE,
-                                       doc="P_0 added to the equation of state (seed eq 9): keeps the pressure "
-                                           "positive where the particles' disturbance is negative (tensile "
-                                           "instability); 0: none")
+    background_pressure: float | None = param(None, unit="Pa", rule=NON_NEGATIVE,
+                                              doc="P_0 added to the equation of state (seed eq 9), applied in the "
+                                                  "volume form (fesed/sph/fluid.py): a restoring force against the "
+                                                  "tensile instability where the particles' disturbance is "
+                                                  "negative; default 10 x the pressure the fluid carries under the "
+                                                  "particles (fesed/sph_run.py); 0: none")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -22,6 +22,16 @@ Each fluid particle a carries a constant mass :math:`m_a` [kg], velocity :math:`
   viscosity :math:`\alpha h c/10` depends on resolution and sound speed).
 - Equation of state, seed eq 9 (Tait, :math:`\gamma = 7`, :math:`B = \rho_f c^2/\gamma`):
   :math:`P_a = B[(\rho_a/(\varepsilon_a\rho_f))^\gamma - 1]`.
+- Background pressure :math:`P_0` (``background_pressure``, default 0): the equation of state's
+  pressure is :math:`P_0` plus eq 9, but eq 7 takes the disturbance :math:`P - P_0` and applies
+  :math:`P_0` in the volume form of Hu & Adams (2006),
+  :math:`-\frac{P_0}{m_a}\sum_b (V_a^2 + V_b^2)\,\bar\nabla_a W_{ab}` with :math:`V = m/\rho`:
+  zero on a lattice of equal volumes, which the initial state is at any porosity, and a
+  restoring force where particles crowd (the tensile instability of negative pressures, which
+  grew a layer-by-layer mode in a settling block, issue 6). The density form
+  :math:`m_b P_0 (\rho_a^{-2} + \rho_b^{-2})\nabla W` would push wherever the superficial density
+  varies (a block's edges). Volumes do change as fluid crosses a porosity gradient, so
+  :math:`P_0` is not free there: a settling block's velocity moves with it (README).
 - Walls (no-slip and free-slip): layers of fixed boundary particles after Adami, Hu & Adams
   (2012), J. Comput. Phys. 231: pressure extrapolated from the fluid with the hydrostatic term,
   :math:`P_w = [\sum_f P_f W_{wf} + (b - a_w)\cdot\sum_f\rho_f x_{wf}W_{wf}]/\sum_f W_{wf}`,
@@ -72,7 +82,7 @@ class SPHConfig:
     wall_layers: int = 4          # boundary layers (support 2h = 3 spacings at h = 1.5 dx)
     cfl: float = 0.25             # dt <= cfl h / (c + |u|max)
     density_diffusion: float = 0.0  # delta of delta-SPH (Molteni & Colagrossi 2009); 0: none
-    background_pressure: float = 0.0  # P_0 added to eq 9 [Pa]: keeps P > 0 (no tensile instability)
+    background_pressure: float = 0.0  # P_0 added to eq 9 [Pa], applied in the volume form (above)
 
     @property
     def stiffness(self):
@@ -219,10 +229,11 @@ def _walls(lo, start, index, nf, x, m, rho, h, u, p, box, per, accel, kind, axis
 
 
 @numba.njit(cache=True, fastmath=True)
-def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, box, per, nu, body, extra, acc):
+def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, vol, pbg, box, per, nu, body, extra, acc):
     """Momentum (seed eq 7 + Morris viscosity) of fluid particles (``fastmath``: as in
-    :func:`_omega_continuity`; per particle ``irho`` = 1/rho, ``ih`` = 1/h and
-    ``pf`` = P/(Omega rho^2))."""
+    :func:`_omega_continuity`; per particle ``irho`` = 1/rho, ``ih`` = 1/h,
+    ``pf`` = (P - P_0)/(Omega rho^2) and ``vol`` = m/rho; ``pbg`` = P_0, applied in the volume form
+    of :class:`SPHFluid`)."""
     for i in range(start.shape[0] - 1):
         a = lo + i
         pa = pf[a]
@@ -233,6 +244,8 @@ def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, box, per, nu, bod
         a0 = body[0] + extra[a, 0] / m[a]
         a1 = body[1] + extra[a, 1] / m[a]
         a2 = body[2] + extra[a, 2] / m[a]
+        va2 = vol[a] * vol[a]
+        bg = 0.5 * pbg / m[a]
         for n in range(start[i], start[i + 1]):
             b = index[n]
             if b == a:
@@ -251,7 +264,7 @@ def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, box, per, nu, bod
                 c0, c1, c2 = u[b, 0], u[b, 1], u[b, 2]
             else:                                   # walls: the Adami viscous velocity
                 c0, c1, c2 = uw[b, 0], uw[b, 1], uw[b, 2]
-            fp = m[b] * (pa * fa + pf[b] * fb)
+            fp = m[b] * (pa * fa + pf[b] * fb) + bg * (va2 + vol[b] * vol[b]) * (fa + fb)
             a0 -= fp * d0
             a1 -= fp * d1
             a2 -= fp * d2
@@ -456,8 +469,8 @@ class SPHFluid:
         (fs, fi), _ = self._lists
         lo, _ = self.owned
         _rates(lo, fs, fi, self.nf, self.x, self.u, self.uw, self.m, 1.0 / self.rho, self.h, 1.0 / self.h,
-               self.p / (self.omega * self.rho * self.rho), self.box, self.per, self.nu, self.body, self.extra,
-               self.acc)
+               (self.p - self.pbg) / (self.omega * self.rho * self.rho), self.m / self.rho, self.pbg, self.box,
+               self.per, self.nu, self.body, self.extra, self.acc)
 
     def advance(self, dt):
         r"""Symplectic Euler, first half, for owned fluid particles: kick

@@ -88,6 +88,78 @@ def test_background_pressure_reaches_the_equation_of_state(comm):
     assert np.abs(shifted.fluid.rho[:nf] - plain.fluid.rho[:nf]).max() <= 1e-12 * plain.fluid.rho0
 
 
+def test_background_pressure_exerts_no_force_on_a_block_s_initial_state(comm):
+    """P0 acts in the volume form (fesed/sph/fluid.py): at the start every particle has the volume
+    dx^3, so P0 adds no acceleration, also across the block's edges where the superficial density
+    jumps (eps 0.61-1 here). The density form m_b P0 (1/rho_a^2 + 1/rho_b^2) grad W, which P0 in
+    the equation of state alone would give, pushes the edges at 4.9e-2 of P0 / (rho_f dx) (measured)."""
+    from fesed.sph import fluid as sph_fluid
+
+    acc = []
+    for p0 in (0.0, 1000.0):
+        case = load_case_collective(CASES / "cpb_060.toml", [
+            "numerics.method=sph-dem", *QUIET, "domain.size=[2e-3, 2e-3, 3e-3]",
+            "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.extent=[2e-3, 2e-3, 1e-3]",
+            "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5", f"numerics.sph.background_pressure={p0}"],
+            comm)
+        fl = SPHDEM(case, comm, build_effects(case)).fluid
+        fl.rates()
+        acc.append(fl.acc.copy())
+    lo, hi = fl.owned
+    scale = 1000.0 / (fl.rho0 * 2.5e-4)
+    assert fl.eps[: fl.nf].min() < 0.65
+    assert np.abs(acc[1][lo:hi] - acc[0][lo:hi]).max() <= 1e-12 * scale
+    (fs, fi), _ = fl._lists
+    density_form = np.zeros_like(fl.acc)
+    sph_fluid._rates(lo, fs, fi, fl.nf, fl.x, fl.u, fl.uw, fl.m, 1.0 / fl.rho, fl.h, 1.0 / fl.h,
+                     fl.p / (fl.omega * fl.rho * fl.rho), fl.m / fl.rho, 0.0, fl.box, fl.per, fl.nu, fl.body,
+                     fl.extra, density_form)
+    assert np.abs(density_form[lo:hi] - acc[0][lo:hi]).max() >= 1e-2 * scale      # what the volume form avoids
+
+
+def test_a_block_s_default_sound_speed_damps_its_rebound(comm):
+    """eps = 0.6: the rebound rule (fesed/sph_run.py block_rebound) sets c; its damping ratio and
+    period are those of the roots of s^2 + (k/R) s + k/M (numpy), and at the default c the ratio
+    is BLOCK_DAMPING (20.2 m/s; at 7.69 m/s, zeta = 0.48, the block bounced, measured)."""
+    from fesed.references import settling_reference
+    from fesed.sph_run import BLOCK_DAMPING, block_rebound, sound_speed
+
+    case = load_case_collective(CASES / "cpb_060.toml", ["numerics.method=sph-dem", *QUIET], comm)
+    c = sound_speed(case, 1, 9.81)
+    zeta, period = block_rebound(case, c)
+    assert zeta == pytest.approx(BLOCK_DAMPING, rel=1e-12) and 19.0 < c < 21.5
+    # the same oscillator from its parts, by its characteristic roots
+    a, rf, rp = case.particles.arrangement, case.fluid.density, case.particles.density
+    height = a.extent[2]
+    gaps = (a.center[2] - height / 2, case.domain.size[2] - a.center[2] - height / 2)
+    k = rf * 7.69**2 * sum(1 / g for g in gaps)
+    mass = ((1 - a.porosity) * rp + a.porosity * rf) * height
+    damper = (1 - a.porosity) * (rp - rf) * 9.81 * height / settling_reference(case)["terminal_velocity"]
+    root = np.roots([1.0, k / damper, k / mass])[0]
+    zeta_low, period_low = block_rebound(case, 7.69)
+    assert zeta_low == pytest.approx(-root.real / abs(root), rel=1e-9) and zeta_low < 0.5
+    assert period_low == pytest.approx(2 * np.pi / abs(root), rel=1e-9)
+
+
+def test_default_background_pressure_is_ten_times_the_carried_pressure(comm):
+    """cpb_060: the block's net weight over the cross-section, (1 - eps)(rho_p - rho_f) g H =
+    23.5 Pa, so P0 = 235 Pa; one particle in water: its net weight over 4 pi h^2 (h = 0.75 mm), so 1.1e-2 Pa."""
+    from fesed.sph_run import background_pressure
+
+    block = load_case_collective(CASES / "cpb_060.toml", ["numerics.method=sph-dem", *QUIET], comm)
+    a = block.particles.arrangement
+    n = (a.extent[0] * a.extent[1] * a.extent[2]) * (1 - a.porosity) / (np.pi / 6 * block.particles.diameter**3)
+    expect = 10 * (1 - a.porosity) * (2500.0 - 1000.0) * 9.81 * a.extent[2]
+    assert background_pressure(block, n, 9.81) == pytest.approx(expect, rel=1e-9) and 230 < expect < 240
+    single = load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", *QUIET], comm)
+    h = 1.5 * single.sph_spacing
+    net = np.pi / 6 * 1e-4**3 * (2500.0 - 1000.0) * 9.81
+    assert background_pressure(single, 1, 9.81) == pytest.approx(10 * net / (4 * np.pi * h * h), rel=1e-9)
+    fixed = load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", *QUIET,
+                                                            "numerics.sph.background_pressure=0"], comm)
+    assert background_pressure(fixed, 1, 9.81) == 0.0
+
+
 def test_a_block_s_default_sound_speed_crosses_its_closed_column_within_half_tau_p(comm):
     """Default c for a block in a closed column: 2 L_z / tau_p (7.69 m/s for cpb_080; the general
     rule gives 1.08 m/s, at which the block's velocity swung between 0.55 and 2.35 times eq 20)."""
