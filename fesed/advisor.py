@@ -346,7 +346,7 @@ def _sph(case, v):
     binding = min(limits, key=limits.get)
     out.append(_info("sph_time_step", limits[binding], f"SPH step limits [s]: "
                      + ", ".join(f"{k} {val:.3g}" for k, val in limits.items()) + f" ({binding} binds)"))
-    if h < 2.0 * p.diameter:
+    if h < 2.0 * p.diameter * (1.0 - 1e-6):           # (1e-6: a spacing typed to 6 digits)
         out.append(_warn("smoothing_over_diameter", h / p.diameter, "h below 2 d (Robinson et al. 2014): the "
                          "porosity at SPH particles becomes grainy", 2.0, "coarsen numerics.sph.spacing"))
     phi0 = analytic.particle_volume(p.diameter) * 21.0 / (16.0 * math.pi * h**3)
@@ -358,6 +358,8 @@ def _sph(case, v):
     rebound = block_rebound(case, c)
     if rebound is not None:
         out.append(_sph_block_rebound(c, rebound, need))
+    if isinstance(p.arrangement, Block):
+        out.append(_sph_block_edges(p.arrangement, h, s.smoothing_factor))
     if isinstance(p.arrangement, Block) and s.density_diffusion == 0.0:
         out.append(_refuse("density_diffusion", 0.0, "a porous block without density diffusion grew a layered "
                            "pressure mode and blew up (measured)", 0.1, "numerics.sph.density_diffusion >= 0.1",
@@ -383,6 +385,28 @@ def _sph_block_acoustics(case, c, need, limit):
                      "times eq 20, measured)",
                      limit, f"numerics.sph.sound_speed >= {need:.3g} m/s")
     return _info("block_acoustic_crossing", ratio, msg)
+
+
+#: Largest kernel support over block height 2h / H at which SPH-DEM blocks came within 3 % of
+#: eq 20, and the porosity above which the edges' smoothing stayed within 3 % at any measured h.
+BLOCK_EDGE_RATIO, BLOCK_EDGE_POROSITY = 0.1, 0.85
+
+
+def _sph_block_edges(block, h, factor):
+    """The kernel smooths the block's top and bottom over 2h, so the particles near them see too
+    high a porosity and the block settles too fast. Measured (block 4 mm tall, mean after 3 ms
+    against eq 20, eps = 0.6 / 0.7 / 0.8 / 0.9): 2h/H = 0.19 (dx = 0.25 mm): +10.7 / +4.3 / +3.5 /
+    +0.6 % (the seed's column); 0.125: +4.2 / +3.2 / +1.2 / -0.1 %; 0.1: -0.3 / -0.5 / -0.8 /
+    -1.2 % (1 mm column)."""
+    ratio = 2.0 * h / block.extent[2]
+    msg = (f"kernel support over block height 2h/H = {ratio:.3g}: the block's edges are smoothed over 2h "
+           f"(h = {h:.3g} m), so it settles too fast")
+    if ratio > BLOCK_EDGE_RATIO and block.porosity < BLOCK_EDGE_POROSITY:
+        spacing = BLOCK_EDGE_RATIO * block.extent[2] / (2.0 * factor)
+        return _warn("block_edge_smoothing", ratio, msg + " (at 0.19: +10.7 % at eps 0.6, +3.5 % at 0.8; at 0.1: "
+                     "within 1.2 %, measured)", BLOCK_EDGE_RATIO,
+                     f"numerics.sph.spacing <= {spacing:.4g} m (2h/H <= {BLOCK_EDGE_RATIO:g})")
+    return _info("block_edge_smoothing", ratio, msg)
 
 
 def _sph_block_rebound(c, rebound, need):

@@ -55,6 +55,10 @@ from fesed.sph.fluid import SPHConfig, SPHFluid, eos_density
 BLOCK_ACOUSTIC_RATIO = 0.5
 
 #: Damping ratio the default sound speed gives a block's rebound on the fluid (1: critical).
+#: Measured (eps = 0.6, block 4 mm tall): 1.25 (c = 20.2 m/s) settled and stayed stable through
+#: 6 ms at dx = 0.25, 0.133 and 0.125 mm; 2 (32.4 m/s) settled as well at dx = 0.25 mm but grew
+#: an instability at the block's edges after 4 ms at dx = 0.133 mm. At eps = 0.7, 1.25
+#: (7.93 m/s) leaves a swing of about +-10 % about the right mean, 2 (12.7 m/s) about +-3 %.
 BLOCK_DAMPING = 1.25
 
 
@@ -72,7 +76,8 @@ def block_rebound(case, sound_speed):
     :math:`\zeta = \sqrt{kM}/(2R)` and the period :math:`2\pi\sqrt{M/k}`. Measured (2 x 2 x 6 mm
     column, eps = 0.6, dx = 0.25 mm): at c = 7.69 m/s (zeta = 0.48, period 1.46 ms) the block's
     velocity swung between 0.38 and 2.0 times eq 20 with a period of about 1.5 ms; at c = 20 m/s
-    (zeta = 1.24) it settled within 1.5 ms."""
+    (zeta = 1.24) it settled within 1.5 ms, at 32.4 m/s (zeta = 2) within 1 ms, to the same
+    velocity (+10.1 % at this dx: the edges' smoothing, README)."""
     p, f, d = case.particles, case.fluid, case.domain
     arr = p.arrangement
     if not isinstance(arr, Block) or d.periodic[2] or not case.has("gravity"):
