@@ -137,15 +137,14 @@ def background_pressure(case, n_particles, g):
 
 def sound_speed(case, n_particles, g):
     """The default artificial sound speed [m/s] of the module docstring."""
-    s, f, p = case.numerics.sph, case.fluid, case.particles
+    s, f = case.numerics.sph, case.fluid
     if s.sound_speed:
         return s.sound_speed
     ref = settling_reference(case)
     v = ref["terminal_velocity"] if ref else 0.0
-    size = case.domain.size
     speeds = [v, math.sqrt(carried_pressure(case, n_particles, g) / f.density)]
     if s.hydrostatic == "solved":
-        speeds.append(math.sqrt(g * size[2]))
+        speeds.append(math.sqrt(g * case.domain.size[2]))
     c = max(10.0 * max(speeds), block_sound_speed(case) or 0.0)
     if c <= 0.0:
         raise ValueError("no velocity scale for the SPH sound speed in this scene: set numerics.sph.sound_speed")
