@@ -318,7 +318,7 @@ def _block_coupling(case, v, dt):
 
 
 def _sph(case, v):
-    from fesed.sph.fluid import step_limits
+    from fesed.sph.fluid import SPHConfig, step_limits
     from fesed.sph_run import BLOCK_ACOUSTIC_RATIO, background_pressure, block_rebound, block_sound_speed, sound_speed
 
     s, p, f = case.numerics.sph, case.particles, case.fluid
@@ -344,7 +344,7 @@ def _sph(case, v):
             out.append(_info("mach_number", mach, f"v / c with c = {c:.3g} m/s"))
     p0 = background_pressure(case, round(particle_count(case)), g)
     out.append(_info("background_pressure", p0, f"P_0 [Pa] of the SPH fluid (volume form, fesed/sph/fluid.py), "
-                     f"{p0 / (f.density * c * c / 7.0):.2g} of the stiffness B"))
+                     f"{p0 / (f.density * c * c / SPHConfig.eos_exponent):.2g} of the stiffness B"))
     limits = step_limits(h, c, f.viscosity / f.density, s.cfl, body=g)
     binding = min(limits, key=limits.get)
     out.append(_info("sph_time_step", limits[binding], f"SPH step limits [s]: "
