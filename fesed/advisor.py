@@ -42,7 +42,7 @@ import dataclasses
 import math
 
 from fesed import analytic
-from fesed.config.schema import Block, Single
+from fesed.config.schema import SPH_BLOCK_EDGE_RATIO, Block, Single
 from fesed.particle_run import time_steps
 
 LEVELS = ("info", "warning", "refuse")
@@ -391,8 +391,9 @@ def _sph_block_acoustics(case, c, need, limit):
 
 
 #: Largest kernel support over block height 2h / H at which SPH-DEM blocks came within 3 % of
-#: eq 20, and the porosity above which the edges' smoothing stayed within 3 % at any measured h.
-BLOCK_EDGE_RATIO, BLOCK_EDGE_POROSITY = 0.1, 0.85
+#: eq 20 (the default spacing of a block keeps to it), and the porosity above which the edges'
+#: smoothing stayed within 3 % at any measured h.
+BLOCK_EDGE_RATIO, BLOCK_EDGE_POROSITY = SPH_BLOCK_EDGE_RATIO, 0.85
 
 
 def _sph_block_edges(block, h, factor):

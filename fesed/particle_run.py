@@ -26,6 +26,19 @@ PLATEAU_TOLERANCE = 1e-3
 PLATEAU_FRACTION = 0.1
 
 
+def plateau_mean(t, v, window=None):
+    """(mean, relative spread (max - min) / |mean|, span [s]) of the samples ``v`` at times ``t``
+    over the plateau: the last PLATEAU_FRACTION of the run, or the last ``window`` seconds if
+    that is longer (at most the whole run)."""
+    span, start = PLATEAU_FRACTION * t[-1], (1.0 - PLATEAU_FRACTION) * t[-1]
+    if window and window > span:
+        span = min(window, t[-1])
+        start = t[-1] - span
+    tail = v[t >= start]
+    mean = float(np.mean(tail))
+    return mean, float((tail.max() - tail.min()) / abs(mean)) if mean else math.inf, span
+
+
 def time_steps(case, contact):
     """(fluid step or None, DEM step) [s] for a case."""
     num, p, f = case.numerics, case.particles, case.fluid
@@ -117,24 +130,25 @@ class SettlingRecorder:
         if self.xdmf is not None:
             self.xdmf.close()
 
-    def terminal(self, log=print):
-        """Diagnostics of the settling velocity: the mean over the plateau (last tenth of the
-        run), its spread, and the error against the reference."""
+    def terminal(self, log=print, window=None):
+        """Diagnostics of the settling velocity: the mean over the plateau (the last tenth of the
+        run, or the last ``window`` seconds if longer: a method whose velocity swings with a
+        known period averages over a whole one), its spread, and the error against the reference."""
         if self.ref is None or not self.v:
             return {}
         t = np.asarray(self.t)
         v = -np.asarray(self.v)
-        tail = v[t >= (1.0 - PLATEAU_FRACTION) * t[-1]]
-        v_end = float(np.mean(tail))
-        spread = float((tail.max() - tail.min()) / abs(v_end)) if v_end else math.inf
+        v_end, spread, span = plateau_mean(t, v, window)
         plateau = spread < PLATEAU_TOLERANCE
         vt = self.ref["terminal_velocity"]
         out = {"terminal_velocity": v_end, "terminal_velocity_reference": vt,
                "terminal_velocity_error": abs(v_end - vt) / vt, "plateau_spread": spread,
-               "on_plateau": bool(plateau), "final_velocity": float(v[-1]), "reference": self.ref}
+               "on_plateau": bool(plateau), "final_velocity": float(v[-1]), "plateau_window": span,
+               "reference": self.ref}
         if self.rank == 0:
             word = "terminal velocity" if plateau else "final velocity (not yet on the plateau)"
-            log(f"{word}: {v_end:.6e} m/s (mean of the last {100 * PLATEAU_FRACTION:.0f} % of the run, spread "
+            share = 100.0 * span / t[-1] if t[-1] > 0 else 100.0
+            log(f"{word}: {v_end:.6e} m/s (mean of the last {share:.0f} % of the run, spread "
                 f"{100 * spread:.2g} %); analytic ({self.ref['kind']}, '{self.ref['drag_law']}'): "
                 f"{vt:.6e} m/s; error {100 * abs(v_end - vt) / vt:.3g} %")
         return out

@@ -29,8 +29,8 @@ defaults to 10 times the largest of the expected settling velocity, :math:`\sqrt
 for the pressure :math:`\Delta p` the fluid must carry under the suspended particles (their
 net weight over the cross-section, or one particle's over :math:`4\pi h^2`), and, when the
 hydrostatics are solved, :math:`\sqrt{g L_z}` — so the density varies by about 1 % — and for
-a block in a closed column at least :math:`2 L_z/\tau_p`, so that sound crosses the column
-within half a relaxation time, and at least the speed at which the block's rebound on the
+a block in a closed column at least :math:`L_z/(0.3\,\tau_p)`, so that sound crosses the
+column within 0.3 relaxation times (BLOCK_ACOUSTIC_RATIO), and at least the speed at which the block's rebound on the
 compressible fluid below it has the damping ratio BLOCK_DAMPING (:func:`block_rebound`).
 """
 
@@ -52,7 +52,11 @@ from fesed.sph.fluid import SPHConfig, SPHFluid, eos_density
 
 #: Largest acoustic crossing time L_z / c of a closed column over tau_p for a block (a block
 #: spanning the column rides on the compressible fluid below it; fesed/advisor.py warns above it).
-BLOCK_ACOUSTIC_RATIO = 0.5
+#: The block's velocity swings about its plateau with the column's acoustic period (about
+#: 2 L_z / c) and the swing decays over a few periods. Measured (1 x 1 x 6 mm column, dx =
+#: 4 mm / 30, v after 3 ms over eq 20): eps = 0.7 at ratio 0.49 (c = 7.93 m/s) 0.86-1.12, at
+#: 0.30 (12.7 m/s) 0.95-1.04; eps = 0.8 at 0.30: 0.96-1.01; eps = 0.9 at 0.30: 0.97-0.99.
+BLOCK_ACOUSTIC_RATIO = 0.3
 
 #: Damping ratio the default sound speed gives a block's rebound on the fluid (1: critical).
 #: Measured (eps = 0.6, block 4 mm tall): 1.25 (c = 20.2 m/s) settled and stayed stable through
@@ -98,9 +102,21 @@ def block_rebound(case, sound_speed):
     return math.sqrt(stiffness * mass) / (2.0 * damper), 2.0 * math.pi * math.sqrt(mass / stiffness)
 
 
+def block_acoustic_period(case, sound_speed):
+    """The period [s] with which a block's velocity swings about its plateau in a closed column,
+    about the column's acoustic period 2 L_z / c (measured, 1 x 1 x 6 mm column, dx = 4 mm / 30:
+    1.9 ms at eps = 0.7 and c = 7.93 m/s, 1.06 ms at 12.7 m/s; 2 L_z / c = 1.51 and 0.94 ms);
+    None for any other scene (:func:`block_rebound`). The run's terminal velocity is the mean
+    over at least this long, so that the swing averages out."""
+    if block_rebound(case, sound_speed) is None:
+        return None
+    return 2.0 * case.domain.size[2] / sound_speed
+
+
 def block_sound_speed(case):
     """The least sound speed [m/s] of a block spanning a closed column: the larger of
-    L_z / (0.5 tau_p), so that sound crosses the column within half a relaxation time, and the
+    L_z / (BLOCK_ACOUSTIC_RATIO tau_p), so that sound crosses the column within that fraction of
+    a relaxation time, and the
     speed at which the block's rebound (:func:`block_rebound`) has the damping ratio
     BLOCK_DAMPING; None for any other scene."""
     p = case.particles
@@ -373,6 +389,6 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print, restart=Fals
         **clock,
         "wall_time": wall,
     }
-    diag.update(recorder.terminal(log))
+    diag.update(recorder.terminal(log, window=block_acoustic_period(case, fl.config.sound_speed)))
     report_seed_error(case, diag, rank, log)
     return diag

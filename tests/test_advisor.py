@@ -73,7 +73,7 @@ def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
     ("cpb_060", ["particles.arrangement.porosity=0.5", "numerics.dt=1.2e-4"], "block_coupling_multiplier"),
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=1.08"], "block_acoustic_crossing"),  # 3.5 tau_p
     ("cpb_060", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=7.69"], "block_rebound_damping"),  # 0.48
-    ("cpb_080", ["numerics.method='sph-dem'"], "block_edge_smoothing"),                    # 2h/H = 0.19
+    ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.spacing=2.5e-4"], "block_edge_smoothing"),  # 2h/H = 0.19
 ])
 def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
     findings = advise(case(name, *sets))
@@ -142,10 +142,10 @@ def test_the_cell_scheme_is_judged_by_its_cells_not_by_a_kernel():
 
 
 def test_sph_block_edge_smoothing_is_only_info_where_blocks_came_within_3_percent():
-    """2h/H = 0.1 (spacing 4 mm / 30): -0.3 to -1.2 % at eps 0.6-0.9; eps = 0.9 at 2h/H = 0.19:
-    +0.6 % (measured, fesed/advisor.py _sph_block_edges)."""
-    fine = advise(case("cpb_060", "numerics.method='sph-dem'", "numerics.sph.spacing=1.333333e-4"))
-    loose = advise(case("cpb_090", "numerics.method='sph-dem'"))
+    """2h/H = 0.1 (spacing 4 mm / 30, a block's default): -0.3 to -1.2 % at eps 0.6-0.9; eps = 0.9
+    at 2h/H = 0.19: +0.6 % (measured, fesed/advisor.py _sph_block_edges)."""
+    fine = advise(case("cpb_060", "numerics.method='sph-dem'"))
+    loose = advise(case("cpb_090", "numerics.method='sph-dem'", "numerics.sph.spacing=2.5e-4"))
     for findings in (fine, loose):
         assert [f.level for f in by(findings)["block_edge_smoothing"]] == ["info"]
         assert not levels(findings), levels(findings)             # no warning at all (h = 2 d here)

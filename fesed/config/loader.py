@@ -231,7 +231,7 @@ def _validate_sph(case, file, size, periodic, axes):
     support = 2.0 * num.sph.smoothing_factor * lattice
     for i in range(3):
         if periodic[i] and support >= 0.5 * size[i]:
-            key = "numerics.sph.spacing" if num.sph.spacing else "numerics.cell_size"
+            key = "numerics.sph.spacing" if num.sph.spacing or spacing < num.cell_size else "numerics.cell_size"
             raise CaseError(file, key, spacing,
                             f"gives (as the lattice spacing {lattice:.4g} m that tiles the box) the SPH kernel support 2 h = {support:.4g} m, which must be below half the "
                             f"periodic length L{axes[i]}/2 = {0.5 * size[i]:g} m; refine the spacing")

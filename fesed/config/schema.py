@@ -17,6 +17,10 @@ WALLS = ("no-slip", "free-slip")
 METHODS = ("dem-cfd", "sph-dem")
 #: Densest simple-cubic lattice (spheres touching): eps = 1 - pi/6.
 LATTICE_MIN_POROSITY = 1.0 - math.pi / 6.0
+#: Largest SPH kernel support over a block's height, 2h / H, by default (the kernel smooths the
+#: block's top and bottom over 2h; at 0.1 SPH-DEM blocks came within 3 % of eq 20, at 0.19
+#: +10.7 % at eps = 0.6, measured: README "SPH-DEM", fesed/advisor.py _sph_block_edges).
+SPH_BLOCK_EDGE_RATIO = 0.1
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -131,7 +135,8 @@ class SPHNumerics:
     """Settings of the SPH fluid (``numerics.method = "sph-dem"``); see fesed/sph/fluid.py."""
 
     spacing: float | None = param(None, unit="m", rule=POSITIVE,
-                                  doc="initial SPH particle spacing; default numerics.cell_size")
+                                  doc="initial SPH particle spacing; default numerics.cell_size, and for a block "
+                                      "at most the spacing giving a kernel support 2h of 0.1 of its height")
     sound_speed: float | None = param(None, unit="m/s", rule=POSITIVE,
                                       doc="artificial sound speed c; default 10 x the largest expected "
                                           "velocity (settling velocity, sqrt of the supported pressure over rho_f)")
@@ -232,8 +237,16 @@ class Case:
 
     @property
     def sph_spacing(self):
-        """Initial SPH particle spacing [m]: numerics.sph.spacing or numerics.cell_size."""
-        return self.numerics.sph.spacing or self.numerics.cell_size
+        """Initial SPH particle spacing [m]: numerics.sph.spacing, else numerics.cell_size, and
+        for a block no more than SPH_BLOCK_EDGE_RATIO H / (2 smoothing_factor) (1.333e-4 m, h =
+        2 d, for the seed's 4 mm blocks)."""
+        s = self.numerics.sph
+        if s.spacing:
+            return s.spacing
+        arr = self.particles.arrangement
+        if isinstance(arr, Block):
+            return min(self.numerics.cell_size, SPH_BLOCK_EDGE_RATIO * arr.extent[2] / (2.0 * s.smoothing_factor))
+        return self.numerics.cell_size
 
     @property
     def effect_names(self):

@@ -229,3 +229,16 @@ def test_overrides_are_typed():
     o = parse_overrides(["a.b=1", "c=1.5", "d=true", "e=air", "f=[1, 2]", "g={x = 1}"])
     assert o == {("a", "b"): 1, ("c",): 1.5, ("d",): True, ("e",): "air", ("f",): [1, 2], ("g",): {"x": 1}}
     assert math.isclose(accept(BASE, ["numerics.dt=2e-4"]).numerics.dt, 2e-4)
+
+
+def test_sph_spacing_defaults_to_the_cell_size_and_resolves_a_block_s_edges():
+    """A block's default SPH spacing keeps the kernel support 2h to SPH_BLOCK_EDGE_RATIO of its
+    height (schema.sph_spacing); a case's spacing, or a finer cell size, wins."""
+    from fesed.config.schema import SPH_BLOCK_EDGE_RATIO
+    single = accept(BASE, ["numerics.cell_size=2.5e-4"])
+    assert single.sph_spacing == 2.5e-4
+    block = accept(BLOCK, ["numerics.cell_size=2.5e-4"])                  # H = 1 mm
+    h = block.numerics.sph.smoothing_factor * block.sph_spacing
+    assert math.isclose(2.0 * h / 1e-3, SPH_BLOCK_EDGE_RATIO, rel_tol=1e-12)
+    assert accept(BLOCK, ["numerics.cell_size=2e-5"]).sph_spacing == 2e-5
+    assert accept(BLOCK, ["numerics.sph.spacing=2.5e-4"]).sph_spacing == 2.5e-4

@@ -1,8 +1,9 @@
 """Constant-porosity blocks by SPH-DEM (slow): the seed's blocks (eps = 0.6-0.9, 4 mm tall, d =
 0.1 mm) in a 1 x 1 mm column (periodic in x and y, so the same 1-D flow as the seed's 4 x 4 mm),
-at the SPH spacing the advisor asks for, 4 mm / 30 (2h/H = 0.1): mean velocity after 3 ms
-within 3 % of seed eq 20. Measured on 1 rank: -0.3 / -0.5 / -0.8 / -1.2 % (the default sound
-speed and background pressure; at the seed's 0.25 mm: +10.7 / +4.3 / +3.5 / +0.6 %)."""
+with the defaults of a block (SPH spacing 4 mm / 30, 2h/H = 0.1; sound speed; background
+pressure): the run's terminal velocity (the mean over the last acoustic period) and the mean
+velocity after 3 ms within 3 % of seed eq 20. Measured on 1 rank, mean after 3 ms: -0.2 / -1.4 /
+-1.5 / -1.7 % (at the seed's 0.25 mm: +10.7 / +4.3 / +3.5 / +0.6 %)."""
 
 import csv
 
@@ -16,7 +17,7 @@ from tests.conftest import CASES
 
 COLUMN = ["numerics.method=sph-dem", "domain.size=[1e-3, 1e-3, 6e-3]",
           "particles.arrangement.center=[0.5e-3, 0.5e-3, 3e-3]", "particles.arrangement.extent=[1e-3, 1e-3, 4e-3]",
-          "numerics.sph.spacing=1.333333e-4", "numerics.t_end=6e-3", "output.xdmf=false",
+          "numerics.t_end=6e-3", "output.xdmf=false",
           "output.progress_interval=0"]
 
 
@@ -31,4 +32,6 @@ def test_block_settles_within_3_percent_of_eq_20(comm, tmp_path_factory, name):
     v = -np.array([float(r["v_mean_z [m/s]"]) for r in rows])
     assert np.all(np.isfinite(v)) and d["momentum_exchange_imbalance"] <= 1e-10
     ref = d["terminal_velocity_reference"]
+    assert d["sph_spacing"] == pytest.approx(4e-3 / 30, rel=1e-12)
     assert abs(v[t > 3e-3].mean() / ref - 1.0) <= 0.03
+    assert d["terminal_velocity_error"] <= 0.03

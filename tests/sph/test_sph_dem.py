@@ -160,15 +160,16 @@ def test_default_background_pressure_is_ten_times_the_carried_pressure(comm):
     assert background_pressure(fixed, 1, 9.81) == 0.0
 
 
-def test_a_block_s_default_sound_speed_crosses_its_closed_column_within_half_tau_p(comm):
-    """Default c for a block in a closed column: 2 L_z / tau_p (7.69 m/s for cpb_080; the general
-    rule gives 1.08 m/s, at which the block's velocity swung between 0.55 and 2.35 times eq 20)."""
+def test_a_block_s_default_sound_speed_crosses_its_closed_column_within_0_3_tau_p(comm):
+    """Default c for a block in a closed column: L_z / (0.3 tau_p) (12.8 m/s for cpb_080; the
+    general rule gives 1.08 m/s, at which the block's velocity swung between 0.55 and 2.35 times
+    eq 20, and 7.69 m/s, 0.5 tau_p, left a swing of +-4 % at eps 0.8 and +-12 % at 0.7)."""
     from fesed.analytic import relaxation_time
     from fesed.sph_run import sound_speed
 
     case = load_case_collective(CASES / "cpb_080.toml", ["numerics.method=sph-dem", *QUIET], comm)
     tau = relaxation_time(case.particles.diameter, case.particles.density, case.fluid.viscosity)
-    assert sound_speed(case, 24389, 9.81) == pytest.approx(2 * case.domain.size[2] / tau, rel=1e-12)
+    assert sound_speed(case, 24389, 9.81) == pytest.approx(case.domain.size[2] / (0.3 * tau), rel=1e-12)
     single = load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", *QUIET], comm)
     assert sound_speed(single, 1, 9.81) < 1.0                      # not a block: the general rule
 
@@ -183,3 +184,27 @@ def test_a_periodic_z_column_needs_fluid_inertia_in_dem_cfd_and_sph(comm):
                              comm)
     with pytest.raises(CaseError, match="fluid_inertia"):
         load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", "effects.fluid_inertia=false"], comm)
+
+
+def test_a_block_s_terminal_velocity_averages_its_acoustic_swing_out(comm):
+    """A block's velocity swings about its plateau with about the column's acoustic period
+    2 L_z / c (fesed/sph_run.py block_acoustic_period); the plateau mean over that period
+    removes a swing of +-10 %, the last 10 % of a 4 ms run does not (measured: +9.2 % there
+    at eps = 0.7, c = 7.93 m/s, where the mean after 3 ms was +2.0 %)."""
+    from fesed.particle_run import plateau_mean
+    from fesed.sph_run import block_acoustic_period, sound_speed
+
+    case = load_case_collective(CASES / "cpb_070.toml", ["numerics.method=sph-dem", *QUIET], comm)
+    c = sound_speed(case, 1, 9.81)
+    period = block_acoustic_period(case, c)
+    assert period == pytest.approx(2 * 6e-3 / c, rel=1e-12) and 0.9e-3 < period < 1.0e-3
+    single = load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", *QUIET], comm)
+    assert block_acoustic_period(single, 0.1) is None
+    t = np.linspace(0.0, 4e-3, 801)
+    v = 1.0 + 0.1 * np.sin(2 * np.pi * t / period + 0.7)
+    mean, spread, span = plateau_mean(t, v, period)
+    assert span == pytest.approx(period) and abs(mean - 1.0) < 2e-3 and spread == pytest.approx(0.2, rel=1e-3)
+    tenth, _, span = plateau_mean(t, v)
+    assert span == pytest.approx(4e-4) and abs(tenth - 1.0) > 0.02
+    assert plateau_mean(t, v, 1e-4)[2] == pytest.approx(4e-4)            # never shorter than the tenth
+    assert plateau_mean(t, v, 1.0)[2] == pytest.approx(4e-3)             # never longer than the run
