@@ -376,7 +376,9 @@ def _sph_block_acoustics(case, c, need, limit):
     sound speed that crosses it in ``limit`` tau_p, fesed/sph_run.py block_sound_speed). Measured (2 x 2 x
     6 mm column, eps = 0.8, tau_p = 1.56 ms, 8 ms): at c = 1.08 m/s (L/c = 3.6 tau_p) v swung
     between 0.55 and 2.35 times eq 20 (mean +58 % after 4 ms), at c = 10 m/s (0.38 tau_p) +3.8 %,
-    at 20 m/s +3.0 %."""
+    at 20 m/s +3.0 %. The velocity swings about its plateau with the column's acoustic period
+    (1 x 1 x 6 mm column, dx = 4 mm / 30, eps = 0.7, v after 3 ms over eq 20): 0.86-1.12 at
+    0.49 tau_p, 0.95-1.04 at 0.30 tau_p."""
     p, f = case.particles, case.fluid
     tau = analytic.relaxation_time(p.diameter, p.density, f.viscosity)
     crossing = case.domain.size[2] / c
@@ -385,7 +387,7 @@ def _sph_block_acoustics(case, c, need, limit):
            "spanning the closed column rides on the compressible SPH fluid below it")
     if ratio > limit:
         return _warn("block_acoustic_crossing", ratio, msg + " (at 3.6 tau_p it swung between 0.55 and 2.35 "
-                     "times eq 20, measured)",
+                     "times eq 20, at 0.49 tau_p between 0.86 and 1.12 after 3 ms, measured)",
                      limit, f"numerics.sph.sound_speed >= {need:.3g} m/s")
     return _info("block_acoustic_crossing", ratio, msg)
 
