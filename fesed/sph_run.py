@@ -61,8 +61,11 @@ BLOCK_ACOUSTIC_RATIO = 0.3
 #: Damping ratio the default sound speed gives a block's rebound on the fluid (1: critical).
 #: Measured (eps = 0.6, block 4 mm tall): 1.25 (c = 20.2 m/s) settled and stayed stable through
 #: 6 ms at dx = 0.25, 0.133 and 0.125 mm; 2 (32.4 m/s) settled as well at dx = 0.25 mm but grew
-#: an instability at the block's edges after 4 ms at dx = 0.133 mm. At eps = 0.7, 1.25
-#: (7.93 m/s) leaves a swing of about +-10 % about the right mean, 2 (12.7 m/s) about +-3 %.
+#: an instability at the block's edges after 4 ms at dx = 0.133 mm (1 x 1 mm column too). It
+#: grows per step rather than per unit time: with half the step (cfl 0.125) it set in at 2.7 ms
+#: instead of 4.1 ms; recomputing h and eq 4 after the density step changed nothing; at eps 0.7
+#: and 32.4 m/s v drifted to 0.95 of eq 20 by 6 ms. Not understood. (At eps = 0.7-0.9 the
+#: crossing rule above binds: 12.8 m/s, ratio 2.0 at eps 0.7, stable through 6 ms.)
 BLOCK_DAMPING = 1.25
 
 
