@@ -30,8 +30,9 @@ for the pressure :math:`\Delta p` the fluid must carry under the suspended parti
 net weight over the cross-section, or one particle's over :math:`4\pi h^2`), and, when the
 hydrostatics are solved, :math:`\sqrt{g L_z}` — so the density varies by about 1 % — and for
 a block in a closed column at least :math:`L_z/(0.3\,\tau_p)`, so that sound crosses the
-column within 0.3 relaxation times (BLOCK_ACOUSTIC_RATIO), and at least the speed at which the block's rebound on the
-compressible fluid below it has the damping ratio BLOCK_DAMPING (:func:`block_rebound`).
+column within 0.3 relaxation times (BLOCK_ACOUSTIC_RATIO), and at least the speed at which the
+block's rebound on the compressible fluid below it has the damping ratio BLOCK_DAMPING
+(:func:`block_rebound`).
 """
 
 import math
@@ -119,9 +120,8 @@ def block_acoustic_period(case, sound_speed):
 def block_sound_speed(case):
     """The least sound speed [m/s] of a block spanning a closed column: the larger of
     L_z / (BLOCK_ACOUSTIC_RATIO tau_p), so that sound crosses the column within that fraction of
-    a relaxation time, and the
-    speed at which the block's rebound (:func:`block_rebound`) has the damping ratio
-    BLOCK_DAMPING; None for any other scene."""
+    a relaxation time, and the speed at which the block's rebound (:func:`block_rebound`) has
+    the damping ratio BLOCK_DAMPING; None for any other scene."""
     p = case.particles
     if not isinstance(p.arrangement, Block) or case.domain.periodic[2]:
         return None
