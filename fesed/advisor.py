@@ -42,7 +42,7 @@ import dataclasses
 import math
 
 from fesed import analytic
-from fesed.config.schema import SPH_BLOCK_EDGE_RATIO, Block, Single
+from fesed.config.schema import SPH_BLOCK_EDGE_RATIO, Block, Single, block_edge_spacing
 from fesed.particle_run import time_steps
 
 LEVELS = ("info", "warning", "refuse")
@@ -408,7 +408,7 @@ def _sph_block_edges(block, h, factor):
     msg = (f"kernel support over block height 2h/H = {ratio:.3g}: the block's edges are smoothed over 2h "
            f"(h = {h:.3g} m), so it settles too fast")
     if ratio > BLOCK_EDGE_RATIO and block.porosity < BLOCK_EDGE_POROSITY:
-        spacing = BLOCK_EDGE_RATIO * block.extent[2] / (2.0 * factor)
+        spacing = block_edge_spacing(block, factor)
         return _warn("block_edge_smoothing", ratio, msg + " (at 0.19: +10.7 % at eps 0.6, +3.5 % at 0.8; at 0.1: "
                      "within 1.2 %, measured)", BLOCK_EDGE_RATIO,
                      f"numerics.sph.spacing <= {spacing:.4g} m (2h/H <= {BLOCK_EDGE_RATIO:g})")

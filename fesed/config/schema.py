@@ -69,6 +69,12 @@ class Block:
     velocity: tuple[float, float, float] = param((0.0, 0.0, 0.0), unit="m/s", doc="initial velocity of the block")
 
 
+def block_edge_spacing(block, smoothing_factor):
+    """The SPH spacing [m] at which the kernel support 2h is SPH_BLOCK_EDGE_RATIO of the block's
+    height (h = smoothing_factor x spacing)."""
+    return SPH_BLOCK_EDGE_RATIO * block.extent[2] / (2.0 * smoothing_factor)
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class RandomPacking:
     """``count`` particles placed at random in a region, then poured under gravity."""
@@ -245,7 +251,7 @@ class Case:
             return s.spacing
         arr = self.particles.arrangement
         if isinstance(arr, Block):
-            return min(self.numerics.cell_size, SPH_BLOCK_EDGE_RATIO * arr.extent[2] / (2.0 * s.smoothing_factor))
+            return min(self.numerics.cell_size, block_edge_spacing(arr, s.smoothing_factor))
         return self.numerics.cell_size
 
     @property
