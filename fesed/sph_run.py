@@ -64,8 +64,10 @@ BLOCK_ACOUSTIC_RATIO = 0.3
 #: 6 ms at dx = 0.25, 0.133 and 0.125 mm; 2 (32.4 m/s) settled as well at dx = 0.25 mm but grew
 #: an instability at the block's edges after 4 ms at dx = 0.133 mm (1 x 1 mm column too). It
 #: grows per step rather than per unit time: with half the step (cfl 0.125) it set in at 2.7 ms
-#: instead of 4.1 ms; recomputing h and eq 4 after the density step changed nothing; at eps 0.7
-#: and 32.4 m/s v drifted to 0.95 of eq 20 by 6 ms. Not understood. (At eps = 0.7-0.9 the
+#: instead of 4.1 ms; recomputing h and eq 4 after the density step changed nothing, and so
+#: did dropping the pressure-gradient coupling (3.9 ms); twice the delta-SPH coefficient (0.2)
+#: held it off through 5 ms. At eps 0.7 and 32.4 m/s v drifted to 0.95 of eq 20 by 6 ms.
+#: Not understood. (At eps = 0.7-0.9 the
 #: crossing rule above binds: 12.8 m/s, ratio 2.0 at eps 0.7, stable through 6 ms.)
 BLOCK_DAMPING = 1.25
 
