@@ -361,6 +361,8 @@ def _sph(case, v):
     rebound = block_rebound(case, c)
     if rebound is not None:
         out.append(_sph_block_rebound(c, rebound, need))
+        dt = min([*limits.values()] + ([case.numerics.dt] if case.numerics.dt else []))
+        out.append(_sph_block_steps(case.numerics.t_end, dt))
     if isinstance(p.arrangement, Block):
         out.append(_sph_block_edges(p.arrangement, h, s.smoothing_factor))
     if isinstance(p.arrangement, Block) and s.density_diffusion == 0.0:
@@ -413,6 +415,26 @@ def _sph_block_edges(block, h, factor):
                      "within 1.2 %, measured)", BLOCK_EDGE_RATIO,
                      f"numerics.sph.spacing <= {spacing:.4g} m (2h/H <= {BLOCK_EDGE_RATIO:g})")
     return _info("block_edge_smoothing", ratio, msg)
+
+
+#: Most fluid steps of an SPH-DEM block run that stayed stable and within 3 % of eq 20 at every
+#: measured porosity (fesed/advisor.py _sph_block_steps).
+MAX_SPH_BLOCK_STEPS = 2500
+
+
+def _sph_block_steps(t_end, dt):
+    """Long SPH-DEM block runs go wrong, after a number of steps more than a time: the block at
+    eps = 0.6 (1 x 1 x 6 mm column, dx = 4 mm / 30) blew up after 2950 steps at c = 20.2 m/s (7 ms),
+    2770 at 32.4 m/s (4.1 ms) and 3650 at 32.4 m/s with half the step (2.7 ms); at eps = 0.7 v
+    drifted to 0.94-0.95 of eq 20 by 3210 steps (12.8 m/s, 12 ms) and 4060 steps (32.4 m/s, 6 ms).
+    Cause not found (fesed/sph_run.py BLOCK_DAMPING). The seed's 4 ms take 1026-1619 steps."""
+    steps = t_end / dt
+    msg = f"about {steps:.0f} fluid steps of {dt:.3g} s to t_end = {t_end:g} s"
+    if steps > MAX_SPH_BLOCK_STEPS:
+        return _warn("sph_block_steps", steps, msg + ": an SPH-DEM block blew up after 2770-3650 steps at eps 0.6 "
+                     "and drifted 5-6 % low by 3200-4100 steps at eps 0.7 (measured, cause not found)",
+                     MAX_SPH_BLOCK_STEPS, f"numerics.t_end <= {MAX_SPH_BLOCK_STEPS * dt:.3g} s")
+    return _info("sph_block_steps", steps, msg)
 
 
 def _sph_block_rebound(c, rebound, need):

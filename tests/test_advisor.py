@@ -74,6 +74,7 @@ def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=1.08"], "block_acoustic_crossing"),  # 3.5 tau_p
     ("cpb_060", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=7.69"], "block_rebound_damping"),  # 0.48
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.spacing=2.5e-4"], "block_edge_smoothing"),  # 2h/H = 0.19
+    ("cpb_060", ["numerics.method='sph-dem'", "numerics.t_end=12e-3"], "sph_block_steps"),   # 4850 steps
 ])
 def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
     findings = advise(case(name, *sets))
