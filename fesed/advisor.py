@@ -394,10 +394,9 @@ def _sph_block_acoustics(case, c, need, limit):
     return _info("block_acoustic_crossing", ratio, msg)
 
 
-#: Largest kernel support over block height 2h / H at which SPH-DEM blocks came within 3 % of
-#: eq 20 (the default spacing of a block keeps to it), and the porosity above which the edges'
-#: smoothing stayed within 3 % at any measured h.
-BLOCK_EDGE_RATIO, BLOCK_EDGE_POROSITY = SPH_BLOCK_EDGE_RATIO, 0.85
+#: Porosity above which the edges' smoothing stayed within 3 % of eq 20 at any measured h (below
+#: it, 2h / H must be at most schema.SPH_BLOCK_EDGE_RATIO, which a block's default spacing keeps).
+BLOCK_EDGE_POROSITY = 0.85
 
 
 def _sph_block_edges(block, h, factor):
@@ -409,11 +408,11 @@ def _sph_block_edges(block, h, factor):
     ratio = 2.0 * h / block.extent[2]
     msg = (f"kernel support over block height 2h/H = {ratio:.3g}: the block's edges are smoothed over 2h "
            f"(h = {h:.3g} m), so it settles too fast")
-    if ratio > BLOCK_EDGE_RATIO and block.porosity < BLOCK_EDGE_POROSITY:
+    if ratio > SPH_BLOCK_EDGE_RATIO and block.porosity < BLOCK_EDGE_POROSITY:
         spacing = block_edge_spacing(block, factor)
         return _warn("block_edge_smoothing", ratio, msg + " (at 0.19: +10.7 % at eps 0.6, +3.5 % at 0.8; at 0.1: "
-                     "within 1.2 %, measured)", BLOCK_EDGE_RATIO,
-                     f"numerics.sph.spacing <= {spacing:.4g} m (2h/H <= {BLOCK_EDGE_RATIO:g})")
+                     "within 1.2 %, measured)", SPH_BLOCK_EDGE_RATIO,
+                     f"numerics.sph.spacing <= {spacing:.4g} m (2h/H <= {SPH_BLOCK_EDGE_RATIO:g})")
     return _info("block_edge_smoothing", ratio, msg)
 
 
