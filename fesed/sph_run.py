@@ -201,16 +201,15 @@ class SPHDEM:
                          porosity_floor=case.effect("two_way").porosity_floor)
         # porosity of eq 4 at the start; superficial density eps rho_f (x hydrostatic factor),
         # masses eps rho_f dx^3: the fluid starts at rest with P = p_h (seed, issue 6)
-        fluid.update_lists()
         ex.locate(pos)
-        p0 = fluid.p[: fluid.nf]
+        p0 = fluid.p[: fluid.nf]                   # owned and ghost rows, from the same values
         fluid.rho[: fluid.nf] = eos_density(p0, fluid.eps[: fluid.nf], f.density, fluid.B, fluid.gam, fluid.pbg)
         fluid.m[: fluid.nf] = fluid.rho[: fluid.nf] * fluid.volume0
         # the analytically carried hydrostatic gradient G and the fluid's body acceleration
         if solved or g == 0.0:
             G = np.zeros(3)
         elif d.periodic[2]:
-            m_fluid = float(np.sum(fluid.m[: fluid.nf]))
+            m_fluid = float(np.sum(fluid.gather("m")))   # in id order: the same sum on any ranks
             m_part = float(np.sum(vol)) * case.particles.density
             G = (m_fluid + m_part) * gvec / (m_fluid / f.density + (float(np.sum(vol)) if pressure else 0.0))
         else:
@@ -281,8 +280,7 @@ class SPHDEM:
         self.sim.step(self.substeps)
         c = time.perf_counter()
         g = self.sim.gather(("pid", "x", "v"))
-        fl.update_lists()
-        ex.locate(g["x"])
+        ex.locate(g["x"])                          # the fluid's lists too
         self.exchange(g["v"])
         if check:
             self._check_balance()
@@ -295,6 +293,7 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print, restart=Fals
     from the folder's last checkpoint (fesed/checkpoint.py)."""
     from fesed.checkpoint import Checkpoints, interval_steps
     from fesed.xdmf import ParticleXDMF
+    from mpi4py import MPI
 
     rank = comm.Get_rank()
     t0 = time.perf_counter()
@@ -307,7 +306,7 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print, restart=Fals
     sample_every = max(1, int(round((case.output.sample_interval or dt) / dt)))
     if rank == 0:
         lim = ", ".join(f"{k} {v:.3e}" for k, v in sorted(run.limits.items(), key=lambda kv: kv[1]))
-        log(f"SPH-DEM two-way: {run.n_particles} particle(s), {fl.nf} SPH fluid + {fl.n - fl.nf} wall particles "
+        log(f"SPH-DEM two-way: {run.n_particles} particle(s), {fl.n_fluid} SPH fluid + {fl.n_wall} wall particles "
             f"(spacing {case.sph_spacing:g} m, h = {fl.h_wall:.3g} m), sound speed {fl.config.sound_speed:.3g} m/s, "
             f"background pressure {fl.pbg:.3g} Pa; "
             f"dt = {dt:.4e} s set by {run.binding} (limits [s]: {lim}); {n_steps} steps, "
@@ -332,14 +331,17 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print, restart=Fals
     progress = Progress(case.numerics.t_end, case.output.progress_interval, rank)
 
     def record():
-        nf = fl.nf
-        dev = float(np.abs(fl.rho[:nf] / (fl.eps[:nf] * fl.rho0) - 1.0).max()) if nf else 0.0
+        own = fl.n_own
+        dev = float(np.abs(fl.rho[:own] / (fl.eps[:own] * fl.rho0) - 1.0).max()) if own else 0.0
+        dev = comm.allreduce(dev, op=MPI.MAX)
         deviation["max"] = max(deviation["max"], dev)
         recorder.sample(run.sim, (dev,))
         if cloud is not None:
-            cloud.write(run.sim.time, fl.x, {"velocity": fl.u, "density": fl.rho, "pressure": fl.p,
-                                             "porosity": fl.eps, "smoothing_length": fl.h,
-                                             "wall": (np.arange(fl.n) >= nf).astype(np.int64)})
+            fields = {"x": "x", "velocity": "u", "density": "rho", "pressure": "p", "porosity": "eps",
+                      "smoothing_length": "h"}
+            data = {k: np.concatenate([fl.gather(v), fl.gather(v, walls=True)]) for k, v in fields.items()}
+            data["wall"] = (np.arange(fl.n_fluid + fl.n_wall) >= fl.n_fluid).astype(np.int64)
+            cloud.write(run.sim.time, data.pop("x"), data)
 
     if not restart:
         record()
@@ -368,8 +370,8 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print, restart=Fals
         "simulated": True,
         "method": "sph-dem (two-way)",
         "particles": run.n_particles,
-        "sph_fluid_particles": fl.nf,
-        "sph_wall_particles": fl.n - fl.nf,
+        "sph_fluid_particles": fl.n_fluid,
+        "sph_wall_particles": fl.n_wall,
         "sph_spacing": case.sph_spacing,
         "smoothing_length": fl.h_wall,
         "sound_speed": fl.config.sound_speed,
@@ -389,7 +391,7 @@ def run_sph(case, comm, effects, folder, max_steps=None, log=print, restart=Fals
         "density_deviation_max": deviation["max"],
         "checkpoints_written": checkpoints.written,
         "restarted_from_step": first - 1 if restart else None,
-        "fluid_particle_steps_per_second": fl.nf * n_steps / clock["sph_s"] if clock["sph_s"] > 0 else None,
+        "fluid_particle_steps_per_second": fl.n_fluid * n_steps / clock["sph_s"] if clock["sph_s"] > 0 else None,
         "setup_s": setup_s,
         **clock,
         "wall_time": wall,

@@ -53,9 +53,9 @@ def worker(spacing, steps, warm, out):
 
     peak = comm.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.MAX)
     if comm.Get_rank() == 0:
-        row = {"ranks": comm.Get_size(), "fluid_particles": fl.nf, "wall_particles": fl.n - fl.nf,
+        row = {"ranks": comm.Get_size(), "fluid_particles": fl.n_fluid, "wall_particles": fl.n_wall,
                "steps": steps, "wall_s": wall, "s_per_step": wall / steps,
-               "fluid_particle_steps_per_s": fl.nf * steps / wall, "neighbour_rebuilds": fl.rebuilds,
+               "fluid_particle_steps_per_s": fl.n_fluid * steps / wall, "neighbour_rebuilds": fl.rebuilds,
                "peak_mb_per_rank": peak}
         pathlib.Path(out).write_text(json.dumps(row))
 

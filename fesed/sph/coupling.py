@@ -13,16 +13,19 @@ r"""SPH <-> DEM exchange of SPH-DEM (seed eqs 4 and 8; Robinson et al. 2014, sec
   :math:`f_a = (m_a/\rho_a)\sum_j (f^{fluid}_j/S_j) W(r_{aj}, h_a)`, so
   :math:`\sum_a f_a = -\sum_j f_j` to round-off (the same weights, kernel and h in both sums).
 
-The work is split like the fluid's: each rank evaluates its own range of fluid particles and
-of DEM particles (the DEM state is gathered on every rank each fluid step).
+The work is split like the fluid's (fesed/sph/slabs.py): each rank evaluates its owned fluid
+particles, and the DEM particles in its slab when the lists were built; the DEM state is
+gathered on every rank each fluid step, and the fluid at the particles shared by
+``Allgatherv``. The lists are rebuilt with the fluid's (one trigger for both: the fluid's and
+the particles' displacements add), and sorted by index, so any number of ranks gives bitwise
+the same sums as one.
 """
 
 import numba
 import numpy as np
 
 from fesed.sph import kernel
-from fesed.sph.fluid import split_ranges
-from fesed.sph.neighbours import max_displacement, neighbour_lists, separation
+from fesed.sph.neighbours import max_displacement, neighbour_lists, separation, sort_lists
 
 
 @numba.njit(cache=True)
@@ -160,84 +163,87 @@ class DEMExchange:
         self.pressure_force = pressure_force
         self.mean_gradient = np.asarray(mean_gradient, float)
         self.floor = porosity_floor
-        self.ranges = split_ranges(self.n, fluid.size)
         self.S = np.zeros(self.n)
         self.U = np.zeros((self.n, 3))
         self.E = np.ones(self.n)
         self.G = np.zeros((self.n, 3))
         self.gamma = np.zeros(self.n)
         self.on_particles = np.zeros((self.n, 3))    # coupling force on each particle [N]
-        self.rate = np.zeros(fluid.n)                # drag relaxation rate of fluid particles [1/s]
+        self.rate = np.zeros(fluid.n_own)            # drag relaxation rate of owned fluid particles [1/s]
+        self.V = np.zeros((self.n, 3))
+        self.X = np.zeros((self.n, 3))
         self.floored = 0
         self.rebuilds = 0
-        self._lists_at = None
+        self._layout = None
 
     def locate(self, X):
-        """Lists between the fluid and the DEM particles at X (n, 3) — Verlet lists with the
-        fluid's skin, rebuilt when the particles of either side have moved too far — and the
-        porosity of the owned fluid particles (eq 4)."""
+        """The fluid's lists (fesed/sph/fluid.py ``update_lists``, with the particles' displacement
+        since the last rebuild), the lists between the fluid and the DEM particles at X (n, 3)
+        when the fluid's were rebuilt, and the porosity of the fluid particles (eq 4). Collective."""
         fl = self.fluid
         self.X = np.ascontiguousarray(X, float)
-        need = fl.cutoff()
-        if self._lists_at is not None:
-            x_ref, X_ref, cut = self._lists_at
-            moved = max_displacement(fl.x[: fl.nf], x_ref, fl.box, fl.per) if fl.nf else 0.0
-            if self.n:
-                moved += max_displacement(self.X, X_ref, fl.box, fl.per)
-            if need + 2.0 * moved > cut:
-                self._lists_at = None
-        if self._lists_at is None:
-            cut = fl.list_cutoff(need)
-            lo, hi = fl.owned
-            jlo, jhi = self.ranges[fl.rank]
-            self._fluid_lists = neighbour_lists(fl.x, self.X, fl.box, fl.per, cut, lo, hi)
-            self._dem_lists = neighbour_lists(self.X, fl.x[: fl.nf], fl.box, fl.per, cut, jlo, jhi)
-            self._lists_at = (fl.x[: fl.nf].copy(), self.X.copy(), cut)
+        moved = 0.0
+        if self._layout is not None and self.n:
+            moved = max_displacement(self.X, self._X_ref, fl.box, fl.per)   # the same on every rank
+        fl.update_lists(moved)
+        if self._layout != fl.layout:
+            self._build(self.X.copy())
             self.rebuilds += 1
         s, i = self._fluid_lists
-        lo, _ = fl.owned
-        floored = _porosity(lo, s, i, fl.x, fl.h, self.X, self.vol, fl.box, fl.per, self.floor, fl.eps)
-        fl.share((fl.eps,), fl.fluid_ranges)
+        floored = _porosity(0, s, i, fl.x, fl.h, self.X, self.vol, fl.box, fl.per, self.floor, fl.eps)
+        fl.refresh(("eps",))
         self.floored = fl.comm.allreduce(floored)
 
-    #: Arrays an exchange carries to the next step.
-    STATE = ("X", "S", "U", "E", "G", "gamma", "on_particles", "rate", "V")
+    def _build(self, X_ref):
+        """Lists at the fluid's layout positions and the particles' ``X_ref``: owned fluid ->
+        particles, and this slab's particles -> fluid (owned and ghost); who samples which
+        particle. Collective."""
+        fl = self.fluid
+        xl = fl.x_layout[: fl.nf]
+        cut = fl._list_cut
+        self._fluid_lists = sort_lists(neighbour_lists(xl, X_ref, fl.box, fl.per, cut, 0, fl.n_own),
+                                       np.arange(self.n))
+        mine = np.flatnonzero(fl.slabs.owner(X_ref[:, 0]) == fl.rank) if self.n else np.empty(0, np.int64)
+        self._mine = mine
+        self._dem_lists = sort_lists(neighbour_lists(X_ref[mine], xl, fl.box, fl.per, cut), fl.gid[: fl.nf])
+        self._order = np.concatenate(fl.comm.allgather(mine)) if fl.size > 1 else mine
+        self._counts = np.array([len(m) for m in fl.comm.allgather(mine)]) if fl.size > 1 else None
+        self._X_ref = X_ref
+        self._layout = fl.layout
+        self.rate = np.zeros(fl.n_own)
+
+    #: Arrays an exchange carries to the next step (the same on every rank).
+    STATE = ("X", "S", "U", "E", "G", "gamma", "on_particles", "V")
 
     def checkpoint_state(self):
-        """The exchange's arrays and the positions its lists were built at."""
+        """The exchange's arrays and the particle positions its lists were built at."""
         out = {name: np.array(getattr(self, name)) for name in self.STATE}
         out.update(floored=self.floored, rebuilds=self.rebuilds)
-        if self._lists_at is not None:
-            x_ref, X_ref, cut = self._lists_at
-            out.update(x_ref=x_ref, X_ref=X_ref, cut=cut)
+        if self._layout is not None:
+            out.update(X_ref=self._X_ref)
         return out
 
     def restore_state(self, data):
-        """Take back :meth:`checkpoint_state` (after the fluid's own restore)."""
-        fl = self.fluid
+        """Take back :meth:`checkpoint_state` (after the fluid's own restore). Collective."""
         for name in self.STATE:
             setattr(self, name, np.array(data[name]))
         self.floored, self.rebuilds = int(data["floored"]), int(data["rebuilds"])
-        self._lists_at = None
-        if "x_ref" in data:
-            x = fl.x.copy()
-            x[: fl.nf] = data["x_ref"]
-            X, cut = np.ascontiguousarray(data["X_ref"], float), float(data["cut"])
-            lo, hi = fl.owned
-            jlo, jhi = self.ranges[fl.rank]
-            self._fluid_lists = neighbour_lists(x, X, fl.box, fl.per, cut, lo, hi)
-            self._dem_lists = neighbour_lists(X, x[: fl.nf], fl.box, fl.per, cut, jlo, jhi)
-            self._lists_at = (np.array(data["x_ref"]), X, cut)
+        self._layout = None
+        if "X_ref" in data:
+            self._build(np.ascontiguousarray(data["X_ref"], float))
 
     def sample(self, V):
         """Fluid at the particles (after the fluid's pressures), the drag coefficients and the
-        coupling forces on the particles; returns (u, eps, pressure force or None) per particle."""
+        coupling forces on the particles; returns (u, eps, pressure force or None) per particle.
+        Collective."""
         fl = self.fluid
         s, i = self._dem_lists
-        jlo, _ = self.ranges[fl.rank]
-        _sample(jlo, s, i, self.X, fl.x, fl.m, fl.rho, fl.h, fl.u, fl.eps, fl.p, fl.box, fl.per,
-                self.S, self.U, self.E, self.G)
-        fl.share((self.S, self.U, self.E, self.G), self.ranges)
+        mine = self._mine
+        k = len(mine)
+        S, U, E, G = np.zeros(k), np.zeros((k, 3)), np.zeros(k), np.zeros((k, 3))
+        _sample(0, s, i, np.ascontiguousarray(self.X[mine]), fl.x, fl.m, fl.rho, fl.h, fl.u, fl.eps, fl.p,
+                fl.box, fl.per, S, U, E, G)
+        self._share(mine, (S, U, E, G), (self.S, self.U, self.E, self.G))
         if self.n and np.any(self.S <= 0.0):
             raise RuntimeError(f"{int(np.sum(self.S <= 0))} DEM particle(s) have no SPH fluid particle "
                                "within their kernel (outside the fluid?)")
@@ -252,28 +258,48 @@ class DEMExchange:
             pressure = disturbance - self.vol[:, None] * self.mean_gradient
         return self.U, self.E, pressure
 
+    def _share(self, mine, parts, targets):
+        """Every rank's rows ``mine`` of ``parts`` into ``targets`` (all particles), Allgatherv."""
+        fl = self.fluid
+        if fl.size == 1:
+            for p, t in zip(parts, targets):
+                t[mine] = p
+            return
+        from mpi4py import MPI
+
+        flat = np.ascontiguousarray(np.concatenate([p.reshape(len(mine), int(np.prod(p.shape[1:])))
+                                                    for p in parts], axis=1))
+        width = flat.shape[1]
+        counts = self._counts * width
+        displs = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        out = np.empty((self.n, width))
+        fl.comm.Allgatherv(flat, [out, counts, displs, MPI.DOUBLE])
+        c = 0
+        for t in targets:
+            w = int(np.prod(t.shape[1:]))
+            t[self._order] = out[:, c:c + w].reshape((self.n, *t.shape[1:]))
+            c += w
+
     def react(self):
         """Eq 8: the opposite of the particles' coupling forces onto owned fluid particles."""
         fl = self.fluid
         s, i = self._fluid_lists
-        lo, _ = fl.owned
         with np.errstate(divide="ignore", invalid="ignore"):
             f_over_s = np.where(self.S[:, None] > 0, -self.on_particles / self.S[:, None], 0.0)
             g_over_s = np.where(self.S > 0, self.gamma / self.S, 0.0)
-        _reaction(lo, s, i, fl.x, fl.m, fl.rho, fl.h, self.X, np.ascontiguousarray(f_over_s),
+        _reaction(0, s, i, fl.x, fl.m, fl.rho, fl.h, self.X, np.ascontiguousarray(f_over_s),
                   np.ascontiguousarray(g_over_s), fl.box, fl.per, fl.extra, self.rate)
 
     def balance(self):
         """(sum of the forces on owned fluid + on all particles, scale) [N], collective."""
         fl = self.fluid
-        lo, hi = fl.owned
-        on_fluid = fl.comm.allreduce(np.sum(fl.extra[lo:hi], axis=0))
+        on_fluid = fl.comm.allreduce(np.sum(fl.extra[: fl.n_own], axis=0))
         total = np.sum(self.on_particles, axis=0)
         return on_fluid + total, float(np.abs(self.on_particles).sum(axis=0).max())
 
     def max_rate(self):
+        """The largest drag relaxation rate of a fluid particle [1/s]. Collective."""
         fl = self.fluid
-        lo, hi = fl.owned
         from mpi4py import MPI
 
-        return fl.comm.allreduce(float(self.rate[lo:hi].max()) if hi > lo else 0.0, op=MPI.MAX)
+        return fl.comm.allreduce(float(self.rate.max()) if len(self.rate) else 0.0, op=MPI.MAX)

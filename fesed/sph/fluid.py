@@ -46,11 +46,13 @@ The body acceleration b of the fluid is :math:`g - \nabla p_h/\rho_f`: the calle
 hydrostatic pressure :math:`p_h` analytically (then b = 0 in a walled column and the SPH
 pressure is the disturbance only), see fesed/sph_run.py.
 
-Parallel layout: the particle state is replicated on every rank; each rank computes the
-sums and integrates only its own contiguous range of fluid particles and of wall particles
-(slabs along x of the initial lattice), and the ranges are exchanged with ``Allgatherv``
-after each phase. Every per-particle sum runs over the same neighbour order on every rank,
-so any number of ranks gives bitwise the same result as one.
+Parallel layout (fesed/sph/slabs.py): slabs along x, like the DEM's. A rank holds the fluid
+and wall particles of its slab and, as ghosts, the other ranks' particles within the
+neighbour lists' cut-off of it; fluid particles migrate to the slab they are in when the
+lists are rebuilt, and the ghosts' fields are refreshed after each phase (positions and
+velocities after the drift; density, pressure and Omega after continuity; the walls' after
+theirs). Every list is sorted by global particle id, so each sum runs in the same order
+whichever rank computes it, and any number of ranks gives bitwise the same result as one.
 """
 
 import dataclasses
@@ -60,7 +62,8 @@ import numba
 import numpy as np
 
 from fesed.sph import kernel
-from fesed.sph.neighbours import wrap, max_displacement, neighbour_lists, separation
+from fesed.sph.neighbours import max_displacement, neighbour_lists, separation, sort_lists, wrap
+from fesed.sph.slabs import Slabs
 
 NO_SLIP, FREE_SLIP = 1, 2
 WALL_KINDS = {"no-slip": NO_SLIP, "free-slip": FREE_SLIP}
@@ -221,11 +224,11 @@ def _walls(lo, start, index, nf, x, m, rho, h, u, p, box, per, accel, kind, axis
         rho_out[w] = rho0 * max(1.0 + (pw - pbg) / stiff, 1e-6) ** (1.0 / gam)
         omega[w] = min(max(1.0 + h[w] / (3.0 * rho_out[w]) * sh, 0.5), 2.0)
         m_out[w] = rho_out[w] * volume      # a wall particle keeps its volume (Adami et al.)
-        if kind[w - nf] == 1:                       # no-slip: 2 u_wall - u~ with u_wall = 0
+        if kind[w] == 1:                            # no-slip: 2 u_wall - u~ with u_wall = 0
             uw_out[w, 0], uw_out[w, 1], uw_out[w, 2] = -ut0, -ut1, -ut2
         else:                                       # free-slip: mirror the normal component
             uw_out[w, 0], uw_out[w, 1], uw_out[w, 2] = ut0, ut1, ut2
-            k = axis[w - nf]
+            k = axis[w]
             uw_out[w, k] = -uw_out[w, k]
 
 
@@ -281,12 +284,6 @@ def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, vol, pbg, box, pe
 LIST_SKIN = 0.15
 
 
-def split_ranges(n, size):
-    """Contiguous split of range(n) over ``size`` ranks: (lo, hi) per rank."""
-    edges = [(n * r) // size for r in range(size + 1)]
-    return [(edges[r], edges[r + 1]) for r in range(size)]
-
-
 def step_limits(h, sound_speed, nu, cfl, umax=0.0, body=0.0, extra_rate=0.0):
     """The explicit SPH step limits [s] (name -> value) for smoothing length ``h``: sound-speed
     CFL cfl h / (c + |u|max) (Monaghan 1992), viscous h^2 / (8 nu) (Morris et al. 1997), body
@@ -300,7 +297,17 @@ def step_limits(h, sound_speed, nu, cfl, umax=0.0, body=0.0, extra_rate=0.0):
 
 
 class SPHFluid:
-    """The fluid and wall particles of one SPH run on ``comm``, with their neighbour lists."""
+    """The fluid and wall particles of one SPH run on ``comm``, with their neighbour lists.
+
+    Rows of the per-particle arrays on a rank (fesed/sph/slabs.py): ``[0, n_own)`` owned fluid,
+    ``[n_own, nf)`` ghost fluid, ``[nf, nf + w_own)`` owned walls, ``[nf + w_own, n)`` ghost walls;
+    ``gid`` is the row's global id (fluid 0 .. n_fluid - 1 in lattice order, then the walls).
+    :meth:`gather` gives any field over all particles in id order.
+    """
+
+    #: Per-row arrays; the first ones (to ``_m_new``) carry a step to the next.
+    STATE = ("x", "u", "rho", "m", "h", "eps", "p", "omega", "uw", "drho", "acc", "extra", "_m_new")
+    ROWS = STATE + ("x_layout", "gid", "kind", "axis")
 
     def __init__(self, comm, config, hydrostatic=None):
         """``hydrostatic``: callable z -> initial pressure [Pa] (default 0: the fluid starts at
@@ -309,69 +316,105 @@ class SPHFluid:
         self.rank, self.size = comm.Get_rank(), comm.Get_size()
         c = config
         pos, dx, nf, kind, axis = lattice(config)
-        self.nf, self.n = nf, len(pos)
+        self.n_fluid, self.n_wall = nf, len(pos) - nf
         self.dx = dx
         self.volume0 = float(np.prod(dx))
-        self.x = pos
-        self.u = np.zeros((self.n, 3))
         self.box = np.asarray(c.box, float)
         self.per = np.asarray(c.periodic, np.bool_)
+        self.slabs = Slabs(comm, self.box, self.per)
         self.rho0, self.B, self.gam = c.density, c.stiffness, c.eos_exponent
         self.pbg = c.background_pressure
         self.nu = c.kinematic_viscosity
         self.body = np.asarray(c.body, float)
-        self.wall_kind, self.wall_axis = kind, axis
-        eps = np.ones(self.n)
-        p0 = np.zeros(self.n) if hydrostatic is None else hydrostatic(pos[:, 2])
-        p0 = p0 + self.pbg
-        self.rho = eos_density(p0, eps, self.rho0, self.B, self.gam, self.pbg)
-        self.rho[nf:] = eos_density(p0[nf:], 1.0, self.rho0, self.B, self.gam, self.pbg)
-        self.m = self.rho * self.volume0          # so m/rho = dx^3 and h = 1.5 dx at the start
-        self.m[nf:] = self.rho[nf:] * self.volume0
-        self.h = c.h_factor * (self.m / self.rho) ** (1.0 / 3.0)
         self.h_wall = c.h_factor * self.volume0 ** (1.0 / 3.0)
-        self.h[nf:] = self.h_wall
-        self.eps = eps
-        self.p = p0.copy()
-        self.omega = np.ones(self.n)
-        self.uw = np.zeros((self.n, 3))
-        self.drho = np.zeros(self.n)
-        self.acc = np.zeros((self.n, 3))
-        self.extra = np.zeros((self.n, 3))        # coupling force on each fluid particle [N]
-        self._m_new = self.m.copy()
-        self._pending = 0.0                       # the density step advance() left to pressures()
-        self.fluid_ranges = split_ranges(nf, self.size)
-        self.wall_ranges = [(nf + a, nf + b) for a, b in split_ranges(self.n - nf, self.size)]
+        # the whole lattice's initial state (cheap), then this rank's slab of it
+        n = len(pos)
+        p0 = np.zeros(n) if hydrostatic is None else hydrostatic(pos[:, 2])
+        p0 = p0 + self.pbg
+        rho = eos_density(p0, np.ones(n), self.rho0, self.B, self.gam, self.pbg)
+        m = rho * self.volume0                    # so m/rho = dx^3 and h = 1.5 dx at the start
+        h = c.h_factor * (m / rho) ** (1.0 / 3.0)
+        h[nf:] = self.h_wall
+        zeros, zeros3 = np.zeros(n), np.zeros((n, 3))
+        rows = {"x": pos, "u": zeros3, "rho": rho, "m": m, "h": h, "eps": np.ones(n), "p": p0,
+                "omega": np.ones(n), "uw": zeros3, "drho": zeros, "acc": zeros3, "extra": zeros3,
+                "_m_new": m, "x_layout": pos, "gid": np.arange(n, dtype=np.int64),
+                "kind": np.concatenate([np.zeros(nf, np.int64), kind]),
+                "axis": np.concatenate([-np.ones(nf, np.int64), axis])}
+        own = self.slabs.owner(pos[:, 0]) == self.rank
+        fluid = own & (np.arange(n) < nf)
+        walls = own & (np.arange(n) >= nf)
+        self._place({k: v[fluid].copy() for k, v in rows.items()}, None,
+                    {k: v[walls].copy() for k, v in rows.items()}, None)
+        self.layout = 0                           # counts the rebuilds of the row layout
         self.time = 0.0
         self.steps = 0
         self.rebuilds = 0
+        self._pending = 0.0                       # the density step advance() left to pressures()
         self._lists = None
+        self._plans = None
 
-    # -- ownership and exchange -----------------------------------------------------------
-    @property
-    def owned(self):
-        return self.fluid_ranges[self.rank]
+    # -- the row layout (fesed/sph/slabs.py) --------------------------------------------------
+    def _place(self, own_f, ghost_f, own_w, ghost_w):
+        """Set the per-row arrays from owned and ghost rows of fluid and walls."""
+        parts = [p for p in (own_f, ghost_f, own_w, ghost_w) if p is not None]
+        for name in self.ROWS:
+            setattr(self, name, np.ascontiguousarray(np.concatenate([p[name] for p in parts])))
+        self.n_own = len(own_f["gid"])
+        self.nf = self.n_own + (len(ghost_f["gid"]) if ghost_f is not None else 0)
+        self.w_own = len(own_w["gid"])
+        self.n = len(self.gid)
 
-    @property
-    def owned_walls(self):
-        return self.wall_ranges[self.rank]
+    def _owned_rows(self):
+        f = {k: getattr(self, k)[: self.n_own].copy() for k in self.ROWS}
+        w = {k: getattr(self, k)[self.nf: self.nf + self.w_own].copy() for k in self.ROWS}
+        return f, w
 
-    def share(self, arrays, ranges):
-        """Every rank's rows of ``arrays`` (in its ``ranges``) to every rank (Allgatherv)."""
-        if self.size == 1:
+    def _relayout(self, cut, own_f, own_w, migrate):
+        """Rows from owned fluid ``own_f`` and walls ``own_w`` (name -> array): migrate the fluid by
+        its positions (if ``migrate``), ghosts within ``cut`` of each slab by ``x_layout``, and the
+        owned particles' Verlet lists at ``x_layout``, sorted by global id. Collective."""
+        if migrate:
+            own_f = self.slabs.migrate(own_f, own_f["x_layout"][:, 0])
+        pf = self.slabs.plan(own_f["x_layout"][:, 0], cut)
+        pw = self.slabs.plan(own_w["x_layout"][:, 0], cut)
+        self._place(own_f, self.slabs.ghosts(pf, own_f), own_w, self.slabs.ghosts(pw, own_w))
+        self._plans = (pf, pw)
+        xl = self.x_layout
+        self._lists = (sort_lists(neighbour_lists(xl, xl, self.box, self.per, cut, 0, self.n_own), self.gid),
+                       sort_lists(neighbour_lists(xl, xl, self.box, self.per, cut, self.nf, self.nf + self.w_own),
+                                  self.gid))
+        self._list_cut = cut
+        self.layout += 1
+
+    def refresh(self, names, walls=False):
+        """Ghost rows of the fields ``names`` from their owners (fluid, or walls). Collective."""
+        if self._plans is None or self.size == 1:
             return
+        arrays = [getattr(self, k) for k in names]
+        if walls:
+            self.slabs.refresh(self._plans[1], arrays, self.nf, self.nf + self.w_own)
+        else:
+            self.slabs.refresh(self._plans[0], arrays, 0, self.n_own)
+
+    def gather(self, name, walls=False):
+        """Field ``name`` of every fluid particle (or wall particle) in global id order, on every
+        rank. Collective."""
+        arr = getattr(self, name)
+        if walls:
+            rows = slice(self.nf, self.nf + self.w_own)
+            return self.slabs.gather(self.gid[rows] - self.n_fluid, arr[rows], self.n_wall)
+        return self.slabs.gather(self.gid[: self.n_own], arr[: self.n_own], self.n_fluid)
+
+    def _max(self, value):
         from mpi4py import MPI
 
-        for arr in arrays:
-            width = int(np.prod(arr.shape[1:])) if arr.ndim > 1 else 1
-            counts = [(hi - lo) * width for lo, hi in ranges]
-            displs = [lo * width for lo, _ in ranges]
-            self.comm.Allgatherv(MPI.IN_PLACE, [arr, counts, displs, MPI.DOUBLE])
+        return self.comm.allreduce(value, op=MPI.MAX) if self.size > 1 else value
 
     # -- one step in phases -----------------------------------------------------------------
     def cutoff(self):
-        """The kernel support 2 h_max [m]; it must stay below half of every periodic length."""
-        cut = kernel.SUPPORT * float(self.h.max())
+        """The kernel support 2 h_max [m]; it must stay below half of every periodic length. Collective."""
+        cut = kernel.SUPPORT * self._max(float(self.h[: self.n_own].max()) if self.n_own else self.h_wall)
         per = self.box[self.per]
         if len(per) and cut >= 0.5 * per.min():
             raise FloatingPointError(f"the SPH kernel support 2 h_max = {cut:.4g} m reached half the periodic "
@@ -385,117 +428,113 @@ class SPHFluid:
         cap = 0.5 * per.min() * (1.0 - 1e-9) if len(per) else np.inf
         return min(need * (1.0 + LIST_SKIN), cap)
 
-    def update_lists(self):
+    def update_lists(self, moved_other=0.0):
         """Smoothing lengths from the densities, then (when the particles have moved or the
-        smoothing lengths grown by more than the skin allows) the owned particles' Verlet lists:
-        every pair within 2 h_max (1 + LIST_SKIN), so a list stays valid while
-        2 h_max + 2 max|x - x_list| is below its cut-off."""
+        smoothing lengths grown by more than the skin allows) migration, ghosts and the owned
+        particles' Verlet lists: every pair within 2 h_max (1 + LIST_SKIN), so a list stays valid
+        while 2 h_max + 2 max|x - x_layout| is below its cut-off. ``moved_other`` [m]: how far
+        the particles of a coupling (fesed/sph/coupling.py) moved since the last rebuild; it
+        counts like the fluid's own displacement. Collective."""
         nf = self.nf
         self.h[:nf] = self.config.h_factor * (self.m[:nf] / self.rho[:nf]) ** (1.0 / 3.0)
         need = self.cutoff()
         if self._lists is not None:
-            moved = max_displacement(self.x[:nf], self._x_list, self.box, self.per) if nf else 0.0
-            if need + 2.0 * moved <= self._list_cut:
+            own = self.n_own
+            moved = max_displacement(self.x[:own], self.x_layout[:own], self.box, self.per) if own else 0.0
+            if need + 2.0 * (self._max(moved) + moved_other) <= self._list_cut:
                 return self._list_cut
         cut = self.list_cutoff(need)
-        lo, hi = self.owned
-        wlo, whi = self.owned_walls
-        self._lists = (neighbour_lists(self.x, self.x, self.box, self.per, cut, lo, hi),
-                       neighbour_lists(self.x, self.x, self.box, self.per, cut, wlo, whi))
-        self._list_cut = cut
-        self._x_list = self.x[:nf].copy()
+        self.x_layout[: self.n_own] = self.x[: self.n_own]
+        own_f, own_w = self._owned_rows()
+        self._relayout(cut, own_f, own_w, migrate=True)
         self.rebuilds += 1
         return cut
 
     # -- checkpoints (fesed/checkpoint.py) ---------------------------------------------------
-    #: Arrays a step carries to the next (every rank holds all of them).
-    STATE = ("x", "u", "rho", "m", "h", "eps", "p", "omega", "uw", "drho", "acc", "extra", "_m_new")
-
     def checkpoint_state(self):
-        """Particle arrays, time, counters, and the positions the Verlet lists were built at
-        (a restart rebuilds the same lists from them)."""
-        out = {name: getattr(self, name).copy() for name in self.STATE}
-        out.update(time=self.time, steps=self.steps, rebuilds=self.rebuilds, pending=self._pending)
-        if self._lists is not None:
-            out.update(x_list=self._x_list, list_cut=self._list_cut)
+        """This rank's owned rows (fluid and walls), time, counters and the lists' cut-off (a
+        restart rebuilds the same ghosts and lists from the rows' ``x_layout``)."""
+        own_f, own_w = self._owned_rows()
+        out = {f"fluid_{k}": v for k, v in own_f.items()}
+        out.update({f"wall_{k}": v for k, v in own_w.items()})
+        out.update(time=self.time, steps=self.steps, rebuilds=self.rebuilds, pending=self._pending,
+                   layout=self.layout, list_cut=self._list_cut if self._lists is not None else 0.0)
         return out
 
     def restore_state(self, data):
-        for name in self.STATE:
-            getattr(self, name)[...] = data[name]
+        """Take back :meth:`checkpoint_state` on the same number of ranks. Collective."""
+        own_f = {k: np.array(data[f"fluid_{k}"]) for k in self.ROWS}
+        own_w = {k: np.array(data[f"wall_{k}"]) for k in self.ROWS}
         self.time, self.steps = float(data["time"]), int(data["steps"])
         self._pending = float(data.get("pending", 0.0))
-        self._lists = None
-        if "x_list" in data:
-            x = self.x.copy()
-            x[: self.nf] = data["x_list"]
-            cut = float(data["list_cut"])
-            lo, hi = self.owned
-            wlo, whi = self.owned_walls
-            self._lists = (neighbour_lists(x, x, self.box, self.per, cut, lo, hi),
-                           neighbour_lists(x, x, self.box, self.per, cut, wlo, whi))
-            self._list_cut, self._x_list = cut, np.array(data["x_list"])
+        cut = float(data["list_cut"])
+        if cut > 0:
+            self._relayout(cut, own_f, own_w, migrate=False)
+        else:
+            self._place(own_f, None, own_w, None)
+            self._lists = self._plans = None
+        self.layout = int(data["layout"])
         self.rebuilds = int(data["rebuilds"])
 
     def pressures(self):
         """Continuity, Omega and P of the fluid (porosity ``self.eps`` set by the caller), then
-        the walls.
+        the walls. Collective.
 
         The density step of the last :meth:`advance` is taken here, with the rate at the new
         positions and velocities (the second half of the symplectic Euler step, below); the
         first call after construction or a restart takes none."""
         (fs, fi), (ws, wi) = self._lists
-        lo, hi = self.owned
-        _omega_continuity(lo, fs, fi, self.nf, self.x, self.u, self.m, self.rho, self.h, 1.0 / self.h, self.eps,
+        own, nf = self.n_own, self.nf
+        _omega_continuity(0, fs, fi, nf, self.x, self.u, self.m, self.rho, self.h, 1.0 / self.h, self.eps,
                           self.rho / self.eps, self.m / self.rho, self.box, self.per,
                           self.config.density_diffusion * self.config.sound_speed, self.omega, self.drho)
-        # after the loop: every sum above reads the old densities, whichever rank owns them
-        self.rho[lo:hi] += self._pending * self.drho[lo:hi]
+        # after the loop: every sum above reads the old densities, owned or ghost
+        self.rho[:own] += self._pending * self.drho[:own]
         self._pending = 0.0
-        self.p[lo:hi] = self.B * ((self.rho[lo:hi] / (self.eps[lo:hi] * self.rho0)) ** self.gam - 1.0) + self.pbg
-        self.share((self.omega, self.p, self.rho), self.fluid_ranges)
-        rho = self.rho[: self.nf]
-        if not np.all(np.isfinite(rho)) or np.any(rho <= 0):
+        self.p[:own] = self.B * ((self.rho[:own] / (self.eps[:own] * self.rho0)) ** self.gam - 1.0) + self.pbg
+        rho = self.rho[:own]
+        bad = not np.all(np.isfinite(rho)) or np.any(rho <= 0)
+        if self._max(1 if bad else 0):
             raise FloatingPointError("SPH density became non-finite or non-positive: the time step is "
                                      "too large for the sound speed or the coupling (see fesed check)")
-        wlo, whi = self.owned_walls
-        _walls(wlo, ws, wi, self.nf, self.x, self.m, self.rho, self.h, self.u, self.p, self.box, self.per,
-               self.body, self.wall_kind, self.wall_axis, self.rho0, self.B, self.gam,
+        self.refresh(("omega", "p", "rho"))
+        wlo, whi = nf, nf + self.w_own
+        _walls(wlo, ws, wi, nf, self.x, self.m, self.rho, self.h, self.u, self.p, self.box, self.per,
+               self.body, self.kind, self.axis, self.rho0, self.B, self.gam,
                self.pbg, self.volume0, self.p, self.rho, self.uw, self.omega, self._m_new)
-        self.m[wlo:whi] = self._m_new[wlo:whi]     # after the loop: every rank reads the old masses
-        self.share((self.p, self.rho, self.uw, self.omega, self.m), self.wall_ranges)
+        self.m[wlo:whi] = self._m_new[wlo:whi]     # after the loop: every sum read the old masses
+        self.refresh(("p", "rho", "uw", "omega", "m"), walls=True)
 
     def rates(self):
         """Du/Dt of owned fluid particles (``self.extra``: coupling forces [N])."""
         (fs, fi), _ = self._lists
-        lo, _ = self.owned
-        _rates(lo, fs, fi, self.nf, self.x, self.u, self.uw, self.m, 1.0 / self.rho, self.h, 1.0 / self.h,
+        _rates(0, fs, fi, self.nf, self.x, self.u, self.uw, self.m, 1.0 / self.rho, self.h, 1.0 / self.h,
                (self.p - self.pbg) / (self.omega * self.rho * self.rho), self.m / self.rho, self.pbg, self.box,
                self.per, self.nu, self.body, self.extra, self.acc)
 
     def advance(self, dt):
         r"""Symplectic Euler, first half, for owned fluid particles: kick
         :math:`u^{n+1} = u^n + \Delta t\,(Du/Dt)^n`, drift :math:`x^{n+1} = x^n + \Delta t\,u^{n+1}`;
-        then everyone's new state to every rank. The density follows in :meth:`pressures`,
+        then the ghosts' new positions and velocities. The density follows in :meth:`pressures`,
         :math:`\rho^{n+1} = \rho^n + \Delta t\,(D\rho/Dt)(x^{n+1}, u^{n+1}, \rho^n)`, so velocity
         and density are staggered like momentum and position: with the density rate at the old
         velocities instead (both rates at one state, explicit Euler for the acoustic pair), the
         sound waves grow by :math:`\sqrt{1 + (\omega\Delta t)^2}` per step, and a closed
-        hydrostatic column blew up after 50 ms at CFL 0.25 (measured)."""
-        lo, hi = self.owned
-        self.u[lo:hi] += dt * self.acc[lo:hi]
-        self.x[lo:hi] += dt * self.u[lo:hi]
+        hydrostatic column blew up after 50 ms at CFL 0.25 (measured). Collective."""
+        own = self.n_own
+        self.u[:own] += dt * self.acc[:own]
+        self.x[:own] += dt * self.u[:own]
         for k in range(3):
             if self.per[k]:
-                self.x[lo:hi, k] = np.mod(self.x[lo:hi, k], self.box[k])
-        self.share((self.x, self.u), self.fluid_ranges)
+                self.x[:own, k] = np.mod(self.x[:own, k], self.box[k])
+        self.refresh(("x", "u"))
         self._pending = dt
         self.time += dt
         self.steps += 1
 
     def step(self, dt):
         """One step of a fluid without particles: (the first time: the state's pressures),
-        rates, advance, lists and pressures at the new state."""
+        rates, advance, lists and pressures at the new state. Collective."""
         if self._lists is None:
             self.update_lists()
             self.pressures()
@@ -507,14 +546,10 @@ class SPHFluid:
     # -- limits and diagnostics -------------------------------------------------------------
     def time_step_limits(self, extra_rate=0.0):
         """The explicit limits [s] (name -> value): sound-speed CFL (Monaghan 1992),
-        viscous (Morris et al. 1997), body force (Monaghan 1992), drag relaxation."""
+        viscous (Morris et al. 1997), body force (Monaghan 1992), drag relaxation. Collective."""
         c = self.config
-        h = float(self.h[: self.nf].min()) if self.nf else self.h_wall
-        umax = float(np.abs(self.u[: self.nf]).max()) if self.nf else 0.0
+        own = self.n_own
+        h = -self._max(-float(self.h[:own].min()) if own else -np.inf)
+        h = h if np.isfinite(h) else self.h_wall
+        umax = self._max(float(np.abs(self.u[:own]).max()) if own else 0.0)
         return step_limits(h, c.sound_speed, self.nu, c.cfl, umax, float(np.linalg.norm(self.body)), extra_rate)
-
-    def kinetic_energy(self):
-        return float(0.5 * np.sum(self.m[: self.nf] * np.sum(self.u[: self.nf] ** 2, axis=1)))
-
-    def momentum(self):
-        return np.sum(self.m[: self.nf, None] * self.u[: self.nf], axis=0)

@@ -134,3 +134,23 @@ def max_displacement(x, x_ref, box, per):
         if r > out:
             out = r
     return out
+
+
+@numba.njit(cache=True)
+def _sort_segments(start, index, key):
+    for i in range(start.shape[0] - 1):
+        a, b = start[i], start[i + 1]
+        if b - a > 1:
+            seg = index[a:b].copy()
+            order = np.argsort(key[seg], kind="mergesort")
+            for n in range(b - a):
+                index[a + n] = seg[order[n]]
+
+
+def sort_lists(lists, key):
+    """Each list of compressed ``lists`` (start, index) in the order of ``key[index]`` (global
+    particle ids), in place: sums over a list then run in the same order whichever rank holds
+    the particles and in whatever order (fesed/sph/slabs.py). Returns ``lists``."""
+    start, index = lists
+    _sort_segments(start, index, np.ascontiguousarray(key, np.int64))
+    return lists

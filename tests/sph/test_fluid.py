@@ -24,8 +24,8 @@ def poiseuille_series(z, t, terms=200):
     return u
 
 
-def channel(comm, dx=L / 20):
-    cfg = SPHConfig(box=(8 * dx, 8 * dx, L), periodic=(True, True, False), spacing=dx, density=RHO,
+def channel(comm, dx=L / 20, width=8):
+    cfg = SPHConfig(box=(width * dx, 8 * dx, L), periodic=(True, True, False), spacing=dx, density=RHO,
                     viscosity=NU * RHO, sound_speed=1e-3, body=(F, 0.0, 0.0))
     return SPHFluid(comm, cfg)
 
@@ -38,9 +38,9 @@ def startup(comm):
     for t in (0.0225, 0.1125, 0.5):
         while fl.time < t - 1e-12:
             fl.step(min(dt, t - fl.time))
-        z, ux = fl.x[: fl.nf, 2], fl.u[: fl.nf, 0]
-        out[t] = (np.abs(ux - poiseuille_series(z, fl.time)).max() / U_MAX,
-                  np.abs(fl.u[: fl.nf, 1:]).max() / U_MAX)
+        x, u = fl.gather("x"), fl.gather("u")
+        out[t] = (np.abs(u[:, 0] - poiseuille_series(x[:, 2], fl.time)).max() / U_MAX,
+                  np.abs(u[:, 1:]).max() / U_MAX)
     return out
 
 
@@ -52,14 +52,42 @@ def test_poiseuille_startup_within_2_percent(startup):
 
 
 def test_two_ranks_equal_one(comm):
-    """The replicated state, split work: bitwise the same as one rank over 40 steps."""
-    world, alone = channel(comm), channel(MPI.COMM_SELF)
+    """Slabs with ghost halos (fesed/sph/slabs.py): bitwise the same as one rank over 40 steps."""
+    world, alone = channel(comm, width=24), channel(MPI.COMM_SELF, width=24)
     dt = min(world.time_step_limits().values())
     for _ in range(40):
         world.step(dt)
         alone.step(dt)
-    assert np.array_equal(world.u, alone.u) and np.array_equal(world.rho, alone.rho)
-    assert np.array_equal(world.x, alone.x)
+    for name in ("x", "u", "rho", "p"):
+        assert np.array_equal(world.gather(name), alone.gather(name)), name
+    assert np.array_equal(world.gather("p", walls=True), alone.gather("p", walls=True))
+    if comm.Get_size() > 1:                       # a slab and its halo, not the whole fluid
+        assert world.n_own < alone.n_own and world.nf < alone.nf
+
+
+def test_particles_migrate_and_ghosts_follow(comm):
+    """A fluid moving along x at 1 spacing per 20 steps crosses the slab boundaries: each particle
+    is owned by exactly one rank, every rank owns the particles in its slab after each rebuild,
+    and the result equals one rank's bitwise."""
+    runs = []
+    for c in (comm, MPI.COMM_SELF):
+        fl = channel(c, width=24)
+        dt = min(fl.time_step_limits().values())
+        fl.u[: fl.nf, 0] = 0.05 * fl.dx[0] / dt
+        runs.append(fl)
+    world, alone = runs
+    for _ in range(60):
+        world.step(dt)
+        alone.step(dt)
+    assert world.rebuilds >= 3
+    total = comm.allreduce(world.n_own)
+    assert total == world.n_fluid
+    ids = np.concatenate(comm.allgather(world.gid[: world.n_own]))
+    assert np.array_equal(np.sort(ids), np.arange(world.n_fluid))
+    owner = world.slabs.owner(world.x_layout[: world.n_own, 0])
+    assert np.all(owner == comm.Get_rank())
+    assert np.array_equal(world.gather("x"), alone.gather("x"))
+    assert np.array_equal(world.gather("u"), alone.gather("u"))
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +102,7 @@ def column(comm):
     speeds = []
     while fl.time < 0.03:
         fl.step(dt)
-        speeds.append(float(np.linalg.norm(fl.u[: fl.nf], axis=1).max()))
+        speeds.append(comm.allreduce(float(np.linalg.norm(fl.u[: fl.n_own], axis=1).max()), op=MPI.MAX))
     return fl, c, RHO * g * H, np.array(speeds), dx
 
 
@@ -84,12 +112,11 @@ def test_hydrostatic_column(column):
     With the density stepped at the old velocities (explicit Euler for the acoustic pair) this
     column blew up at 52 ms (umax 1e-4 -> 2e-3 m/s between 15 and 27 ms)."""
     fl, c, p_bottom, speeds, dx = column
-    nf = fl.nf
-    z = fl.x[:nf, 2]
-    exact = p_bottom * (1.0 - z / fl.box[2])
-    assert np.abs(fl.p[:nf] - exact).max() <= 0.03 * p_bottom
+    x, p = fl.gather("x"), fl.gather("p")
+    exact = p_bottom * (1.0 - x[:, 2] / fl.box[2])
+    assert np.abs(p - exact).max() <= 0.03 * p_bottom
     assert speeds.max() <= 1e-3 * c
     third = len(speeds) // 3
     assert speeds[-third:].max() <= speeds[:third].max() * 1.5   # no growing oscillation
-    s, i = neighbour_lists(fl.x[:nf], fl.x[:nf], fl.box, fl.per, 0.5 * dx)
+    s, i = neighbour_lists(x, x, fl.box, fl.per, 0.5 * dx)
     assert np.all(np.diff(s) == 1)                                # only itself within 0.5 dx

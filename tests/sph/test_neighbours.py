@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fesed.sph.neighbours import neighbour_lists
+from fesed.sph.neighbours import neighbour_lists, sort_lists
 
 
 def brute(query, points, box, periodic, cut):
@@ -42,3 +42,20 @@ def test_fewer_than_three_cells_and_too_long_cut():
     assert start[-1] == ref.sum()
     with pytest.raises(ValueError, match="half the periodic length"):
         neighbour_lists(p, p, box, (True, True, True), 0.5e-3)
+
+
+def test_sorted_lists_hold_the_same_neighbours_in_id_order():
+    """sort_lists (fesed/sph/slabs.py relies on it): each list in the order of the points' ids,
+    with the same members as before."""
+    rng = np.random.default_rng(3)
+    box = np.array([1e-3, 1e-3, 2e-3])
+    p = rng.random((300, 3)) * box
+    ids = rng.permutation(300) + 1000
+    start, index = neighbour_lists(p, p, box, (True, True, False), 0.3e-3)
+    before = index.copy()
+    sort_lists((start, index), ids)
+    for i in range(300):
+        seg = index[start[i]:start[i + 1]]
+        assert sorted(seg) == sorted(before[start[i]:start[i + 1]])
+        assert np.all(np.diff(ids[seg]) > 0)
+

@@ -51,25 +51,36 @@ def test_two_ranks_equal_one(comm):
         for r in runs:
             r.step(check=True)
     a, b = runs
-    assert np.array_equal(a.fluid.u, b.fluid.u) and np.array_equal(a.fluid.rho, b.fluid.rho)
+    for name in ("x", "u", "rho", "eps"):
+        assert np.array_equal(a.fluid.gather(name), b.fluid.gather(name)), name
     va, vb = a.sim.gather(("pid", "v"))["v"], b.sim.gather(("pid", "v"))["v"]
     assert np.abs(va - vb).max() <= 1e-12 * np.abs(vb).max()
     assert a.imbalance <= 1e-10
 
 
 def test_block_exchange_is_equal_and_opposite(comm):
-    """A block of 384 particles in a coarse column: sum of eq 8 on the fluid = - sum on particles."""
+    """A block of 384 particles in a coarse column: sum of eq 8 on the fluid = - sum on particles,
+    and 2 ranks = 1 rank."""
     case = load_case_collective(CASES / "cpb_080.toml", [
         "numerics.method=sph-dem", *QUIET, "domain.size=[2e-3, 2e-3, 3e-3]",
         "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.extent=[2e-3, 2e-3, 1e-3]",
         "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5"], comm)
-    r = SPHDEM(case, comm, build_effects(case))
+    r, alone = (SPHDEM(case, c, build_effects(case)) for c in (comm, MPI.COMM_SELF))
     for _ in range(20):
         r.step(check=True)
+        alone.step()
     resid, scale = r.ex.balance()
     assert scale > 0 and np.abs(resid).max() <= 1e-10 * scale
     assert r.imbalance <= 1e-10
     assert np.all(np.isfinite(r.fluid.u))
+    # the block spans both slabs: one rank's result to round-off (the fluid alone is bitwise the
+    # same on any ranks, tests/sph/test_fluid.py; the DEM's contact sums are not: its particle
+    # velocities differ from one rank's by ~1e-17 m/s after one step, measured)
+    for a, b in ((r.ex.S, alone.ex.S), (r.ex.U, alone.ex.U), (r.fluid.gather("eps"), alone.fluid.gather("eps")),
+                 (r.fluid.gather("u"), alone.fluid.gather("u"))):
+        assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+    if comm.Get_size() > 1:
+        assert 0 < len(r.ex._mine) < r.ex.n
 
 
 def test_background_pressure_reaches_the_equation_of_state(comm):
@@ -82,10 +93,10 @@ def test_background_pressure_reaches_the_equation_of_state(comm):
                                                                f"numerics.sph.background_pressure={p0}"], comm)
         runs.append(SPHDEM(case, comm, build_effects(case)))
     plain, shifted = runs
-    nf = shifted.fluid.nf
     assert shifted.fluid.pbg == 500.0
-    assert np.abs(shifted.fluid.p[:nf] - plain.fluid.p[:nf] - 500.0).max() <= 1e-9 * 500.0
-    assert np.abs(shifted.fluid.rho[:nf] - plain.fluid.rho[:nf]).max() <= 1e-12 * plain.fluid.rho0
+    p, q = shifted.fluid.gather("p"), plain.fluid.gather("p")
+    assert np.abs(p - q - 500.0).max() <= 1e-9 * 500.0
+    assert np.abs(shifted.fluid.gather("rho") - plain.fluid.gather("rho")).max() <= 1e-12 * plain.fluid.rho0
 
 
 def test_background_pressure_exerts_no_force_on_a_block_s_initial_state(comm):
@@ -105,13 +116,13 @@ def test_background_pressure_exerts_no_force_on_a_block_s_initial_state(comm):
         fl = SPHDEM(case, comm, build_effects(case)).fluid
         fl.rates()
         acc.append(fl.acc.copy())
-    lo, hi = fl.owned
+    lo, hi = 0, fl.n_own
     scale = 1000.0 / (fl.rho0 * 2.5e-4)
     assert fl.eps[: fl.nf].min() < 0.65
     assert np.abs(acc[1][lo:hi] - acc[0][lo:hi]).max() <= 1e-12 * scale
     (fs, fi), _ = fl._lists
     density_form = np.zeros_like(fl.acc)
-    sph_fluid._rates(lo, fs, fi, fl.nf, fl.x, fl.u, fl.uw, fl.m, 1.0 / fl.rho, fl.h, 1.0 / fl.h,
+    sph_fluid._rates(0, fs, fi, fl.nf, fl.x, fl.u, fl.uw, fl.m, 1.0 / fl.rho, fl.h, 1.0 / fl.h,
                      fl.p / (fl.omega * fl.rho * fl.rho), fl.m / fl.rho, 0.0, fl.box, fl.per, fl.nu, fl.body,
                      fl.extra, density_form)
     assert np.abs(density_form[lo:hi] - acc[0][lo:hi]).max() >= 1e-2 * scale      # what the volume form avoids
