@@ -426,12 +426,14 @@ def _sph_block_steps(t_end, dt):
     eps = 0.6 (1 x 1 x 6 mm column, dx = 4 mm / 30) blew up after 2950 steps at c = 20.2 m/s (7 ms),
     2770 at 32.4 m/s (4.1 ms) and 3650 at 32.4 m/s with half the step (2.7 ms); at eps = 0.7 v
     drifted to 0.94-0.95 of eq 20 by 3210 steps (12.8 m/s, 12 ms) and 4060 steps (32.4 m/s, 6 ms).
-    Cause not found (fesed/sph_run.py BLOCK_DAMPING). The seed's 4 ms take 1026-1619 steps."""
+    The mode grows at the block's porosity jumps (its bottom face first; README "Where a long block
+    run goes wrong"), its cause there not found (fesed/sph_run.py BLOCK_DAMPING). The seed's 4 ms
+    take 1026-1619 steps."""
     steps = t_end / dt
     msg = f"about {steps:.0f} fluid steps of {dt:.3g} s to t_end = {t_end:g} s"
     if steps > MAX_SPH_BLOCK_STEPS:
         return _warn("sph_block_steps", steps, msg + ": an SPH-DEM block blew up after 2770-3650 steps at eps 0.6 "
-                     "and drifted 5-6 % low by 3200-4100 steps at eps 0.7 (measured, cause not found)",
+                     "and drifted 5-6 % low by 3200-4100 steps at eps 0.7 (measured: a mode at the block's faces)",
                      MAX_SPH_BLOCK_STEPS, f"numerics.t_end <= {MAX_SPH_BLOCK_STEPS * dt:.3g} s")
     return _info("sph_block_steps", steps, msg)
 
