@@ -206,8 +206,9 @@ class DEMExchange:
         mine = np.flatnonzero(fl.slabs.owner(X_ref[:, 0]) == fl.rank) if self.n else np.empty(0, np.int64)
         self._mine = mine
         self._dem_lists = sort_lists(neighbour_lists(X_ref[mine], xl, fl.box, fl.per, cut), fl.gid[: fl.nf])
-        self._order = np.concatenate(fl.comm.allgather(mine)) if fl.size > 1 else mine
-        self._counts = np.array([len(m) for m in fl.comm.allgather(mine)]) if fl.size > 1 else None
+        parts = fl.comm.allgather(mine) if fl.size > 1 else [mine]
+        self._order = np.concatenate(parts)
+        self._counts = np.array([len(m) for m in parts])
         self._X_ref = X_ref
         self._layout = fl.layout
         self.rate = np.zeros(fl.n_own)
