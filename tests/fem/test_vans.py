@@ -37,7 +37,9 @@ def mean(comm, expr, degree=8):
     return comm.allreduce(fem.assemble_scalar(fem.form(expr * ufl.dx(degree=degree)))) / np.prod(BOX)
 
 
-@pytest.mark.parametrize("model, convection", [("A", "picard"), ("B", "none")])
+# model A with Picard convection is the slowest test of the suite (71-97 s on 2 ranks): slow; the
+# default run keeps model B here and convection in the BDF2 test with moving porosity below
+@pytest.mark.parametrize("model, convection", [pytest.param("A", "picard", marks=pytest.mark.slow), ("B", "none")])
 def test_manufactured_solution_with_variable_porosity_converges_at_taylor_hood_orders(comm, mesh_dir, model,
                                                                                       convection):
     rows = []
