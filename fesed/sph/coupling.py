@@ -25,7 +25,21 @@ import numba
 import numpy as np
 
 from fesed.sph import kernel
-from fesed.sph.neighbours import max_displacement, neighbour_lists, separation, sort_lists
+from fesed.sph.neighbours import max_displacement, neighbour_lists, sort_lists, wrap
+
+
+@numba.njit(cache=True, inline="always")
+def _within(xa, xb, box, per, h):
+    """(inside the support 2h, distance): the square root only for pairs inside (the lists hold
+    pairs out to the Verlet skin, a third of them beyond 2h; W is 0 there, so skipping them
+    leaves every sum as it was)."""
+    d0 = wrap(xa[0] - xb[0], box[0], per[0])
+    d1 = wrap(xa[1] - xb[1], box[1], per[1])
+    d2 = wrap(xa[2] - xb[2], box[2], per[2])
+    r2 = d0 * d0 + d1 * d1 + d2 * d2
+    if r2 >= 4.0 * h * h:
+        return False, 0.0
+    return True, np.sqrt(r2)
 
 
 @numba.njit(cache=True)
@@ -36,7 +50,9 @@ def _porosity(lo, start, index, x, h, X, vol, box, per, floor, eps):
         s = 0.0
         for n in range(start[i], start[i + 1]):
             j = index[n]
-            s += vol[j] * kernel.w(separation(x[a], X[j], box, per)[3], h[a])
+            inside, r = _within(x[a], X[j], box, per, h[a])
+            if inside:
+                s += vol[j] * kernel.w(r, h[a])
         e = 1.0 - s
         if e < floor:
             e = floor
@@ -79,15 +95,19 @@ def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G)
     rhs = np.empty(4)
     for i in range(start.shape[0] - 1):
         j = jlo + i
-        A[:, :] = 0.0
-        rhs[:] = 0.0
-        s = 0.0
-        su0 = su1 = su2 = 0.0
-        se = 0.0
+        # the weighted sums and the symmetric normal matrix of the linear fit, in scalars
+        s = su0 = su1 = su2 = se = 0.0
+        a01 = a02 = a03 = a11 = a12 = a13 = a22 = a23 = a33 = 0.0
+        q0 = q1 = q2 = q3 = 0.0
         for n in range(start[i], start[i + 1]):
             b = index[n]
-            d0, d1, d2, r = separation(x[b], X[j], box, per)
-            wt = m[b] / rho[b] * kernel.w(r, h[b])
+            d0 = wrap(x[b, 0] - X[j, 0], box[0], per[0])
+            d1 = wrap(x[b, 1] - X[j, 1], box[1], per[1])
+            d2 = wrap(x[b, 2] - X[j, 2], box[2], per[2])
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if r2 >= 4.0 * h[b] * h[b]:             # W = 0: outside b's support (the lists' skin)
+                continue
+            wt = m[b] / rho[b] * kernel.w(np.sqrt(r2), h[b])
             if wt == 0.0:
                 continue
             s += wt
@@ -95,26 +115,38 @@ def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G)
             su1 += wt * u[b, 1]
             su2 += wt * u[b, 2]
             se += wt * eps[b]
-            row = (1.0, d0, d1, d2)
-            for k in range(4):
-                wk = wt * row[k]
-                rhs[k] += wk * p[b]
-                for l in range(k, 4):
-                    A[k, l] += wk * row[l]
+            w1, w2, w3 = wt * d0, wt * d1, wt * d2
+            pb = p[b]
+            q0 += wt * pb
+            q1 += w1 * pb
+            q2 += w2 * pb
+            q3 += w3 * pb
+            a01 += wt * d0
+            a02 += wt * d1
+            a03 += wt * d2
+            a11 += w1 * d0
+            a12 += w1 * d1
+            a13 += w1 * d2
+            a22 += w2 * d1
+            a23 += w2 * d2
+            a33 += w3 * d2
         S[j] = s
-        for k in range(4):
-            for l in range(k):
-                A[k, l] = A[l, k]
         if s > 0.0:
             U[j, 0], U[j, 1], U[j, 2] = su0 / s, su1 / s, su2 / s
             E[j] = se / s
             # scale the fit to unit lengths so the normal matrix is well conditioned
-            scale = np.sqrt(max(A[1, 1] + A[2, 2] + A[3, 3], 1e-300) / s)
-            for k in range(1, 4):
-                rhs[k] /= scale
-                for l in range(4):
-                    A[k, l] /= scale
-                    A[l, k] /= scale
+            scale = np.sqrt(max(a11 + a22 + a33, 1e-300) / s)
+            A[0, 0] = s
+            A[0, 1] = A[1, 0] = a01 / scale
+            A[0, 2] = A[2, 0] = a02 / scale
+            A[0, 3] = A[3, 0] = a03 / scale
+            A[1, 1] = a11 / scale / scale
+            A[1, 2] = A[2, 1] = a12 / scale / scale
+            A[1, 3] = A[3, 1] = a13 / scale / scale
+            A[2, 2] = a22 / scale / scale
+            A[2, 3] = A[3, 2] = a23 / scale / scale
+            A[3, 3] = a33 / scale / scale
+            rhs[0], rhs[1], rhs[2], rhs[3] = q0, q1 / scale, q2 / scale, q3 / scale
             if _solve4(A, rhs):
                 G[j, 0], G[j, 1], G[j, 2] = rhs[1] / scale, rhs[2] / scale, rhs[3] / scale
             else:
@@ -133,7 +165,10 @@ def _reaction(lo, start, index, x, m, rho, h, X, f_over_s, g_over_s, box, per, e
         rr = 0.0
         for n in range(start[i], start[i + 1]):
             j = index[n]
-            wt = kernel.w(separation(x[a], X[j], box, per)[3], h[a])
+            inside, r = _within(x[a], X[j], box, per, h[a])
+            if not inside:
+                continue
+            wt = kernel.w(r, h[a])
             f0 += f_over_s[j, 0] * wt
             f1 += f_over_s[j, 1] * wt
             f2 += f_over_s[j, 2] * wt
