@@ -75,7 +75,7 @@ def test_block_exchange_is_equal_and_opposite(comm):
     assert np.all(np.isfinite(r.fluid.u))
     # the block spans both slabs: one rank's result to round-off (the fluid alone is bitwise the
     # same on any ranks, tests/sph/test_fluid.py; the DEM's contact sums are not: its particle
-    # velocities differ from one rank's by ~1e-17 m/s after one step, measured)
+    # velocities differ from one rank's by 3e-18 m/s after one step and 2e-17 after seven, measured)
     for a, b in ((r.ex.S, alone.ex.S), (r.ex.U, alone.ex.U), (r.fluid.gather("eps"), alone.fluid.gather("eps")),
                  (r.fluid.gather("u"), alone.fluid.gather("u"))):
         assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
