@@ -3,7 +3,7 @@
 A FEniCSx volume-averaged Navier-Stokes solver coupled to a Numba DEM (DEM-CFD), and a
 meshless SPH-DEM solver, compared on the scenes of Ebrahimi et al., "Comparison of coupled
 DEM-CFD and SPH-DEM methods in single and multiple particle sedimentation test cases".
-All quantities are SI.
+All quantities are SI. For scripts: :func:`load_case` and :func:`run` (fesed/api.py).
 """
 
 __version__ = "0.1.0"
@@ -16,3 +16,7 @@ import os as _os
 # solver, error code 1" on one rank (the other then waits forever). libgomp reads the
 # variable when PETSc loads it, so this must run before petsc4py is imported.
 _os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from fesed.api import RunResult, load_case, run  # noqa: E402  (after the thread setting above)
+
+__all__ = ["RunResult", "load_case", "run", "__version__"]

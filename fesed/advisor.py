@@ -23,7 +23,7 @@ come from. The checks and their physics:
   (Robinson et al. 2014). Step limits: sound-speed CFL cfl h / c, viscous h^2 / (8 nu),
   body force 0.25 sqrt(h / g) (fesed/sph/fluid.py picks the smallest).
 - A porous block in SPH without density diffusion grew a layered pressure mode and blew up
-  (measured, issue 6): refused.
+  (measured, docs/sph_dem.md): refused.
 - A DEM-CFD block: the pressure-gradient force carries the counter-flow's drag back to the
   particles one fluid step late; its multiplier lambda (:func:`block_coupling_multiplier`)
   below -0.5 the block's velocity oscillates (warned), at -0.9 and below it did not settle
@@ -41,9 +41,9 @@ come from. The checks and their physics:
 import dataclasses
 import math
 
-from fesed import analytic
+from fesed.physics import settling
 from fesed.config.schema import SPH_BLOCK_EDGE_RATIO, Block, Single, block_edge_spacing
-from fesed.particle_run import time_steps
+from fesed.dem.time_step import time_steps
 
 LEVELS = ("info", "warning", "refuse")
 #: DEM steps per collision below which restitution misses by more than 0.5 %.
@@ -97,7 +97,7 @@ def _refuse(q, v, msg, limit, remedy, key):
 def velocity_scale(case):
     """The scene's velocity [m/s]: the analytic terminal velocity (single particle or block),
     else a single particle's Stokes settling velocity; None without gravity."""
-    from fesed.references import settling_reference
+    from fesed.verification.references import settling_reference
 
     ref = settling_reference(case)
     if ref is not None:
@@ -105,7 +105,7 @@ def velocity_scale(case):
     if not case.has("gravity"):
         return None
     p, f = case.particles, case.fluid
-    return abs(analytic.stokes_terminal_velocity(p.diameter, p.density, f.density, f.viscosity,
+    return abs(settling.stokes_terminal_velocity(p.diameter, p.density, f.density, f.viscosity,
                                                  case.effect("gravity").g)) or None
 
 
@@ -117,7 +117,7 @@ def advise(case):
     p, f, num = case.particles, case.fluid, case.numerics
     d = p.diameter
     v = velocity_scale(case)
-    tau = analytic.relaxation_time(d, p.density, f.viscosity)
+    tau = settling.relaxation_time(d, p.density, f.viscosity)
     dt, dt_dem = time_steps(case, None)
     out += _collisions(case)
     if case.has("drag"):
@@ -151,7 +151,7 @@ def particle_count(case):
     if isinstance(arr, Single):
         return 1
     if isinstance(arr, Block):
-        return (1.0 - arr.porosity) * math.prod(arr.extent) / analytic.particle_volume(case.particles.diameter)
+        return (1.0 - arr.porosity) * math.prod(arr.extent) / settling.particle_volume(case.particles.diameter)
     return arr.count
 
 
@@ -242,11 +242,11 @@ def _cell_scheme(case, floor):
         return [_info("cell_solid_fraction", 1.0 - p.arrangement.porosity, "cell-volume porosity on the block's "
                       "lattice cells: one particle per cell, the block's solid fraction exactly, up to its faces")]
     size = num.pic_cell_size or num.cell_size
-    phi = analytic.particle_volume(p.diameter) / size**3
+    phi = settling.particle_volume(p.diameter) / size**3
     msg = f"solid fraction of one particle in one grid cell of {size:g} m (cell-volume porosity)"
     if phi >= 1.0 - floor:
         return [_refuse("cell_solid_fraction", phi, msg + f": the porosity would fall below the floor {floor:g}",
-                        1.0 - floor, f"numerics.pic_cell_size > {(analytic.particle_volume(p.diameter) / (1.0 - floor)) ** (1 / 3):.3g} m",
+                        1.0 - floor, f"numerics.pic_cell_size > {(settling.particle_volume(p.diameter) / (1.0 - floor)) ** (1 / 3):.3g} m",
                         "numerics.pic_cell_size")]
     return [_info("cell_solid_fraction", phi, msg + "; the count, and so the porosity, jumps as particles cross cell faces")]
 
@@ -255,7 +255,7 @@ def _kernel_scheme(case, floor):
     num, p = case.numerics, case.particles
     out = []
     h, radius = num.cell_size, case.kernel_radius
-    phi0 = analytic.particle_volume(p.diameter) * 21.0 / (2.0 * math.pi * radius**3)
+    phi0 = settling.particle_volume(p.diameter) * 21.0 / (2.0 * math.pi * radius**3)
     msg = (f"solid fraction an isolated particle deposits at its centre, V W(0) with kernel radius R = {radius:g} m "
            f"(R/d = {radius / p.diameter:.3g}, R/h = {radius / h:.3g})")
     if phi0 >= 1.0 - floor:
@@ -299,7 +299,7 @@ def _block_coupling(case, v, dt):
     p, f = case.particles, case.fluid
     eps = p.arrangement.porosity
     gamma = drag_coefficient(drag_law(case.effect("drag").law), v / eps, eps, p.diameter, f.density, f.viscosity)
-    mass = p.density * analytic.particle_volume(p.diameter)
+    mass = p.density * settling.particle_volume(p.diameter)
     a = gamma * dt / mass
     lam = block_coupling_multiplier(eps, a)
     c = (1.0 - eps) / eps * (2.0 + (1.0 - eps) / eps)
@@ -319,7 +319,7 @@ def _block_coupling(case, v, dt):
 
 def _sph(case, v):
     from fesed.sph.fluid import SPHConfig, step_limits
-    from fesed.sph_run import BLOCK_ACOUSTIC_RATIO, background_pressure, block_rebound, block_sound_speed, sound_speed
+    from fesed.sph.acoustics import BLOCK_ACOUSTIC_RATIO, background_pressure, block_rebound, block_sound_speed, sound_speed
 
     s, p, f = case.numerics.sph, case.particles, case.fluid
     g = case.effect("gravity").g if case.has("gravity") else 0.0
@@ -347,12 +347,12 @@ def _sph(case, v):
                      f"{p0 / (f.density * c * c / SPHConfig.eos_exponent):.2g} of the stiffness B"))
     limits = step_limits(h, c, f.viscosity / f.density, s.cfl, body=g)
     binding = min(limits, key=limits.get)
-    out.append(_info("sph_time_step", limits[binding], f"SPH step limits [s]: "
+    out.append(_info("sph_time_step", limits[binding], "SPH step limits [s]: "
                      + ", ".join(f"{k} {val:.3g}" for k, val in limits.items()) + f" ({binding} binds)"))
     if h < 2.0 * p.diameter * (1.0 - 1e-6):           # (1e-6: a spacing typed to 6 digits)
         out.append(_warn("smoothing_over_diameter", h / p.diameter, "h below 2 d (Robinson et al. 2014): the "
                          "porosity at SPH particles becomes grainy", 2.0, "coarsen numerics.sph.spacing"))
-    phi0 = analytic.particle_volume(p.diameter) * 21.0 / (16.0 * math.pi * h**3)
+    phi0 = settling.particle_volume(p.diameter) * 21.0 / (16.0 * math.pi * h**3)
     out.append(_info("kernel_solid_fraction", phi0, f"solid fraction an isolated particle deposits at an SPH "
                      f"particle on top of it (eq 4, h = {h:.3g} m)"))
     need = block_sound_speed(case)
@@ -375,14 +375,14 @@ def _sph(case, v):
 def _sph_block_acoustics(case, c, need, limit):
     """A block spanning a closed column rides on the fluid below it, which SPH makes
     compressible: the block settles only as fast as sound crosses the column (``need``: the
-    sound speed that crosses it in ``limit`` tau_p, fesed/sph_run.py block_sound_speed). Measured (2 x 2 x
+    sound speed that crosses it in ``limit`` tau_p, fesed/sph/acoustics.py block_sound_speed). Measured (2 x 2 x
     6 mm column, eps = 0.8, tau_p = 1.56 ms, 8 ms): at c = 1.08 m/s (L/c = 3.6 tau_p) v swung
     between 0.55 and 2.35 times eq 20 (mean +58 % after 4 ms), at c = 10 m/s (0.38 tau_p) +3.8 %,
     at 20 m/s +3.0 %. The velocity swings about its plateau with the column's acoustic period
     (1 x 1 x 6 mm column, dx = 4 mm / 30, eps = 0.7, v after 3 ms over eq 20): 0.86-1.12 at
     0.49 tau_p, 0.95-1.04 at 0.30 tau_p."""
     p, f = case.particles, case.fluid
-    tau = analytic.relaxation_time(p.diameter, p.density, f.viscosity)
+    tau = settling.relaxation_time(p.diameter, p.density, f.viscosity)
     crossing = case.domain.size[2] / c
     ratio = crossing / tau
     msg = (f"acoustic crossing L_z / c = {crossing:.3g} s over tau_p = {tau:.3g} s with c = {c:.3g} m/s: a block "
@@ -427,7 +427,7 @@ def _sph_block_steps(t_end, dt):
     2770 at 32.4 m/s (4.1 ms) and 3650 at 32.4 m/s with half the step (2.7 ms); at eps = 0.7 v
     drifted to 0.94-0.95 of eq 20 by 3210 steps (12.8 m/s, 12 ms) and 4060 steps (32.4 m/s, 6 ms).
     The mode grows at the block's porosity jumps (its bottom face first; README "Where a long block
-    run goes wrong"), its cause there not found (fesed/sph_run.py BLOCK_DAMPING). The seed's 4 ms
+    run goes wrong"), its cause there not found (fesed/sph/acoustics.py BLOCK_DAMPING). The seed's 4 ms
     take 1026-1619 steps."""
     steps = t_end / dt
     msg = f"about {steps:.0f} fluid steps of {dt:.3g} s to t_end = {t_end:g} s"
@@ -439,7 +439,7 @@ def _sph_block_steps(t_end, dt):
 
 
 def _sph_block_rebound(c, rebound, need):
-    """The block's rebound on the compressible fluid below it (fesed/sph_run.py block_rebound):
+    """The block's rebound on the compressible fluid below it (fesed/sph/acoustics.py block_rebound):
     underdamped below a damping ratio of 1. Measured (2 x 2 x 6 mm column, eps = 0.6): zeta = 0.48
     at c = 7.69 m/s, v swung between 0.38 and 2.0 times eq 20 with a period of 1.5 ms (the model
     gives 1.46 ms); zeta = 1.24 at c = 20 m/s, settled within 1.5 ms."""
@@ -456,7 +456,7 @@ def _sph_block_rebound(c, rebound, need):
 def _drag_law(case, v):
     p, f = case.particles, case.fluid
     law = case.effect("drag").law
-    re = analytic.reynolds_number(v, p.diameter, f.density, f.viscosity)
+    re = settling.reynolds_number(v, p.diameter, f.density, f.viscosity)
     out = [_info("reynolds_number", re, f"particle Re at the terminal velocity ({law})")]
     if law == "stokes" and re > 0.5:
         out.append(_warn("reynolds_number", re, "Stokes drag assumes creeping flow (Re < 0.5, seed section 4.1); "

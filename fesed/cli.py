@@ -1,20 +1,32 @@
 """Command line: ``python -m fesed run CASE.toml [--set key=value ...] [--one-way] [--max-steps N] [--out DIR]``,
-``python -m fesed study NAME [--quick]``, ``python -m fesed list``.
+``python -m fesed check CASE.toml``, ``python -m fesed study NAME [--quick]``, ``python -m fesed list``.
 
-Works the same under ``mpirun -n 2``. A bad case ends every rank with one clear message
-(printed once, by rank 0) and exit status 2, before anything is written.
+Works the same under ``mpirun -n 2``. Every error ends as one ``fesed:`` message, with no
+traceback (``--verbose`` shows it, and the JIT compilers' log lines):
+
+- a bad case: printed once by rank 0, exit status 2, before anything is written;
+- a run stopped by a :class:`fesed.errors.RunError` (a particle left the box, a solve
+  diverged): raised on every rank alike, printed once, exit status 3;
+- anything else, on any rank: that rank prints its message and ends every rank with
+  ``MPI_Abort`` (exit status 4), so none is left waiting in a collective. Rank 0 speaks
+  first; another rank waits a moment, so that a failure of all ranks prints rank 0's message.
 """
 
 import argparse
+import logging
 import sys
+import time
 
-EXIT_BAD_INPUT = 2
+from fesed.errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_RUN_FAILED
 
 
 def _parser():
     p = argparse.ArgumentParser(prog="fesed", description="coupled fluid-particle sedimentation")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--verbose", action="store_true",
+                        help="show tracebacks and the JIT compilers' log lines")
     sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="run a case file")
+    r = sub.add_parser("run", help="run a case file", parents=[common])
     r.add_argument("case", help="path to a case TOML file")
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a case key, e.g. --set effects.drag.law=di_felice (repeatable)")
@@ -27,11 +39,13 @@ def _parser():
     r.add_argument("--restart", action="store_true",
                    help="resume from the last checkpoint in the results folder (same case, same number of ranks)")
     sub.add_parser("list", help="list the registered effects and drag laws")
-    c = sub.add_parser("check", help="the stability advisor's verdict on a case (exit 2 if it refuses it)")
+    c = sub.add_parser("check", help="the stability advisor's verdict on a case (exit 2 if it refuses it)",
+                       parents=[common])
     c.add_argument("case", help="path to a case TOML file")
     c.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     c.add_argument("--one-way", action="store_true")
-    st = sub.add_parser("study", help="accuracy-against-cost, mesh-resolution and seed-figure studies (issue 7)")
+    st = sub.add_parser("study", help="accuracy-against-cost, mesh-resolution and seed-figure studies",
+                        parents=[common])
     st.add_argument("name", choices=("accuracy-cost", "mesh-resolution", "figures", "all"))
     st.add_argument("--quick", action="store_true", help="the two-point versions the test suite runs")
     st.add_argument("--out", default="results/study",
@@ -55,53 +69,67 @@ def _list():
 
 def main(argv=None):
     args = _parser().parse_args(argv)
+    verbose = getattr(args, "verbose", False)
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s:%(name)s:%(message)s")
     if args.command == "list":
         return _list()
-    if args.command == "study":
-        from fesed.parallel import world
-        from fesed.study.main import run
-
-        import pathlib
-
-        readme = pathlib.Path("README.md")
-        splice = not args.quick and readme.exists() and pathlib.Path(args.docs) == pathlib.Path("docs/study")
-        run(args.name, world(), out=args.out, docs=args.docs, quick=args.quick, readme=readme if splice else None)
-        return 0
-
-    from fesed.config import CaseError
-    from fesed.parallel import load_case_collective, world
+    from fesed.parallel import world
 
     comm = world()
+    try:
+        return _command(args, comm)
+    except Exception as err:                       # noqa: BLE001 -- every error ends as one message
+        return _fail(err, comm, verbose)
+
+
+def _fail(err, comm, verbose):
+    """One ``fesed:`` message for ``err``; ends every rank (module docstring)."""
+    from fesed.config import CaseError
+    from fesed.errors import RunError
+
+    rank, size = comm.Get_rank(), comm.Get_size()
+    if verbose:
+        import traceback
+
+        traceback.print_exc()
+    if isinstance(err, (CaseError, RunError)):     # raised on every rank alike
+        if rank == 0:
+            print(f"fesed: {err}", file=sys.stderr, flush=True)
+        return EXIT_BAD_INPUT if isinstance(err, CaseError) else EXIT_RUN_FAILED
+    if size == 1:
+        print(f"fesed: {type(err).__name__}: {err} (--verbose shows where)", file=sys.stderr, flush=True)
+        return EXIT_INTERNAL
+    time.sleep(min(2.0, 0.5 * rank))
+    print(f"fesed: rank {rank} of {size}: {type(err).__name__}: {err}; every rank is stopped "
+          f"(--verbose shows where)", file=sys.stderr, flush=True)
+    comm.Abort(EXIT_INTERNAL)
+    return EXIT_INTERNAL
+
+
+def _command(args, comm):
+    if args.command == "study":
+        from fesed.study.main import run
+
+        run(args.name, comm, out=args.out, docs=args.docs, quick=args.quick)
+        return 0
+
+    from fesed.parallel import load_case_collective
+
     if getattr(args, "max_steps", None) is not None and args.max_steps < 0:
         if comm.Get_rank() == 0:
             print(f"fesed: --max-steps = {args.max_steps} is not allowed: must be >= 0", file=sys.stderr)
         return EXIT_BAD_INPUT
-    try:
-        case = load_case_collective(args.case, args.overrides, comm, one_way=args.one_way)
-    except CaseError as err:
-        if comm.Get_rank() == 0:
-            print(f"fesed: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-
-    from fesed.advisor import check
+    case = load_case_collective(args.case, args.overrides, comm, one_way=args.one_way)
 
     if args.command == "check":
-        try:
-            findings = check(case, log=print if comm.Get_rank() == 0 else None)
-        except CaseError as err:
-            if comm.Get_rank() == 0:
-                print(f"fesed: {err}", file=sys.stderr)
-            return EXIT_BAD_INPUT
+        from fesed.advisor import check
+
+        findings = check(case, log=print if comm.Get_rank() == 0 else None)
         if comm.Get_rank() == 0:
             warnings = sum(f.level == "warning" for f in findings)
             print(f"fesed check: {case.source}: safe to run, {warnings} warning(s)")
         return 0
-    from fesed.run import run_case
+    from fesed.runs.case import run_case
 
-    try:
-        run_case(case, comm, out=args.out, max_steps=args.max_steps, restart=args.restart)   # the advisor may refuse it first
-    except CaseError as err:
-        if comm.Get_rank() == 0:
-            print(f"fesed: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    run_case(case, comm, out=args.out, max_steps=args.max_steps, restart=args.restart)   # the advisor may refuse it first
     return 0

@@ -15,6 +15,22 @@ def world():
     return MPI.COMM_WORLD
 
 
+def all_verdicts(fn, comm=None):
+    """``fn()`` on every rank; if it raises :class:`CaseError` on any rank, every rank raises
+    the first rank's error (one ``allgather`` makes the verdict collective)."""
+    comm = comm or world()
+    result, message = None, None
+    try:
+        result = fn()
+    except CaseError as err:
+        message = str(err)
+    messages = comm.allgather(message)
+    first = next((m for m in messages if m is not None), None)
+    if first is not None:
+        raise CaseError.from_message(first)
+    return result
+
+
 def load_case_collective(path, set_pairs=(), comm=None, one_way=False):
     """Load and validate a case on every rank; all ranks raise the same :class:`CaseError`.
 
@@ -22,17 +38,7 @@ def load_case_collective(path, set_pairs=(), comm=None, one_way=False):
     verdict collective, so a failure seen by any rank (e.g. a file visible to one node
     only) stops every rank.
     """
-    comm = comm or world()
-    case, message = None, None
-    try:
-        case = load_case(path, parse_overrides(set_pairs), one_way=one_way)
-    except CaseError as err:
-        message = str(err)
-    messages = comm.allgather(message)
-    first = next((m for m in messages if m is not None), None)
-    if first is not None:
-        raise CaseError.from_message(first)
-    return case
+    return all_verdicts(lambda: load_case(path, parse_overrides(set_pairs), one_way=one_way), comm)
 
 
 def all_agree(flag, comm=None):

@@ -1,4 +1,4 @@
-"""Two-way DEM-CFD: error against wall time, mesh size and kernel radius (issue 5).
+"""Two-way DEM-CFD: error against wall time, mesh size and kernel radius.
 
 For each single-particle case (two-way, Stokes drag) and each (cell size h, kernel radius R)
 this runs the case under ``mpirun -n RANKS`` and reads its summary.json: the terminal-velocity

@@ -4,7 +4,7 @@
     .venv/bin/python scripts/bench_dem.py [--sizes 1k,10k,100k] [--steps 1000] [--repeat 1]
 
 The beds (1k, 10k, 100k spheres; Hookean spring-dashpot with history and Coulomb friction,
-periodic x/y, frictional wall at z = 0, gravity; ../shared/bench/lammps/README.md) are made
+periodic x/y, frictional wall at z = 0, gravity; the LAMMPS peer's inputs beside the repository, ../shared/bench/lammps) are made
 once by the peer's own make_data.sh (about 2 minutes) into results/bench/lammps. Both codes
 start from exactly the same particles. Prints particle-steps per second on 1 and 2 ranks,
 peak memory per rank, the ratio fesed / LAMMPS and the 2-rank speed-ups of both (medians over

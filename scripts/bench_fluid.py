@@ -16,7 +16,7 @@ preconditioner) is reported beside it. The VANS step is the one
 the coupled runs take: model A, BDF2, Oseen convection, a variable porosity field (0.5-0.9),
 momentum exchange beta = 1e5 kg/(m^3 s) with a particle velocity field, gravity, dt = 1e-3 s.
 Each (size, ranks) point is its own mpirun process, so peak memory is that point's.
-Writes results/bench/bench_fluid.{json,md}; the targets of issue 4 are checked at the end.
+Writes results/bench/bench_fluid.{json,md}; the targets are checked at the end.
 """
 
 import argparse

@@ -1,4 +1,4 @@
-"""SPH fluid throughput: fluid particle-steps per second on 1 and 2 ranks (issue 6).
+"""SPH fluid throughput: fluid particle-steps per second on 1 and 2 ranks.
 
 A closed column of water (the seed's 4 x 4 x 6 mm, periodic x and y, no-slip walls at z = 0
 and z = Lz, 4 layers of wall particles) at rest under the solved hydrostatics, ~1e5 fluid

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Set up fesed on a Debian 12 machine: Debian's numerical stack, a venv that sees it, and an
-# editable install of fesed. Idempotent: a second run only checks and returns within seconds.
+# Set up fesed on a Debian 12 machine: Debian's numerical stack, a venv that sees it, an
+# editable install of fesed, and the linter (ruff). Idempotent: a second run only checks and returns within seconds.
 #
 #   bash scripts/setup.sh            # from the repository root (any folder works)
 set -euo pipefail
@@ -44,5 +44,10 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ] || ! .venv/bin/python -
   .venv/bin/python -m pip install -q --no-deps --no-build-isolation --no-index -e . \
     || .venv/bin/python -m pip install -q --no-deps --no-build-isolation -e .
   echo "$want" > "$stamp"
+fi
+# The linter the test command runs (Debian 12 packages none): ruff from PyPI into .venv.
+if [ ! -x .venv/bin/ruff ]; then
+  echo "setup: installing ruff into .venv"
+  .venv/bin/python -m pip install -q "ruff>=0.4,<1"
 fi
 echo "setup: ready ($(.venv/bin/python -c 'import fesed; print("fesed", fesed.__version__)'))"

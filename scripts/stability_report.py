@@ -1,4 +1,4 @@
-"""Run the hard-case suite (fesed/stability.py) and table what each case measured: wall time
+"""Run the hard-case suite (fesed/verification/hard_cases.py) and table what each case measured: wall time
 and the largest value of every bounded quantity, with its bound.
 
     mpirun -n 2 .venv/bin/python scripts/stability_report.py [--all] [--only NAME ...] [--out results/stability]
@@ -16,8 +16,8 @@ import time
 
 from fesed.config import CaseError
 from fesed.parallel import load_case_collective, world
-from fesed.run import run_case
-from fesed.stability import GROWTH_LIMIT, HARD_CASES, OSCILLATION_LIMIT, measure
+from fesed.runs.case import run_case
+from fesed.verification.hard_cases import GROWTH_LIMIT, HARD_CASES, OSCILLATION_LIMIT, measure
 from fesed.study.main import splice
 
 CASES = pathlib.Path(__file__).resolve().parents[1] / "cases"

@@ -1,4 +1,4 @@
-"""Accuracy against cost for both methods (issue 7): error, wall time, core-seconds and peak
+"""Accuracy against cost for both methods: error, wall time, core-seconds and peak
 memory over resolution, kernel-width and time-step-ratio ladders; CSV, markdown, plot.
 
     mpirun -n 2 .venv/bin/python scripts/study_accuracy_cost.py [--quick] [--out results/study] [--docs docs/study]

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerate every study table and figure of the README (issue 7) on 2 MPI ranks:
+# Regenerate every study table and figure of the README on 2 MPI ranks:
 #   bash scripts/study_all.sh            # resumes from results/study/points.jsonl
 # Writes docs/study/*.{md,csv,png,json}. About an hour on a 2-core machine from scratch.
 set -euo pipefail

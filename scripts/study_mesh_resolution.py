@@ -1,4 +1,4 @@
-"""Mesh-resolution study (issue 7): observed orders of the FEM fluid on a manufactured
+"""Mesh-resolution study: observed orders of the FEM fluid on a manufactured
 solution, and the coupled single particle's terminal velocity with its observed order and
 Richardson-extrapolated value.
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Run the test suite on 2 MPI ranks (every test runs on both ranks).
+# Lint (ruff), then run the test suite on 2 MPI ranks (every test runs on both ranks).
 #   bash scripts/test.sh                 # default suite (slow studies excluded)
 #   bash scripts/test.sh -m slow         # the slow studies; any pytest arguments pass through
 # Rank 0 prints to the terminal; rank 1 writes results/test-logs/rank1.log, whose verdict is
@@ -12,6 +12,10 @@ export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 export OMPI_MCA_rmaps_base_oversubscribe=1
 export PYTHONDONTWRITEBYTECODE=1
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}   # hypre is built with OpenMP: one thread per rank
+if [ -x .venv/bin/ruff ]; then          # the linter first (pyproject.toml [tool.ruff]); seconds
+  .venv/bin/ruff check --quiet . || { echo "ruff: lint errors (above)"; exit 1; }
+  echo "ruff: clean"
+fi
 mkdir -p results/test-logs
 log=results/test-logs/rank1.log
 rm -f "$log"

@@ -33,3 +33,37 @@ def rank_tmp(tmp_path, comm):
     p = tmp_path / f"rank{comm.Get_rank()}"
     p.mkdir()
     return p
+
+
+@pytest.fixture(scope="session")
+def shared_tmp(tmp_path_factory, comm):
+    """``shared_tmp(name)``: a new folder made on rank 0 whose path every rank gets (a run's
+    results folder, written by rank 0 and read by all)."""
+
+    def make(name="run"):
+        path = str(tmp_path_factory.mktemp(name)) if comm.Get_rank() == 0 else None
+        return pathlib.Path(comm.bcast(path, root=0))
+
+    return make
+
+
+@pytest.fixture
+def rank0_only(comm):
+    """Nested runs start processes of their own: do them once, on rank 0."""
+    if comm.Get_rank() != 0:
+        pytest.skip("nested command-line runs happen on rank 0 only")
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "two_ranks: needs at least 2 MPI ranks (skipped on 1)")
+
+
+def pytest_collection_modifyitems(config, items):
+    from mpi4py import MPI
+
+    if MPI.COMM_WORLD.Get_size() >= 2:
+        return
+    skip = pytest.mark.skip(reason="needs 2 MPI ranks (run under scripts/test.sh)")
+    for item in items:
+        if "two_ranks" in item.keywords:
+            item.add_marker(skip)

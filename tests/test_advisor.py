@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from fesed import analytic
+from fesed.physics import settling
 from fesed.advisor import advise, check
 from fesed.config import CaseError, load_case
 
@@ -37,11 +37,11 @@ def test_wendland_peak_used_for_the_deposited_solid_fraction_is_the_normalised_k
     assert 1 / norm == pytest.approx(21 / (2 * np.pi), rel=1e-12)
     c = case("sps_water", "numerics.kernel_width=3e-4", "numerics.cell_size=2.5e-4")
     phi = by(advise(c))["kernel_solid_fraction"][0].value
-    assert phi == pytest.approx(analytic.particle_volume(1e-4) / (norm * 3e-4**3), rel=1e-12)
+    assert phi == pytest.approx(settling.particle_volume(1e-4) / (norm * 3e-4**3), rel=1e-12)
     s = case("sps_water", "numerics.method='sph-dem'", "numerics.sph.spacing=5e-4")
     h = 1.5 * 5e-4
     phi = by(advise(s))["kernel_solid_fraction"][0].value
-    assert phi == pytest.approx(analytic.particle_volume(1e-4) / (norm * (2 * h) ** 3), rel=1e-12)
+    assert phi == pytest.approx(settling.particle_volume(1e-4) / (norm * (2 * h) ** 3), rel=1e-12)
 
 
 def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
@@ -51,7 +51,7 @@ def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
     tau = 2500 * 1e-4**2 / (18 * 8.9e-3)
     assert f["relaxation_time"][0].value == pytest.approx(tau, rel=1e-12)
     assert f["fluid_step_over_tau_p"][0].value == pytest.approx(1.56e-5 / tau, rel=1e-12)
-    vt = analytic.stokes_terminal_velocity(1e-4, 2500, 1150, 8.9e-3)
+    vt = settling.stokes_terminal_velocity(1e-4, 2500, 1150, 8.9e-3)
     assert f["reynolds_number"][0].value == pytest.approx(1150 * vt * 1e-4 / 8.9e-3, rel=1e-12)
     assert f["courant_number"][0].value == pytest.approx(vt * 1.56e-5 / 5e-4, rel=1e-12)
     assert f["stokes_number"][0].value == pytest.approx(tau * vt / 1e-4, rel=1e-12)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fesed.parallel import load_case_collective
-from fesed.run import run_case
+from fesed.runs.case import run_case
 
 from tests.conftest import CASES
 
@@ -22,15 +22,15 @@ NARROW = ["domain.size=[1e-3, 1e-3, 6e-3]", "particles.arrangement.center=[5e-4,
 KERNEL = "numerics.porosity_scheme=kernel"
 
 
-def block(comm, tmp_path_factory, radius):
-    out = comm.bcast(str(tmp_path_factory.mktemp("block")) if comm.Get_rank() == 0 else None)
+def block(comm, shared_tmp, radius):
+    out = str(shared_tmp("block"))
     case = load_case_collective(CASES / "cpb_060.toml", [*NARROW, KERNEL, f"numerics.kernel_width={radius}"], comm)
     return run_case(case, comm, out=out, log=lambda *a, **k: None)["diagnostics"]
 
 
 @pytest.fixture(scope="module")
-def blocks(comm, tmp_path_factory):
-    return {r: block(comm, tmp_path_factory, r) for r in (5e-4, 2.5e-4)}
+def blocks(comm, shared_tmp):
+    return {r: block(comm, shared_tmp, r) for r in (5e-4, 2.5e-4)}
 
 
 def test_block_conserves_solid_and_exchange(blocks):
@@ -49,8 +49,8 @@ def test_block_error_is_the_smoothed_edge_and_shrinks_with_the_kernel(blocks):
 
 
 @pytest.fixture(scope="module")
-def cell_block(comm, tmp_path_factory):
-    out = comm.bcast(str(tmp_path_factory.mktemp("block_cell")) if comm.Get_rank() == 0 else None)
+def cell_block(comm, shared_tmp):
+    out = str(shared_tmp("block_cell"))
     case = load_case_collective(CASES / "cpb_060.toml", [*NARROW, "numerics.porosity_scheme=cell"], comm)
     return run_case(case, comm, out=out, log=lambda *a, **k: None)["diagnostics"]
 
@@ -59,7 +59,7 @@ def test_cell_porosity_block_settles_at_eq_20(cell_block):
     """The cell-volume scheme (the lattice's own cells, the block's faces on mesh faces) gives
     every particle the block's porosity, so the edge error is gone: what is left is the fluid's
     approximation of a porosity jump (measured 0.003 % here, 0.09 % in the seed's 4 x 4 mm
-    column, against 4.7 % for the kernel at R = h). The 1 % bound is a third of issue 5's 3 %."""
+    column, against 4.7 % for the kernel at R = h). The 1 % bound is a third of the 3 % target."""
     d = cell_block
     n, vol = d["particles"], np.pi / 6 * 1e-12
     assert d["porosity_scheme"] == "cell" and d["pic_cells"] == [9, 9, 58]

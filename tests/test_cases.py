@@ -9,14 +9,14 @@ import json
 import pytest
 
 from fesed.parallel import load_case_collective
-from fesed.run import run_case
+from fesed.runs.case import run_case
 
 from tests.conftest import CASES
 
 
 @pytest.mark.parametrize("path", sorted(CASES.glob("*.toml")), ids=lambda p: p.stem)
-def test_case_runs_with_a_step_limit(comm, tmp_path_factory, path):
-    out = comm.bcast(str(tmp_path_factory.mktemp(path.stem)) if comm.Get_rank() == 0 else None)
+def test_case_runs_with_a_step_limit(comm, shared_tmp, path):
+    out = str(shared_tmp(path.stem))
     case = load_case_collective(path, (), comm)
     two_way = case.has("two_way")
     if two_way and case.numerics.method == "dem-cfd":   # SPH cases are small already

@@ -28,13 +28,6 @@ def fesed(*args, ranks=None, timeout=120):
     return subprocess.run(cmd, cwd=REPO, env=clean_env(), capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.fixture
-def rank0_only(comm):
-    """Nested runs start processes of their own: do them once, on rank 0."""
-    if comm.Get_rank() != 0:
-        pytest.skip("nested command-line runs happen on rank 0 only")
-
-
 def test_run_writes_results(rank0_only, tmp_path):
     p = fesed("run", CASES / "sps_water.toml", "--one-way", "--out", tmp_path / "out", "--max-steps", 25)
     assert p.returncode == 0, p.stderr

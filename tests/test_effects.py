@@ -1,6 +1,5 @@
 """The effect registry: names, errors, build-only-what-is-named, and the force formulas."""
 
-import dataclasses
 import math
 
 import numpy as np

@@ -9,15 +9,15 @@ import pytest
 
 from fesed.parallel import load_case_collective
 from fesed.physics.drag import DRAG_LAWS
-from fesed.run import run_case
+from fesed.runs.case import run_case
 
 from tests.conftest import CASES
 
 FLUID_CASES = ["sps_water", "sps_air", "sps_water_glycerol"]
 
 
-def run(comm, tmp_path_factory, name, sets=()):
-    out = comm.bcast(str(tmp_path_factory.mktemp(name)) if comm.Get_rank() == 0 else None)
+def run(comm, shared_tmp, name, sets=()):
+    out = str(shared_tmp(name))
     case = load_case_collective(CASES / f"{name}.toml", ["output.xdmf=false", *sets], comm, one_way=True)
     summary = run_case(case, comm, out=out, log=lambda *a, **k: None)
     comm.Barrier()
@@ -25,8 +25,8 @@ def run(comm, tmp_path_factory, name, sets=()):
 
 
 @pytest.mark.parametrize("name", FLUID_CASES)
-def test_stokes_settling_follows_eq18_over_ten_relaxation_times(comm, tmp_path_factory, name):
-    summary, out = run(comm, tmp_path_factory, name)
+def test_stokes_settling_follows_eq18_over_ten_relaxation_times(comm, shared_tmp, name):
+    summary, out = run(comm, shared_tmp, name)
     d = summary["diagnostics"]
     tau = d["reference"]["relaxation_time"]
     assert d["simulated"] and summary["counters"]["fluid_solves"] == 0
@@ -40,16 +40,16 @@ def test_stokes_settling_follows_eq18_over_ten_relaxation_times(comm, tmp_path_f
 
 @pytest.mark.parametrize("law", [law for law in DRAG_LAWS if law != "ergun"])
 @pytest.mark.parametrize("name", FLUID_CASES)
-def test_terminal_velocity_for_every_drag_law(comm, tmp_path_factory, name, law):
+def test_terminal_velocity_for_every_drag_law(comm, shared_tmp, name, law):
     """Ergun is left out: a packed-bed law has no Stokes limit for a lone particle (eps = 1)."""
-    summary, out = run(comm, tmp_path_factory, name, [f"effects.drag.law='{law}'"])
+    summary, out = run(comm, shared_tmp, name, [f"effects.drag.law='{law}'"])
     d = summary["diagnostics"]
     assert d["reference"]["drag_law"] == law
     assert d["terminal_velocity_error"] < 5e-3, (name, law, d["terminal_velocity_error"])
 
 
-def test_summary_records_the_run(comm, tmp_path_factory):
-    summary, out = run(comm, tmp_path_factory, "sps_water", ["numerics.t_end=1e-3"])
+def test_summary_records_the_run(comm, shared_tmp):
+    summary, out = run(comm, shared_tmp, "sps_water", ["numerics.t_end=1e-3"])
     if comm.Get_rank() == 0:
         on_disk = json.load(open(f"{out}/summary.json"))
         assert on_disk["effects"] == ["gravity", "drag", "buoyancy"]

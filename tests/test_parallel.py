@@ -6,7 +6,7 @@ import pytest
 
 from fesed.config import CaseError
 from fesed.parallel import all_agree, load_case_collective
-from fesed.run import run_case
+from fesed.runs.case import run_case
 
 from tests.conftest import CASES
 from tests.config.test_validation import BASE
@@ -34,8 +34,8 @@ def test_all_agree(comm):
     assert not all_agree(comm.Get_rank() != 0, comm)
 
 
-def test_run_case_on_all_ranks(comm, tmp_path_factory):
-    out = comm.bcast(str(tmp_path_factory.mktemp("run")) if comm.Get_rank() == 0 else None)
+def test_run_case_on_all_ranks(comm, shared_tmp):
+    out = str(shared_tmp("run"))
     case = load_case_collective(CASES / "sps_water.toml", ["numerics.t_end=1e-3"], comm, one_way=True)
     summary = run_case(case, comm, out=out, log=lambda *a, **k: None)
     assert summary["ranks"] == comm.Get_size()

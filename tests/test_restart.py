@@ -1,4 +1,4 @@
-"""Checkpoint and restart (fesed/checkpoint.py): a run stopped after a checkpoint and resumed
+"""Checkpoint and restart (fesed/output/checkpoint.py): a run stopped after a checkpoint and resumed
 with ``--restart`` gives the uninterrupted run's results (to 1e-12: the same arithmetic on the
 same ranks), and a run killed with SIGKILL leaves valid CSV and XDMF up to its last completed
 output, which ParaView opens."""
@@ -17,10 +17,10 @@ import pytest
 
 from fesed.config import CaseError
 from fesed.parallel import load_case_collective
-from fesed.run import run_case
+from fesed.runs.case import run_case
 
 from tests.conftest import CASES, REPO
-from tests.test_cli import PY, clean_env, fesed, rank0_only  # noqa: F401 (fixture)
+from tests.test_cli import PY, clean_env, fesed
 from tests.test_xdmf import PV_BOTH
 
 QUIET = ["output.progress_interval=0"]
@@ -39,8 +39,8 @@ POUR = ["domain.size=[1e-3, 1e-3, 2e-3]", "particles.arrangement.count=250",
         "output.sample_interval=1e-4", "output.checkpoint_interval=1e-3"]
 
 
-def folder(comm, tmp_path_factory, tag):
-    return comm.bcast(str(tmp_path_factory.mktemp(tag)) if comm.Get_rank() == 0 else None)
+def folder(comm, shared_tmp, tag):
+    return str(shared_tmp(tag))
 
 
 def csv_rows(path):
@@ -80,13 +80,13 @@ def close(a, b, rtol=1e-12):
     return a.shape == b.shape and np.abs(a - b).max(initial=0.0) <= rtol * max(np.abs(b).max(initial=0.0), 1e-300)
 
 
-def stop_and_resume(comm, tmp_path_factory, name, sets, stop_fraction=0.6, inspect=None):
+def stop_and_resume(comm, shared_tmp, name, sets, stop_fraction=0.6, inspect=None):
     """(uninterrupted summary, resumed summary, their folders): the second run is stopped at
     ``stop_fraction`` of its steps (after a checkpoint) and resumed with restart=True;
     ``inspect(folder)`` is called (every rank) on the stopped run's folder before the restart."""
     case = load_case_collective(CASES / f"{name}.toml", [*QUIET, *sets], comm)
     quiet = dict(log=lambda *a, **k: None)
-    a, b = folder(comm, tmp_path_factory, f"{name}_whole"), folder(comm, tmp_path_factory, f"{name}_resumed")
+    a, b = folder(comm, shared_tmp, f"{name}_whole"), folder(comm, shared_tmp, f"{name}_resumed")
     whole = run_case(case, comm, out=a, **quiet)
     d = whole["diagnostics"]
     n_steps = d.get("fluid_steps") or d["steps"]
@@ -124,21 +124,21 @@ def assert_same_results(whole, resumed, a, b, fluid=False, cloud=None):
             assert close(fb[key], fa[key], rtol=1e-10), key
 
 
-def test_dem_cfd_restart_equals_uninterrupted_run(comm, tmp_path_factory):
-    whole, resumed, a, b = stop_and_resume(comm, tmp_path_factory, "sps_water", DEM_CFD)
+def test_dem_cfd_restart_equals_uninterrupted_run(comm, shared_tmp):
+    whole, resumed, a, b = stop_and_resume(comm, shared_tmp, "sps_water", DEM_CFD)
     assert whole["diagnostics"]["checkpoints_written"] == 4                 # steps 6, 12, 18, 24
     assert resumed["diagnostics"]["restarted_from_step"] == 12        # stopped at 18: the last is 12
     if comm.Get_rank() == 0:
         assert_same_results(whole, resumed, a, b, fluid=True)
 
 
-def test_sph_dem_restart_equals_uninterrupted_run(comm, tmp_path_factory):
-    whole, resumed, a, b = stop_and_resume(comm, tmp_path_factory, "sps_water", SPH_DEM)
+def test_sph_dem_restart_equals_uninterrupted_run(comm, shared_tmp):
+    whole, resumed, a, b = stop_and_resume(comm, shared_tmp, "sps_water", SPH_DEM)
     if comm.Get_rank() == 0:
         assert_same_results(whole, resumed, a, b, cloud="sph")
 
 
-def test_dem_contacts_restart_equals_uninterrupted_run(comm, tmp_path_factory):
+def test_dem_contacts_restart_equals_uninterrupted_run(comm, shared_tmp):
     springs = {}
 
     def count_springs(b):                 # the checkpoint resumed from carries wall and pair springs
@@ -148,14 +148,14 @@ def test_dem_contacts_restart_equals_uninterrupted_run(comm, tmp_path_factory):
                 springs["pair"] = int(np.count_nonzero(data["dem/hist_id"] >= 0))
         springs.update({k: comm.allreduce(v) for k, v in springs.items()})
 
-    whole, resumed, a, b = stop_and_resume(comm, tmp_path_factory, "pour_bed", POUR, inspect=count_springs)
+    whole, resumed, a, b = stop_and_resume(comm, shared_tmp, "pour_bed", POUR, inspect=count_springs)
     assert springs["wall"] > 0 and springs["pair"] > 0, springs
     if comm.Get_rank() == 0:
         assert_same_results(whole, resumed, a, b)
 
 
-def test_restart_refuses_another_case_or_no_checkpoint(comm, tmp_path_factory):
-    out = folder(comm, tmp_path_factory, "refuse")
+def test_restart_refuses_another_case_or_no_checkpoint(comm, shared_tmp):
+    out = folder(comm, shared_tmp, "refuse")
     case = load_case_collective(CASES / "sps_water.toml", [*QUIET, *DEM_CFD, "output.xdmf=false"], comm)
     with pytest.raises(CaseError, match="no checkpoint"):
         run_case(case, comm, out=out, restart=True, log=lambda *a, **k: None)
@@ -171,12 +171,12 @@ def test_restart_refuses_another_case_or_no_checkpoint(comm, tmp_path_factory):
     assert s["diagnostics"]["restarted_from_step"] == 6
 
 
-def test_restart_refuses_another_rank_count(comm, tmp_path_factory):
+def test_restart_refuses_another_rank_count(comm, shared_tmp):
     from mpi4py import MPI
 
     if comm.Get_size() == 1:
         pytest.skip("needs 2 ranks")
-    out = folder(comm, tmp_path_factory, "ranks")
+    out = folder(comm, shared_tmp, "ranks")
     sets = [*QUIET, *DEM_CFD, "output.xdmf=false"]
     if comm.Get_rank() == 0:                          # a checkpoint written on 1 rank ...
         case = load_case_collective(CASES / "sps_water.toml", sets, MPI.COMM_SELF)

@@ -1,4 +1,4 @@
-"""Two-way DEM-CFD single-particle sedimentation (fesed.coupled_run) on a coarse column.
+"""Two-way DEM-CFD single-particle sedimentation (fesed.runs.dem_cfd) on a coarse column.
 
 The reference is seed eq 18. The tests run the seed's cases on the coarsest mesh
 (h = 1 mm, 3.6k dofs, default kernel radius 2 h = 2 mm) so that they fit in the default suite;
@@ -12,7 +12,7 @@ import pytest
 from mpi4py import MPI
 
 from fesed.parallel import load_case_collective
-from fesed.run import run_case
+from fesed.runs.case import run_case
 
 from tests.conftest import CASES
 
@@ -94,7 +94,7 @@ def test_two_way_air_in_a_column_periodic_in_z_follows_eq18(comm, tmp_path_facto
     particle's disturbance. Over the first 0.4 tau_p (40 fluid steps) v(t) stays within 1 % of
     eq 18's transient (measured 0.2 %; 0.64 % slower than eq 18 at the end of the full run,
     tests marked slow), and the exchange balances."""
-    from fesed.analytic import stokes_settling_velocity
+    from fesed.physics.settling import stokes_settling_velocity
 
     summary, t, v = run(comm, tmp_path_factory, "sps_air_two_way", ["numerics.method='dem-cfd'"], max_steps=40)
     d = summary["diagnostics"]
@@ -109,7 +109,7 @@ def test_two_way_air_in_a_column_periodic_in_z_follows_eq18(comm, tmp_path_facto
 
 @pytest.mark.slow
 def test_two_way_air_terminal_velocity_within_three_percent_of_eq18(comm, tmp_path_factory):
-    """The whole 0.6 s (8 tau_p, 804 fluid steps, about 100 s on 2 ranks): issue 5's 3 % for air
+    """The whole 0.6 s (8 tau_p, 804 fluid steps, about 100 s on 2 ranks): the 3 % target for air
     (measured 0.69 %, slower than eq 18: in a periodic column the air flows back up past the
     particle, 1.2 % of its speed here, which outweighs the kernel's own-disturbance bias)."""
     summary, _, _ = run(comm, tmp_path_factory, "sps_air_two_way", ["numerics.method='dem-cfd'"])

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from fesed.parallel import load_case_collective
-from fesed.run import run_case
-from fesed.xdmf import ParticleXDMF
+from fesed.runs.case import run_case
+from fesed.output.xdmf import ParticleXDMF
 
 from tests.conftest import CASES
 from tests.test_cli import clean_env
@@ -52,8 +52,8 @@ def test_writer_round_trip(tmp_path, comm):
             np.testing.assert_array_equal(f[items["Geometry"][1]][...], x + k)
 
 
-def test_run_output_is_complete_on_any_rank_count(comm, tmp_path_factory):
-    out = comm.bcast(str(tmp_path_factory.mktemp("xdmf")) if comm.Get_rank() == 0 else None)
+def test_run_output_is_complete_on_any_rank_count(comm, shared_tmp):
+    out = str(shared_tmp("xdmf"))
     case = load_case_collective(CASES / "sps_water.toml", ["numerics.t_end=1e-3"], comm, one_way=True)
     run_case(case, comm, out=out, log=lambda *a, **k: None)
     comm.Barrier()
@@ -84,8 +84,8 @@ print("PV", len(times), d.GetNumberOfPoints(), d.GetNumberOfCells(), ",".join(na
 
 
 @pytest.mark.skipif(shutil.which("pvpython") is None, reason="ParaView (python3-paraview) not installed")
-def test_paraview_opens_a_two_rank_run(comm, tmp_path_factory):
-    out = comm.bcast(str(tmp_path_factory.mktemp("pv")) if comm.Get_rank() == 0 else None)
+def test_paraview_opens_a_two_rank_run(comm, shared_tmp):
+    out = str(shared_tmp("pv"))
     case = load_case_collective(CASES / "pour_bed.toml", ["particles.arrangement.count=500",
                                                           "output.sample_interval=1.6e-6"], comm)
     run_case(case, comm, out=out, max_steps=30, log=lambda *a, **k: None)
@@ -127,8 +127,8 @@ for path in sys.argv[1:]:
 
 
 @pytest.mark.skipif(shutil.which("pvpython") is None, reason="ParaView (python3-paraview) not installed")
-def test_paraview_opens_fluid_and_particles_of_a_two_way_run_at_the_same_times(comm, tmp_path_factory):
-    out = comm.bcast(str(tmp_path_factory.mktemp("pv2")) if comm.Get_rank() == 0 else None)
+def test_paraview_opens_fluid_and_particles_of_a_two_way_run_at_the_same_times(comm, shared_tmp):
+    out = str(shared_tmp("pv2"))
     case = load_case_collective(CASES / "sps_water_glycerol.toml", ["numerics.cell_size=1e-3",
                                                                     "output.sample_interval=3.12e-5"], comm)
     run_case(case, comm, out=out, max_steps=4, log=lambda *a, **k: None)

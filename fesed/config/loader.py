@@ -233,7 +233,8 @@ def _validate_sph(case, file, size, periodic, axes):
         if periodic[i] and support >= 0.5 * size[i]:
             key = "numerics.sph.spacing" if num.sph.spacing or spacing < num.cell_size else "numerics.cell_size"
             raise CaseError(file, key, spacing,
-                            f"gives (as the lattice spacing {lattice:.4g} m that tiles the box) the SPH kernel support 2 h = {support:.4g} m, which must be below half the "
+                            f"gives (as the lattice spacing {lattice:.4g} m that tiles the box) the SPH kernel support "
+                            f"2 h = {support:.4g} m, which must be below half the "
                             f"periodic length L{axes[i]}/2 = {0.5 * size[i]:g} m; refine the spacing")
     if num.sph.hydrostatic == "solved" and periodic[2]:
         raise CaseError(file, "numerics.sph.hydrostatic", num.sph.hydrostatic,

@@ -136,7 +136,7 @@ def grid_overlaps(tets, px, py, pz):
     of zero volume (a tetrahedron touching a cell face only) are left out.
     """
     ntet = tets.shape[0]
-    nx, ny, nz = px.shape[0] - 1, py.shape[0] - 1, pz.shape[0] - 1
+    ny, nz = py.shape[0] - 1, pz.shape[0] - 1
     buf_a = np.empty((MAX_PIECES, 4, 3))
     buf_b = np.empty((MAX_PIECES, 4, 3))
     lo = np.empty(3)

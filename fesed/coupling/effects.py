@@ -2,7 +2,7 @@
 
 
 def two_way(params, case):
-    """``two_way``: the coupled run (fesed/coupled_run.py) reads the parameters."""
+    """``two_way``: the coupled run (fesed/runs/dem_cfd.py) reads the parameters."""
     return params
 
 

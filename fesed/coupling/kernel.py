@@ -23,7 +23,7 @@ import math
 import numba
 import numpy as np
 
-from fesed.cells import build_grid
+from fesed.buckets import build_grid
 
 
 @numba.njit(cache=True, inline="always")
@@ -147,7 +147,7 @@ def deposit(start, node, weight, scale, charges, nnodes):
 
 
 def node_search(nodes, box, radius):
-    """The nodes bucketed in a grid over the box (fesed/cells.py, no wrapping) with cells no
+    """The nodes bucketed in a grid over the box (fesed/buckets.py, no wrapping) with cells no
     smaller than the kernel radius: (counts (3,), cell_start (ncells+1,), order), the nodes of
     cell c being ``order[cell_start[c]:cell_start[c+1]]``."""
     nodes = np.ascontiguousarray(nodes, dtype=float).reshape(-1, 3)

@@ -122,16 +122,33 @@ class DEMSimulation:
         self.counters["rebuilds"] += 1
 
     def _check_lost(self):
+        """Raise :class:`ParticleLost` on every rank when a particle is outside a side that is
+        not periodic (checked at each neighbour rebuild: the time is when it was found)."""
         s = self.state
-        lost = 0
+        x = s.x[: s.n_real]
+        outside = np.zeros(len(x), bool)
         for k in range(3):
             if not self.config.periodic[k]:
-                xk = s.x[: s.n_real, k]
-                lost += int(np.count_nonzero((xk < 0.0) | (xk > self.config.box[k])))
-        lost = self.comm.allreduce(lost)
-        if lost:
-            raise RuntimeError(f"{lost} particle(s) left the domain through a non-periodic side "
-                               "(no wall contacts in this scene, or a time step too large for them)")
+                outside |= (x[:, k] < 0.0) | (x[:, k] > self.config.box[k])
+        first = None
+        if outside.any():
+            i = int(np.flatnonzero(outside)[0])
+            first = (int(s.pid[i]), tuple(float(c) for c in x[i]))
+        found = self.comm.allgather((int(np.count_nonzero(outside)), first))
+        lost = sum(n for n, _ in found)
+        if not lost:
+            return
+        from fesed.errors import ParticleLost
+
+        pid, pos = min(f for _, f in found if f is not None)
+        sides = [f"{'xyz'[k]} {'< 0' if pos[k] < 0.0 else f'> {self.config.box[k]:g}'} m" for k in range(3)
+                 if not self.config.periodic[k] and not 0.0 <= pos[k] <= self.config.box[k]]
+        remedy = ("the walls did not hold it: lower numerics.dt_dem or raise effects.contacts.steps_per_collision"
+                  if self.contacts else
+                  "this scene has no walls for particles: add the contacts effect, make that side periodic "
+                  "(domain.periodic) or end the run sooner (numerics.t_end)")
+        raise ParticleLost(f"{lost} particle(s) left the box by t = {self.time:.6g} s: particle {pid} at "
+                           f"({pos[0]:.4g}, {pos[1]:.4g}, {pos[2]:.4g}) m, {', '.join(sides)}; {remedy}")
 
     def _forces(self, reset=True):
         """Forces at the predicted state; ``reset=False`` where the step's advance already set
@@ -192,7 +209,7 @@ class DEMSimulation:
             integrator.finish_step(s.v, s.w, s.vh, s.wh, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid,
                                    dt, s.n_real)
 
-    # -- checkpoints (fesed/checkpoint.py) ---------------------------------------------------
+    # -- checkpoints (fesed/output/checkpoint.py) ---------------------------------------------------
     #: Work arrays a step carries over to the next (forces at the end of the step, drag).
     CARRIED = ("f", "t", "f_ext", "gamma", "u_fluid", "x_ref")
 

@@ -1,1 +1,2 @@
-"""The FEM fluid (issue 4): column meshes, and, later, the volume-averaged Navier-Stokes solver."""
+"""The FEM fluid: column meshes, the volume-averaged Navier-Stokes solver (Taylor-Hood P2-P1,
+periodic by dolfinx_mpc constraints), and the one module of dolfinx calls (compat.py)."""

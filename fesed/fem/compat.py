@@ -1,7 +1,7 @@
 """Every dolfinx call whose spelling changed after 0.5.2, in one place.
 
 Porting fesed to a newer Debian's dolfinx should touch this file only (see
-shared/PLATFORM.md: ``io.gmshio`` became ``io.gmsh`` in 0.10, ``BoundingBoxTree`` became
+docs/platform.md: ``io.gmshio`` became ``io.gmsh`` in 0.10, ``BoundingBoxTree`` became
 ``bb_tree``, ``FunctionSpace`` became ``functionspace``, ...).
 """
 
@@ -119,7 +119,7 @@ def evaluate(function, points, comm, tolerance=1e-10):
     Each point is evaluated by the lowest rank owning a cell that contains it (points on
     cell boundaries are found by several ranks). ``compute_colliding_cells`` misses some
     points lying exactly on mesh vertices or a round-off outside the boundary
-    (shared/PLATFORM.md), so a point no rank finds goes to the closest owned cell of any rank,
+    (docs/platform.md), so a point no rank finds goes to the closest owned cell of any rank,
     if that cell is within ``tolerance`` times the mesh extent; beyond that it is NaN.
     """
     import numpy as np

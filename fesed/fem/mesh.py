@@ -4,12 +4,16 @@ The box is [0, Lx] x [0, Ly] x [0, Lz] (the seed's column is 4 x 4 x 6 mm). Oppo
 of every periodic axis get identical node sets (``setPeriodic`` with a translation), which
 the periodic constraints of the fluid solver need. Facet tags name the six sides.
 A mesh is made once per (size, cell size, periodicity, interior planes) and kept in
-``meshes/``. Interior planes z = const (``planes_z``) are faces of the mesh: a porous block's
+``meshes/``, beside a ``.json`` with the generator's settings and the file's SHA-256: a cached
+file that does not match its key is made again. Generation is deterministic (one thread, a
+fixed random seed, no user option files, the periodic node pairs written in sorted order),
+so the same key gives the same bytes whatever the launcher, ranks or earlier meshes. Interior planes z = const (``planes_z``) are faces of the mesh: a porous block's
 top and bottom, so that the cell-volume porosity (fesed/coupling/cells.py) jumps across
 mesh faces, not inside cells.
 """
 
 import hashlib
+import json
 import pathlib
 
 import numpy as np
@@ -40,8 +44,9 @@ def make_column_msh(path, size, cell_size, periodic=(True, True, False), planes_
     if any(not 0.0 < z < lz for z in cuts):
         raise ValueError(f"planes_z = {cuts} must lie strictly inside (0, {lz:g}) m")
     levels = [0.0, *cuts, lz]
-    gmsh.initialize()
-    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.initialize([], readConfigFiles=False)
+    for option, value in GMSH_OPTIONS.items():
+        gmsh.option.setNumber(option, value)
     gmsh.model.add("column")
     occ = gmsh.model.occ
     boxes = [occ.addBox(0, 0, z0, lx, ly, z1 - z0) for z0, z1 in zip(levels[:-1], levels[1:])]
@@ -79,18 +84,68 @@ def make_column_msh(path, size, cell_size, periodic=(True, True, False), planes_
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.msh")
     gmsh.write(str(tmp))
-    tmp.replace(path)
     gmsh.model.remove()
     gmsh.finalize()
+    tmp.write_text(_sorted_periodic(tmp.read_text()))
+    tmp.replace(path)
     return path
+
+
+#: gmsh settings that make generation reproducible (and quiet).
+GMSH_OPTIONS = {"General.Terminal": 0, "General.NumThreads": 1, "Mesh.MaxNumThreads1D": 1,
+                "Mesh.MaxNumThreads2D": 1, "Mesh.MaxNumThreads3D": 1, "Mesh.RandomSeed": 1,
+                "Mesh.Algorithm": 6, "Mesh.Algorithm3D": 1, "Mesh.MshFileVersion": 4.1}
+
+
+def _sorted_periodic(text):
+    """The .msh text with each periodic entity's node pairs in sorted order (gmsh writes them
+    in a hash map's order, which differs from run to run for the same mesh)."""
+    head, sep, rest = text.partition("$Periodic\n")
+    if not sep:
+        return text
+    body, end, tail = rest.partition("$EndPeriodic")
+    lines = body.splitlines()
+    out, i = [lines[0]], 1                         # the number of periodic links
+    for _ in range(int(lines[0])):
+        out += lines[i:i + 3]                      # entity line, affine line, node count
+        count = int(lines[i + 2])
+        pairs = sorted(lines[i + 3:i + 3 + count], key=lambda line: tuple(map(int, line.split())))
+        out += pairs
+        i += 3 + count
+    out += lines[i:]
+    return head + sep + "\n".join(out) + "\n" + end + tail
+
+
+def _settings(size, cell_size, periodic, planes_z):
+    return {"size": [float(v) for v in size], "cell_size": float(cell_size), "periodic": [bool(v) for v in periodic],
+            "planes_z": [float(z) for z in planes_z], "gmsh": GMSH_OPTIONS}
+
+
+def _digest(path):
+    return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
+
+
+def cached_mesh_is_valid(path, size, cell_size, periodic, planes_z=()):
+    """True when ``path`` and its ``.json`` exist and match the settings and the file's hash."""
+    path = pathlib.Path(path)
+    meta = path.with_suffix(".json")
+    if not (path.exists() and meta.exists()):
+        return False
+    try:
+        data = json.loads(meta.read_text())
+    except ValueError:
+        return False
+    return data.get("settings") == _settings(size, cell_size, periodic, planes_z) and data.get("sha256") == _digest(path)
 
 
 def column_mesh_file(size, cell_size, periodic=(True, True, False), comm=None, directory=MESH_DIR, planes_z=()):
     """Path of the cached mesh, made on rank 0 if it is not there yet (collective if comm)."""
     path = pathlib.Path(directory) / mesh_name(size, cell_size, periodic, planes_z)
     rank = comm.Get_rank() if comm is not None else 0
-    if rank == 0 and not path.exists():
+    if rank == 0 and not cached_mesh_is_valid(path, size, cell_size, periodic, planes_z):
         make_column_msh(path, size, cell_size, periodic, planes_z)
+        meta = {"settings": _settings(size, cell_size, periodic, planes_z), "sha256": _digest(path)}
+        path.with_suffix(".json").write_text(json.dumps(meta, indent=1) + "\n")
     if comm is not None:
         comm.Barrier()
     return path

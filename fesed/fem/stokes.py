@@ -27,7 +27,7 @@ def solve_stokes(mesh, facets, box, viscosity, body_force, periodic=(True, True,
                  porosity=None, beta=None, particle_velocity=None, solver="mumps",
                  options_prefix="fesed_stokes_", petsc_options=None, top="no-slip", model="A"):
     """Solve once; ``body_force`` [N/m^3] (3 numbers or a UFL vector such as eps*rho*g) is
-    written inside the form, which keeps hydrostatic balance exact (shared/PLATFORM.md).
+    written inside the form, which keeps hydrostatic balance exact (docs/platform.md).
 
     ``porosity`` (a number or a P1 Function) and ``beta`` [kg/(m^3 s)] (a number) add the
     volume-averaged terms; with ``particle_velocity`` (3 numbers, [m/s]) the exchange is

@@ -3,7 +3,7 @@
 ``fluid_inertia`` (an effect) brings the BDF time derivative and, unless its ``convection``
 is "none", the convection term; without it the fluid is (Brinkman-)Stokes. Porosity, its time
 derivative and the momentum exchange come with two-way coupling (the ``coupled`` flag; the
-coupling of issue 5 sets it). Walls, periodicity, model and solver come from ``[domain]`` and
+DEM-CFD coupling sets it). Walls, periodicity, model and solver come from ``[domain]`` and
 ``[numerics]``.
 """
 

@@ -19,7 +19,7 @@ exchange becomes :math:`-(\beta u - m)/\varepsilon`; the rest is as model A.
 
 Units: u [m/s], p [Pa], rho [kg/m^3], mu [Pa s], beta [kg/(m^3 s)], f [N/m^3], g [1/s].
 With ``gravity`` given, f contains :math:`\varepsilon\rho g` written inside the form, which
-keeps the discrete hydrostatic balance exact (shared/PLATFORM.md); ``source`` adds any UFL
+keeps the discrete hydrostatic balance exact (docs/platform.md); ``source`` adds any UFL
 vector (a manufactured forcing).
 
 Time: BDF1 or BDF2 (started by one BDF1 step) for both :math:`\partial u/\partial t` and
@@ -61,7 +61,7 @@ CONVECTION = ("none", "oseen", "picard")
 WALLS = ("no-slip", "free-slip")
 SOLVERS = ("iterative", "mumps")
 
-#: FGMRES + full Schur fieldsplit (selfp) + one BoomerAMG V-cycle per block (shared/PLATFORM.md).
+#: FGMRES + full Schur fieldsplit (selfp) + one BoomerAMG V-cycle per block (docs/platform.md).
 #: ksp_atol 0: SI residuals are ~1e-9, so an absolute tolerance would stop at once. rtol 1e-8
 #: leaves an algebraic error far below the discretisation error of any mesh here (tests that
 #: compare solvers to 1e-7 ask for 1e-12). BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one
@@ -485,7 +485,9 @@ class VANSSolver:
             if change <= self.terms.picard_tol * max(size, 1e-300):
                 break
         else:                                                # only Picard gets here
-            raise RuntimeError(f"Picard iterations did not converge in {sweeps} sweeps "
+            from fesed.errors import SolverDiverged
+
+            raise SolverDiverged(f"Picard iterations did not converge in {sweeps} sweeps "
                                f"(last relative change {change / max(size, 1e-300):.2e} > "
                                f"picard_tol = {self.terms.picard_tol:g})")
         return StepInfo(**total)
@@ -515,9 +517,14 @@ class VANSSolver:
                 opts.delValue(key)
             self._set_options = []
         reason = self.ksp.getConvergedReason()
-        if reason < 0:
-            raise RuntimeError(f"{self.prefix} linear solver diverged (PETSc reason {reason}); "
-                               f"its options prefix is '{self.prefix}'")
+        if reason < 0:                                   # the same on every rank
+            from fesed.errors import SolverDiverged
+
+            names = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if isinstance(v, int)}
+            raise SolverDiverged(f"the fluid's linear solver diverged after {self.ksp.getIterationNumber()} "
+                                 f"iterations (PETSc {names.get(reason, reason)}); a smaller numerics.dt, "
+                                 f"or numerics.petsc options (prefix '{self.prefix}', e.g. ksp_max_it), "
+                                 f"or numerics.fluid_solver = 'mumps' may help")
         self._w.x.scatter_forward()
         self.mpc.backsubstitution(x)
         self._w.x.scatter_forward()
@@ -550,7 +557,7 @@ class VANSSolver:
         return self.p.function_space.tabulate_dof_coordinates()
 
     def write(self, xdmf, time_value):
-        """Velocity (as P1), pressure and porosity into a :class:`fesed.xdmf.FieldXDMF`."""
+        """Velocity (as P1), pressure and porosity into a :class:`fesed.output.xdmf.FieldXDMF`."""
         xdmf.write(time_value, velocity=self.u, pressure=self.p, porosity=self.eps)
 
     def destroy(self):

@@ -184,7 +184,7 @@ class DEMExchange:
     ``drag``: the case's drag effect (``coefficient(slip, eps, d)`` -> gamma [kg/s]);
     ``volume``, ``diameter``: per DEM particle (pid order); ``pressure_force``: whether the
     particles feel -V grad P; ``mean_gradient``: the analytically carried part of grad p
-    [Pa/m] (the hydrostatic pressure of fesed/sph_run.py), added to the particles' pressure
+    [Pa/m] (the hydrostatic pressure of fesed/runs/sph_dem.py), added to the particles' pressure
     force only (the fluid carries it in its body force).
     """
 

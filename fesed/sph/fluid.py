@@ -22,14 +22,14 @@ Each fluid particle a carries a constant mass :math:`m_a` [kg], velocity :math:`
   viscosity :math:`\alpha h c/10` depends on resolution and sound speed).
 - Equation of state, seed eq 9 (Tait, :math:`\gamma = 7`, :math:`B = \rho_f c^2/\gamma`):
   :math:`P_a = B[(\rho_a/(\varepsilon_a\rho_f))^\gamma - 1]`.
-- Background pressure :math:`P_0` (``background_pressure``; fesed/sph_run.py sets 10 times the
+- Background pressure :math:`P_0` (``background_pressure``; fesed/sph/acoustics.py sets 10 times the
   pressure the fluid carries under the particles unless the case sets it): the equation of state's
   pressure is :math:`P_0` plus eq 9, but eq 7 takes the disturbance :math:`P - P_0` and applies
   :math:`P_0` in the volume form of Hu & Adams (2006),
   :math:`-\frac{P_0}{m_a}\sum_b (V_a^2 + V_b^2)\,\bar\nabla_a W_{ab}` with :math:`V = m/\rho`:
   zero on a lattice of equal volumes, which the initial state is at any porosity, and a
   restoring force where particles crowd (the tensile instability of negative pressures, which
-  grew a layer-by-layer mode in a settling block, issue 6). The density form
+  grew a layer-by-layer mode in a settling block). The density form
   :math:`m_b P_0 (\rho_a^{-2} + \rho_b^{-2})\nabla W` would push wherever the superficial density
   varies (a block's edges). Volumes do change as fluid crosses a porosity gradient, so
   :math:`P_0` is not free there: a settling block's velocity moves with it (README).
@@ -44,7 +44,7 @@ Each fluid particle a carries a constant mass :math:`m_a` [kg], velocity :math:`
 
 The body acceleration b of the fluid is :math:`g - \nabla p_h/\rho_f`: the caller may carry the
 hydrostatic pressure :math:`p_h` analytically (then b = 0 in a walled column and the SPH
-pressure is the disturbance only), see fesed/sph_run.py.
+pressure is the disturbance only), see fesed/runs/sph_dem.py.
 
 Parallel layout (fesed/sph/slabs.py): slabs along x, like the DEM's. A rank holds the fluid
 and wall particles of its slab and, as ghosts, the other ranks' particles within the
@@ -311,7 +311,7 @@ class SPHFluid:
 
     def __init__(self, comm, config, hydrostatic=None):
         """``hydrostatic``: callable z -> initial pressure [Pa] (default 0: the fluid starts at
-        P = 0); the porosity starts at 1 (a coupling sets it, fesed/sph_run.py)."""
+        P = 0); the porosity starts at 1 (a coupling sets it, fesed/runs/sph_dem.py)."""
         self.comm, self.config = comm, config
         self.rank, self.size = comm.Get_rank(), comm.Get_size()
         c = config
@@ -450,7 +450,7 @@ class SPHFluid:
         self.rebuilds += 1
         return cut
 
-    # -- checkpoints (fesed/checkpoint.py) ---------------------------------------------------
+    # -- checkpoints (fesed/output/checkpoint.py) ---------------------------------------------------
     def checkpoint_state(self):
         """This rank's owned rows (fluid and walls), time, counters and the lists' cut-off (a
         restart rebuilds the same ghosts and lists from the rows' ``x_layout``)."""

@@ -13,7 +13,7 @@ sums over them are bitwise the same whichever rank computes them.
 import numba
 import numpy as np
 
-from fesed.cells import cell_of, build_grid
+from fesed.buckets import cell_of, build_grid
 
 
 @numba.njit(cache=True)

@@ -11,7 +11,7 @@ import pathlib
 
 import numpy as np
 
-from fesed import analytic
+from fesed.physics import settling
 from fesed.materials import FLUIDS, PARTICLE_DIAMETER
 from fesed.study.ladders import FLUID_OF, tau
 from fesed.study.report import METHOD_STYLE
@@ -96,10 +96,10 @@ def figure2(records, path):
         ax.legend(fontsize=7)
     rho_f, mu = FLUIDS["water"]
     dens = np.geomspace(1200.0, 12000.0, 40)
-    ref = np.array([analytic.terminal_velocity("schiller_naumann", PARTICLE_DIAMETER, r, rho_f, mu) for r in dens])
-    re = analytic.reynolds_number(ref, PARTICLE_DIAMETER, rho_f, mu)
+    ref = np.array([settling.terminal_velocity("schiller_naumann", PARTICLE_DIAMETER, r, rho_f, mu) for r in dens])
+    re = settling.reynolds_number(ref, PARTICLE_DIAMETER, rho_f, mu)
     for law, (color, _) in LAW_STYLE.items():
-        v = np.array([analytic.terminal_velocity(law, PARTICLE_DIAMETER, r, rho_f, mu) for r in dens])
+        v = np.array([settling.terminal_velocity(law, PARTICLE_DIAMETER, r, rho_f, mu) for r in dens])
         axes[2].semilogx(re, 100 * (v - ref) / ref, "-", color=color, label=law)
     axes[2].set_title("(c) law vs standard drag curve (Schiller-Naumann)", fontsize=9)
     axes[2].set_xlabel("Re (terminal, Schiller-Naumann)")

@@ -13,7 +13,7 @@ is the case's default). Knobs:
 ``quick`` ladders are the two-point versions the default test suite runs.
 """
 
-from fesed.analytic import relaxation_time
+from fesed.physics.settling import relaxation_time
 from fesed.materials import FLUIDS, PARTICLE_DENSITY, PARTICLE_DIAMETER
 from fesed.study.sweep import StudyPoint
 

@@ -14,8 +14,8 @@ from fesed.study.sweep import run_sweep
 
 STUDIES = ("accuracy-cost", "mesh-resolution", "figures")
 
-#: Why a target is out of reach on a ladder, from the measurements behind README "Two-way
-#: coupling" and "SPH-DEM" (shown beside the cheapest-setting table).
+#: Why a target is out of reach on a ladder, from the measurements in docs/dem_cfd.md and
+#: docs/sph_dem.md (shown beside the cheapest-setting table).
 LIMITS = {
     ("sps_water", "dem-cfd"): "the particle's own disturbance of the kernel-averaged velocity sets the floor; "
                               "it falls as R widens, and R is capped by the periodic width (R < L/2)",
@@ -38,21 +38,7 @@ def _write(path, text):
     return path
 
 
-def splice(readme, name, text):
-    """Replace the text between ``<!-- study:NAME -->`` and ``<!-- /study:NAME -->`` in
-    ``readme`` (when both markers are there), so the README shows what the study printed."""
-    if readme is None:
-        return
-    readme = pathlib.Path(readme)
-    src = readme.read_text()
-    start, end = f"<!-- study:{name} -->", f"<!-- /study:{name} -->"
-    if start in src and end in src:
-        head, rest = src.split(start, 1)
-        _, tail = rest.split(end, 1)
-        readme.write_text(f"{head}{start}\n{text.strip()}\n{end}{tail}")
-
-
-def accuracy_cost(comm, out, docs, quick=False, log=print, readme=None):
+def accuracy_cost(comm, out, docs, quick=False, log=print):
     records = run_sweep("accuracy-cost", ladders.accuracy_cost(quick), comm, out, log=log)
     if comm.Get_rank() == 0:
         report.write_csv(records, docs / "accuracy_cost.csv")
@@ -62,9 +48,6 @@ def accuracy_cost(comm, out, docs, quick=False, log=print, readme=None):
                 f"{cheapest}\n\n## Every point (* = on the Pareto front of its scene "
                 f"and method)\n\n{report.points_table(records)}\n")
         _write(docs / "accuracy_cost.md", text)
-        pareto = report.points_table([r for r in records if r["scene"] in ("sps_water", "cpb_080")])
-        splice(readme, "accuracy-cost", f"{_machine(records)}\n\n{cheapest}\n\nWater SPS and the eps = 0.8 block, "
-               f"every point (* = Pareto front of its scene and method):\n\n{pareto}")
         report.plot_error_cost(records, docs / "accuracy_cost.png", "fesed: terminal-velocity error against cost")
         log(f"[study accuracy-cost] wrote {docs / 'accuracy_cost.md'}, .csv, .png")
     return records
@@ -76,9 +59,9 @@ def _machine(records):
             "(core-seconds), peak memory = the sum over ranks of each rank's peak resident set during the run.")
 
 
-def mesh_resolution(comm, out, docs, quick=False, log=print, readme=None):
+def mesh_resolution(comm, out, docs, quick=False, log=print):
     """The FEM fluid alone (manufactured solution) and the coupled single-particle case."""
-    from fesed.fem.manufactured import load_mesh, manufactured
+    from fesed.verification.manufactured import load_mesh, manufactured
 
     rank = comm.Get_rank()
     say = log if rank == 0 else (lambda *a, **k: None)
@@ -113,14 +96,13 @@ def mesh_resolution(comm, out, docs, quick=False, log=print, readme=None):
     if rank == 0:
         _write(docs / "mesh_resolution.json", json.dumps(result, indent=1, default=str) + "\n")
         _write(docs / "mesh_resolution.md", _mesh_text(result))
-        splice(readme, "mesh-resolution", _mesh_text(result).split("\n", 1)[1].replace("## ", "#### "))
         log(f"[study mesh-resolution] wrote {docs / 'mesh_resolution.md'}")
     return result
 
 
 def _mesh_text(res):
     lines = ["# Mesh-resolution study\n", "## FEM fluid alone: manufactured solution (variable porosity, model A, "
-             "Picard convection; fesed/fem/manufactured.py)\n",
+             "Picard convection; fesed/verification/manufactured.py)\n",
              "| h [m] | dofs | velocity L2 | order | velocity H1 | order | pressure L2 | order |",
              "|---|---|---|---|---|---|---|---|"]
     o = res["manufactured_orders"]
@@ -144,7 +126,7 @@ def _mesh_text(res):
     return "\n".join(lines) + "\n"
 
 
-def figure_set(comm, out, docs, log=print, readme=None):
+def figure_set(comm, out, docs, log=print):
     pts = ladders.figure_points()
     every = [p for group in pts.values() for p in group]
     records = run_sweep("figures", every, comm, out, log=log)
@@ -156,8 +138,8 @@ def figure_set(comm, out, docs, log=print, readme=None):
         figures.figure4(sel["fig4"], docs / "fig4_block_porosity.png")
         figures.figure5(sel["fig5"], docs / "fig5_time_step_ratio.png")
         report.write_csv(records, docs / "figures.csv")
-        splice(readme, "figures", _figure_text(sel, docs))
-        _write(docs / "figures.md", "# Points behind the figures\n\nThese runs measure error; their wall times are "
+        _write(docs / "figures.md", "# The seed's figures, run by fesed\n\n" + _figure_text(sel) + "\n\n"
+               "## Points behind the figures\n\nThese runs measure error; their wall times are "
                "not a cost study (that is accuracy_cost.md, run alone on the machine).\n\n"
                + report.points_table(records) + "\n")
         log(f"[study figures] wrote {docs}/fig1_sps_velocity.png, fig2_error_vs_re.png, fig4_block_porosity.png, "
@@ -165,11 +147,11 @@ def figure_set(comm, out, docs, log=print, readme=None):
     return records
 
 
-def _figure_text(sel, docs):
+def _figure_text(sel):
     def pct(r):
         return "-" if r is None or r["error"] is None else f"{100 * r['error']:.3g}"
 
-    lines = [f"![seed Fig 1]({docs}/fig1_sps_velocity.png)", "",
+    lines = ["![seed Fig 1](fig1_sps_velocity.png)", "",
              "| Fig 1 run | DEM-CFD error [%] | SPH-DEM error [%] |", "|---|---|---|"]
     for scene in ("sps_air", "sps_water", "sps_water_glycerol"):
         one = next((r for r in sel["fig1"] if r["scene"] == scene and r["one_way"]), None)
@@ -178,14 +160,14 @@ def _figure_text(sel, docs):
                     and r["method"] == "sph-dem"), None)
         lines.append(f"| {scene}, one-way | {pct(one)} | (same DEM run) |")
         lines.append(f"| {scene}, two-way | {pct(dem) if dem else 'not possible (periodic z)'} | {pct(sph)} |")
-    lines += ["", f"![seed Fig 2]({docs}/fig2_error_vs_re.png)", "",
+    lines += ["", "![seed Fig 2](fig2_error_vs_re.png)", "",
               "| Fig 2: particle density [kg/m3] | law | Re | DEM-CFD error [%] | SPH-DEM error [%] |",
               "|---|---|---|---|---|"]
     for r in (r for r in sel["fig2"] if r["method"] == "dem-cfd"):
         twin = next((s for s in sel["fig2"] if s["method"] == "sph-dem" and s["drag_law"] == r["drag_law"]
                      and s["value"] == r["value"]), None)
         lines.append(f"| {r['value']:g} | {r['drag_law']} | {r['reynolds']:.3g} | {pct(r)} | {pct(twin)} |")
-    lines += ["", f"![seed Fig 4]({docs}/fig4_block_porosity.png)", "",
+    lines += ["", "![seed Fig 4](fig4_block_porosity.png)", "",
               "| Fig 4: porosity | DEM-CFD v/v(eq 20) | SPH-DEM v/v(eq 20) |", "|---|---|---|"]
     for eps in ladders.POROSITIES:
         row = {r["method"]: r for r in sel["fig4"] if figures.block_porosity(r["scene"]) == eps}
@@ -193,7 +175,7 @@ def _figure_text(sel, docs):
                 f"{row[m]['terminal_velocity'] / row[m]['reference']:.4f}"
                 + ("" if row[m].get("on_plateau", True) else " (no plateau)") for m in ("dem-cfd", "sph-dem")}
         lines.append(f"| {eps:g} | {cell['dem-cfd']} | {cell['sph-dem']} |")
-    lines += ["", f"![seed Fig 5]({docs}/fig5_time_step_ratio.png)", "",
+    lines += ["", "![seed Fig 5](fig5_time_step_ratio.png)", "",
               "| Fig 5: fluid step / DEM step | water error [%] | water-glycerol error [%] |", "|---|---|---|"]
     for ratio in sorted({r["value"] for r in sel["fig5"]}):
         row = {r["scene"]: r for r in sel["fig5"] if r["value"] == ratio}
@@ -201,13 +183,13 @@ def _figure_text(sel, docs):
     return "\n".join(lines)
 
 
-def run(name, comm, out="results/study", docs="docs/study", quick=False, log=print, readme=None):
+def run(name, comm, out="results/study", docs="docs/study", quick=False, log=print):
     out, docs = pathlib.Path(out), pathlib.Path(docs)
     if name in ("accuracy-cost", "all"):
-        accuracy_cost(comm, out, docs, quick, log, readme)
+        accuracy_cost(comm, out, docs, quick, log)
     if name in ("mesh-resolution", "all"):
-        mesh_resolution(comm, out, docs, quick, log, readme)
+        mesh_resolution(comm, out, docs, quick, log)
     if name in ("figures", "all"):
-        figure_set(comm, out, docs, log, readme)
+        figure_set(comm, out, docs, log)
 
 

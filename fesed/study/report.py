@@ -7,7 +7,7 @@ import pathlib
 
 from fesed.study.pareto import cheapest_reaching, pareto_front
 
-#: Error targets of issue 7 (relative).
+#: Error targets of the accuracy-cost study (relative).
 TARGETS = (0.05, 0.01, 0.001)
 METHOD_STYLE = {"dem-cfd": ("tab:blue", "o", "DEM-CFD"), "sph-dem": ("tab:red", "s", "SPH-DEM")}
 CSV_COLUMNS = ("scene", "method", "coupling", "knob", "value", "setting", "error", "terminal_velocity", "reference",

@@ -96,7 +96,7 @@ def run_point(point, comm, out, log=print, max_steps=None):
     from mpi4py import MPI
 
     from fesed.parallel import load_case_collective
-    from fesed.run import run_case
+    from fesed.runs.case import run_case
 
     case = load_case_collective(point.case_path, point.all_overrides(), comm, one_way=point.one_way)
     comm.Barrier()

@@ -1,4 +1,4 @@
-"""Input that cannot crash it (issue 8): hypothesis mutates the valid case files of cases/
+"""Input that cannot crash it: hypothesis mutates the valid case files of cases/
 (values of every type and range, missing keys, extra keys, malformed TOML, missing files);
 loading plus the stability advisor must end in a valid case or one CaseError, never in any
 other exception. The CLI on 2 ranks with such input is covered by tests/test_cli.py."""
@@ -7,7 +7,6 @@ import math
 import pathlib
 import tomllib
 
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

@@ -1,4 +1,4 @@
-"""Mutated case files on 2 ranks (issue 8): every rank reaches the same verdict (so none waits
+"""Mutated case files on 2 ranks: every rank reaches the same verdict (so none waits
 in a collective the others left), a refused case leaves no output, and an accepted one runs.
 
 Hypothesis is derandomized so that both ranks draw the same mutants; each rank writes its own
@@ -13,7 +13,7 @@ from mpi4py import MPI
 from fesed.advisor import particle_count
 from fesed.config import CaseError
 from fesed.parallel import load_case_collective
-from fesed.run import run_case
+from fesed.runs.case import run_case
 
 from tests.config.test_fuzz import ORIGINALS, dumps, mutate
 
@@ -43,11 +43,11 @@ def verdict(path, out, comm):
 @settings(max_examples=60, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data())
-def test_mutants_end_alike_on_every_rank(data, tmp_path_factory):
+def test_mutants_end_alike_on_every_rank(data, shared_tmp):
     comm = MPI.COMM_WORLD
     name = data.draw(st.sampled_from(sorted(ORIGINALS)))
     text = dumps(mutate(ORIGINALS[name], data))
-    base = pathlib.Path(comm.bcast(str(tmp_path_factory.mktemp("mutant")) if comm.Get_rank() == 0 else None))
+    base = pathlib.Path(str(shared_tmp("mutant")))
     path = base / f"rank{comm.Get_rank()}_{name}"
     path.write_text(text)
     out = base / "out"

@@ -13,7 +13,7 @@ from fesed.coupling import clipping
 from fesed.coupling.cells import CellGrid, lattice_grid, uniform_grid
 from fesed.coupling.mesh import MeshCoupling
 from fesed.fem.compat import evaluate
-from fesed.fem.mesh import column_mesh, column_mesh_file
+from fesed.fem.mesh import column_mesh_file
 from fesed.fem.vans import FluidTerms, VANSSolver
 
 from tests.coupling.test_mesh_coupling import (assert_balanced, assert_conserved, assert_exact_read_back,
@@ -27,9 +27,8 @@ RHO, MU = 1000.0, 8.9e-4
 
 
 @pytest.fixture(scope="module")
-def mesh_dir(tmp_path_factory):
-    comm = MPI.COMM_WORLD
-    return comm.bcast(str(tmp_path_factory.mktemp("cell_meshes")) if comm.Get_rank() == 0 else None)
+def mesh_dir(shared_tmp):
+    return str(shared_tmp("cell_meshes"))
 
 
 def scratch():

@@ -10,7 +10,7 @@ from mpi4py import MPI
 
 from fesed.coupling import kernel
 from fesed.coupling.mesh import MeshCoupling
-from fesed.fem.mesh import column_mesh, column_mesh_file
+from fesed.fem.mesh import column_mesh_file
 from fesed.fem.vans import FluidTerms, VANSSolver
 
 BOX = (4e-3, 4e-3, 6e-3)
@@ -20,9 +20,8 @@ RADIUS = 1.2e-3
 
 
 @pytest.fixture(scope="module")
-def mesh_dir(tmp_path_factory):
-    comm = MPI.COMM_WORLD
-    return comm.bcast(str(tmp_path_factory.mktemp("coupling_meshes")) if comm.Get_rank() == 0 else None)
+def mesh_dir(shared_tmp):
+    return str(shared_tmp("coupling_meshes"))
 
 
 def particles(n=150, seed=3):

@@ -1,7 +1,6 @@
 """2 ranks reproduce 1 rank; particles and ids survive periodic and rank boundaries."""
 
 import numpy as np
-import pytest
 from mpi4py import MPI
 
 from fesed.effects import GravityParams

@@ -73,7 +73,7 @@ def test_small_pour_settles(comm):
 
 @pytest.mark.slow
 def test_ten_thousand_particles_poured_into_the_column_settle(comm):
-    """Issue 3: 10^4 spheres in the seed's 4 x 4 mm column (e = 0.5, mu = 0.5, mu_r = 0.1).
+    """10^4 spheres in the seed's 4 x 4 mm column (e = 0.5, mu = 0.5, mu_r = 0.1).
 
     Without rolling resistance the thin bed's surface keeps creeping (KE/peak hovered at
     8e-6 to 1e-5 from t = 0.056 s on), so the pour uses a rolling friction of 0.1.

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fesed import analytic
+from fesed.physics import settling
 from fesed.config import parse_case, parse_overrides
 from fesed.effects import build_effects
 from fesed.dem.simulation import DEMConfig, DEMSimulation
@@ -24,26 +24,26 @@ def settling_sim(comm, dt, sets=()):
 @pytest.mark.parametrize("ratio", [0.1, 1.0, 10.0])
 def test_drag_only_settling_is_exact_step_by_step(comm, ratio):
     """With constant weight and Stokes drag each step is the exact solution (eq 18)."""
-    tau = analytic.relaxation_time(1e-4, 2500.0, 8.9e-4)
+    tau = settling.relaxation_time(1e-4, 2500.0, 8.9e-4)
     case, sim = settling_sim(comm, ratio * tau)
     sim.add_particles([[2e-3, 2e-3, 3e-3]], 1e-4, 2500.0)
     worst = 0.0
     for _ in range(60):
         sim.step()
         v = -sim.gather()["v"][0, 2]
-        exact = analytic.stokes_settling_velocity(sim.time, 1e-4, 2500.0, 1000.0, 8.9e-4)
+        exact = settling.stokes_settling_velocity(sim.time, 1e-4, 2500.0, 1000.0, 8.9e-4)
         worst = max(worst, abs(v - exact) / exact)
     assert worst < 1e-12
-    vt = analytic.stokes_terminal_velocity(1e-4, 2500.0, 1000.0, 8.9e-4)
+    vt = settling.stokes_terminal_velocity(1e-4, 2500.0, 1000.0, 8.9e-4)
     if ratio == 10.0:                                    # stable and on the plateau, no overshoot
         assert abs(v - vt) < 1e-12 * vt
 
 
 def test_nonlinear_drag_converges_to_its_terminal_velocity_at_large_steps(comm):
-    tau = analytic.relaxation_time(1e-4, 2500.0, 8.9e-4)
+    tau = settling.relaxation_time(1e-4, 2500.0, 8.9e-4)
     case, sim = settling_sim(comm, 10 * tau, ["effects.drag.law='schiller_naumann'"])
     sim.add_particles([[2e-3, 2e-3, 3e-3]], 1e-4, 2500.0)
-    vt = analytic.terminal_velocity("schiller_naumann", 1e-4, 2500.0, 1000.0, 8.9e-4)
+    vt = settling.terminal_velocity("schiller_naumann", 1e-4, 2500.0, 1000.0, 8.9e-4)
     history = []
     for _ in range(40):
         sim.step()
@@ -56,7 +56,7 @@ def test_nonlinear_drag_converges_to_its_terminal_velocity_at_large_steps(comm):
 
 def test_rigid_block_moves_as_one(comm):
     """Members share the block-average force: equal velocities, block mean = free mean."""
-    tau = analytic.relaxation_time(1e-4, 2500.0, 8.9e-4)
+    tau = settling.relaxation_time(1e-4, 2500.0, 8.9e-4)
     case, sim = settling_sim(comm, 0.1 * tau)
     rng = np.random.default_rng(0)
     pos = rng.uniform(0.5e-3, 3.5e-3, (40, 3))

@@ -12,14 +12,14 @@ def linear(x):
     return 1.0 + 200.0 * x[0] + 300.0 * x[1] - 100.0 * x[2]
 
 
-def test_vertices_boundary_round_off_and_outside_points(comm, tmp_path_factory):
+def test_vertices_boundary_round_off_and_outside_points(comm, shared_tmp):
     """A P1 function of a linear field is exact everywhere, so every value is known: at every
     mesh vertex (where compute_colliding_cells can miss), at points a round-off outside the
     faces, and NaN far outside. Without the closest-cell fallback 30 of these 313 points
     came back NaN on 2 ranks."""
     from dolfinx import fem
 
-    d = comm.bcast(str(tmp_path_factory.mktemp("evaluate")) if comm.Get_rank() == 0 else None)
+    d = str(shared_tmp("evaluate"))
     mesh, _, _ = column_mesh(comm, BOX, 1e-3, path=column_mesh_file(BOX, 1e-3, (True, True, False), comm, directory=d))
     f = fem.Function(scalar_space(mesh, 1))
     f.interpolate(linear)

@@ -9,8 +9,8 @@ SIZE = (4e-3, 4e-3, 6e-3)
 
 
 @pytest.fixture(scope="module")
-def mesh_dir(tmp_path_factory, comm):
-    return comm.bcast(str(tmp_path_factory.mktemp("meshes")) if comm.Get_rank() == 0 else None)
+def mesh_dir(shared_tmp, comm):
+    return str(shared_tmp("meshes"))
 
 
 def test_column_mesh(comm, mesh_dir):
@@ -29,7 +29,9 @@ def test_column_mesh(comm, mesh_dir):
     for axis in (0, 1):
         lo = x[np.abs(x[:, axis]) < tol]
         hi = x[np.abs(x[:, axis] - SIZE[axis]) < tol]
-        key = lambda p: np.unique(np.round(np.delete(p, axis, axis=1) / tol).astype(np.int64), axis=0)
+        def key(p):
+            return np.unique(np.round(np.delete(p, axis, axis=1) / tol).astype(np.int64), axis=0)
+
         np.testing.assert_array_equal(key(lo), key(hi))
     # the bottom is not periodic with the top in this column: nothing forces their nodes to agree
     assert len(x[np.abs(x[:, 2]) < tol]) > 0
@@ -44,3 +46,45 @@ def test_mesh_cache_is_reused(comm, mesh_dir):
         assert again.stat().st_mtime_ns == stamp
     other = column_mesh_file(SIZE, 1e-3, (True, False, False), comm, directory=mesh_dir)
     assert other != first
+
+
+MAKE = ("import sys; from fesed.fem.mesh import make_column_msh\n"
+        "from mpi4py import MPI\n"
+        "if MPI.COMM_WORLD.Get_rank() == 0:\n"
+        "    make_column_msh(sys.argv[1], (4e-3, 4e-3, 6e-3), 1e-3)\n")
+
+
+def test_mesh_is_the_same_file_serially_under_mpirun_and_after_other_meshes(rank0_only, tmp_path):
+    """gmsh writes the periodic node pairs in a hash map's order; fesed sorts them and fixes
+    gmsh's threads and seed, so one key is one file whatever made it."""
+    import subprocess
+
+    from fesed.fem.mesh import make_column_msh
+    from tests.test_cli import PY, clean_env
+
+    make_column_msh(tmp_path / "other.msh", SIZE, 7e-4)                  # an earlier mesh in this process
+    make_column_msh(tmp_path / "here.msh", SIZE, 1e-3)
+    runs = {"serial": [PY, "-c", MAKE, tmp_path / "serial.msh"],
+            "mpirun": ["mpirun", "-n", "2", PY, "-c", MAKE, tmp_path / "mpirun.msh"]}
+    for name, cmd in runs.items():
+        p = subprocess.run([str(c) for c in cmd], env=clean_env(), capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+    here = (tmp_path / "here.msh").read_bytes()
+    assert (tmp_path / "serial.msh").read_bytes() == here
+    assert (tmp_path / "mpirun.msh").read_bytes() == here
+
+
+def test_cache_remakes_a_file_that_does_not_match_its_key(comm, mesh_dir):
+    import json
+
+    path = column_mesh_file(SIZE, 1e-3, (True, True, False), comm, directory=mesh_dir)
+    good = path.read_bytes() if comm.Get_rank() == 0 else None
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["settings"]["cell_size"] == 1e-3 and len(meta["sha256"]) == 64
+    comm.Barrier()
+    if comm.Get_rank() == 0:                            # another mesh under this key's name
+        path.write_bytes(good.replace(b"$EndNodes", b"$EndNodes\n", 1))
+    comm.Barrier()
+    again = column_mesh_file(SIZE, 1e-3, (True, True, False), comm, directory=mesh_dir)
+    if comm.Get_rank() == 0:
+        assert again.read_bytes() == good

@@ -13,9 +13,9 @@ MU = 8.9e-4
 
 
 @pytest.fixture(scope="module")
-def mesh_path(tmp_path_factory):
+def mesh_path(shared_tmp):
     comm = MPI.COMM_WORLD
-    d = comm.bcast(str(tmp_path_factory.mktemp("stokes_mesh")) if comm.Get_rank() == 0 else None)
+    d = str(shared_tmp("stokes_mesh"))
     return column_mesh_file(BOX, 1e-3, (True, True, False), comm, directory=d)
 
 
@@ -69,7 +69,7 @@ def test_two_ranks_equal_one_rank(comm, mesh_path):
     assert np.abs(a - b).max() <= 1e-8 * np.abs(b).max()
 
 
-def test_brinkman_channel_converges_at_third_order(comm, tmp_path_factory):
+def test_brinkman_channel_converges_at_third_order(comm, shared_tmp):
     """Constant eps and beta: u = f/beta (1 - cosh(k(z - H/2))/cosh(kH/2)), k^2 = beta/(eps mu)."""
     import ufl
     from dolfinx import fem
@@ -77,7 +77,7 @@ def test_brinkman_channel_converges_at_third_order(comm, tmp_path_factory):
     eps, H, force = 0.6, BOX[2], 10.0
     k = 6.0 / H                                             # boundary layers of H/6
     beta = k**2 * eps * MU
-    d = comm.bcast(str(tmp_path_factory.mktemp("brinkman")) if comm.Get_rank() == 0 else None)
+    d = str(shared_tmp("brinkman"))
     errors, dofs = [], []
     for h in (1.0e-3, 7.0e-4, 5.0e-4):
         path = column_mesh_file(BOX, h, (True, True, False), comm, directory=d)
@@ -167,14 +167,14 @@ def test_bdf2_is_second_order_in_time(comm, mesh_path):
     assert 0.8 <= min(rate[1]) and max(rate[1]) <= 1.3
 
 
-def test_field_xdmf_from_two_ranks_opens_in_paraview(comm, mesh_path, tmp_path_factory):
+def test_field_xdmf_from_two_ranks_opens_in_paraview(comm, mesh_path, shared_tmp):
     import shutil
     import subprocess
 
-    from fesed.xdmf import FieldXDMF
+    from fesed.output.xdmf import FieldXDMF
     from tests.test_cli import clean_env
 
-    out = comm.bcast(str(tmp_path_factory.mktemp("fields")) if comm.Get_rank() == 0 else None)
+    out = str(shared_tmp("fields"))
     from dolfinx import fem
 
     from fesed.fem.vans import FluidTerms, VANSSolver
@@ -224,7 +224,7 @@ print('PV', len(t), n, sorted(names), umax)
     assert umax == pytest.approx(10.0 / (2 * MU) * (BOX[2] / 2) ** 2, rel=0.1)   # vertices near mid-height
 
 
-def test_momentum_exchange_drags_the_fluid_towards_the_particles(comm, tmp_path_factory):
+def test_momentum_exchange_drags_the_fluid_towards_the_particles(comm, shared_tmp):
     """beta (u - u_p) with a uniform u_p: u = (f/beta + U)(1 - cosh(k(z - H/2))/cosh(kH/2))."""
     import ufl
     from dolfinx import fem
@@ -232,7 +232,7 @@ def test_momentum_exchange_drags_the_fluid_towards_the_particles(comm, tmp_path_
     eps, H, force, U = 0.7, BOX[2], 5.0, -2e-3
     k = 6.0 / H
     beta = k**2 * eps * MU
-    d = comm.bcast(str(tmp_path_factory.mktemp("exchange")) if comm.Get_rank() == 0 else None)
+    d = str(shared_tmp("exchange"))
     path = column_mesh_file(BOX, 5e-4, (True, True, False), comm, directory=d)
     mesh, _, facets = column_mesh(comm, BOX, 5e-4, path=path)
     sol = solve_stokes(mesh, facets, BOX, MU, (force, 0.0, 0.0), porosity=eps, beta=beta,

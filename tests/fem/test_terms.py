@@ -32,8 +32,8 @@ def test_terms_follow_the_case():
     assert solver_settings(case_with(["numerics.petsc={ksp_rtol=\"1e-9\"}"])) == ("iterative", {"ksp_rtol": "1e-9"})
 
 
-def test_a_term_the_scene_does_not_name_is_not_in_the_form(comm, tmp_path_factory):
-    d = comm.bcast(str(tmp_path_factory.mktemp("terms")) if comm.Get_rank() == 0 else None)
+def test_a_term_the_scene_does_not_name_is_not_in_the_form(comm, shared_tmp):
+    d = str(shared_tmp("terms"))
     mesh, _, facets = load(comm, 1e-3, d)
     from fesed.fem.vans import VANSSolver
 

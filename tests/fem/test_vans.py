@@ -9,13 +9,12 @@ from fesed.fem.compat import evaluate
 from fesed.fem.mesh import column_mesh, column_mesh_file
 from fesed.fem.vans import FluidTerms, VANSSolver
 
-from fesed.fem.manufactured import BOX, KZ, MU, RHO, TIGHT, manufactured, porosity_field
+from fesed.verification.manufactured import BOX, KZ, MU, RHO, TIGHT, manufactured, porosity_field
 
 
 @pytest.fixture(scope="module")
-def mesh_dir(tmp_path_factory):
-    comm = MPI.COMM_WORLD
-    return comm.bcast(str(tmp_path_factory.mktemp("vans_meshes")) if comm.Get_rank() == 0 else None)
+def mesh_dir(shared_tmp):
+    return str(shared_tmp("vans_meshes"))
 
 
 def load(comm, h, directory):

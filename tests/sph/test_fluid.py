@@ -107,7 +107,7 @@ def column(comm):
 
 
 def test_hydrostatic_column(column):
-    """Issue 6: pressure within 3 % of rho g (H - z), speeds below 1e-3 c and not growing, no
+    """Pressure within 3 % of rho g (H - z), speeds below 1e-3 c and not growing, no
     clumping. Measured over 30 ms (1 rank): pressure within 0.5 %, umax <= 2.2e-5 m/s = 9e-6 c.
     With the density stepped at the old velocities (explicit Euler for the acoustic pair) this
     column blew up at 52 ms (umax 1e-4 -> 2e-3 m/s between 15 and 27 ms)."""

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from fesed.parallel import load_case_collective
-from fesed.run import run_case
+from fesed.runs.case import run_case
 
 from tests.conftest import CASES
 
@@ -23,8 +23,8 @@ COLUMN = ["numerics.method=sph-dem", "domain.size=[1e-3, 1e-3, 6e-3]",
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["cpb_060", "cpb_070", "cpb_080", "cpb_090"])
-def test_block_settles_within_3_percent_of_eq_20(comm, tmp_path_factory, name):
-    out = comm.bcast(str(tmp_path_factory.mktemp(name)) if comm.Get_rank() == 0 else None)
+def test_block_settles_within_3_percent_of_eq_20(comm, shared_tmp, name):
+    out = str(shared_tmp(name))
     case = load_case_collective(CASES / f"{name}.toml", COLUMN, comm)
     d = run_case(case, comm, out=out, log=lambda *a, **k: None)["diagnostics"]
     rows = list(csv.DictReader(open(f"{out}/timeseries.csv")))

@@ -7,25 +7,25 @@ from mpi4py import MPI
 
 from fesed.effects import build_effects
 from fesed.parallel import load_case_collective
-from fesed.run import run_case
-from fesed.sph_run import SPHDEM
+from fesed.runs.case import run_case
+from fesed.runs.sph_dem import SPHDEM
 
 from tests.conftest import CASES
 
 QUIET = ["output.xdmf=false", "output.progress_interval=0"]
 
 
-def run(comm, tmp_path_factory, name, extra=()):
-    out = comm.bcast(str(tmp_path_factory.mktemp(name)) if comm.Get_rank() == 0 else None)
+def run(comm, shared_tmp, name, extra=()):
+    out = str(shared_tmp(name))
     case = load_case_collective(CASES / f"{name}.toml", ["numerics.method=sph-dem", *QUIET, *extra], comm)
     return run_case(case, comm, out=out, log=lambda *a, **k: None)
 
 
 @pytest.mark.parametrize("name", ["sps_water", "sps_water_glycerol"])
-def test_single_particle_two_way_within_1_percent(comm, tmp_path_factory, name):
+def test_single_particle_two_way_within_1_percent(comm, shared_tmp, name):
     """h = 0.75 mm = 7.5 d: coarser than 2 d (the SPH-DEM paper's claim); measured 0.37 % (water),
     0.41 % (water-glycerol)."""
-    s = run(comm, tmp_path_factory, name)
+    s = run(comm, shared_tmp, name)
     d = s["diagnostics"]
     assert d["method"].startswith("sph-dem") and s["counters"]["fluid_solves"] == d["fluid_steps"] > 0
     assert d["smoothing_length"] > 2 * 1e-4
@@ -36,10 +36,10 @@ def test_single_particle_two_way_within_1_percent(comm, tmp_path_factory, name):
 
 
 @pytest.mark.slow
-def test_air_two_way_within_1_percent(comm, tmp_path_factory):
+def test_air_two_way_within_1_percent(comm, shared_tmp):
     """Periodic column, hydrostatic gradient balancing fluid + particle weight; measured 0.80 %
     in 177 s on 1 rank."""
-    d = run(comm, tmp_path_factory, "sps_air_two_way")["diagnostics"]
+    d = run(comm, shared_tmp, "sps_air_two_way")["diagnostics"]
     assert d["terminal_velocity_error"] <= 0.01 and d["momentum_exchange_imbalance"] <= 1e-10
 
 
@@ -129,11 +129,11 @@ def test_background_pressure_exerts_no_force_on_a_block_s_initial_state(comm):
 
 
 def test_a_block_s_default_sound_speed_damps_its_rebound(comm):
-    """eps = 0.6: the rebound rule (fesed/sph_run.py block_rebound) sets c; its damping ratio and
+    """eps = 0.6: the rebound rule (fesed/sph/acoustics.py block_rebound) sets c; its damping ratio and
     period are those of the roots of s^2 + (k/R) s + k/M (numpy), and at the default c the ratio
     is BLOCK_DAMPING (20.2 m/s; at 7.69 m/s, zeta = 0.48, the block bounced, measured)."""
-    from fesed.references import settling_reference
-    from fesed.sph_run import BLOCK_DAMPING, block_rebound, sound_speed
+    from fesed.verification.references import settling_reference
+    from fesed.sph.acoustics import BLOCK_DAMPING, block_rebound, sound_speed
 
     case = load_case_collective(CASES / "cpb_060.toml", ["numerics.method=sph-dem", *QUIET], comm)
     c = sound_speed(case, 1, 9.81)
@@ -155,7 +155,7 @@ def test_a_block_s_default_sound_speed_damps_its_rebound(comm):
 def test_default_background_pressure_is_ten_times_the_carried_pressure(comm):
     """cpb_060: the block's net weight over the cross-section, (1 - eps)(rho_p - rho_f) g H =
     23.5 Pa, so P0 = 235 Pa; one particle in water: its net weight over 4 pi h^2 (h = 0.75 mm), so 1.1e-2 Pa."""
-    from fesed.sph_run import background_pressure
+    from fesed.sph.acoustics import background_pressure
 
     block = load_case_collective(CASES / "cpb_060.toml", ["numerics.method=sph-dem", *QUIET], comm)
     a = block.particles.arrangement
@@ -175,8 +175,8 @@ def test_a_block_s_default_sound_speed_crosses_its_closed_column_within_0_3_tau_
     """Default c for a block in a closed column: L_z / (0.3 tau_p) (12.8 m/s for cpb_080; the
     general rule gives 1.08 m/s, at which the block's velocity swung between 0.55 and 2.35 times
     eq 20, and 7.69 m/s, 0.5 tau_p, left a swing of +-4 % at eps 0.8 and +-12 % at 0.7)."""
-    from fesed.analytic import relaxation_time
-    from fesed.sph_run import sound_speed
+    from fesed.physics.settling import relaxation_time
+    from fesed.sph.acoustics import sound_speed
 
     case = load_case_collective(CASES / "cpb_080.toml", ["numerics.method=sph-dem", *QUIET], comm)
     tau = relaxation_time(case.particles.diameter, case.particles.density, case.fluid.viscosity)
@@ -199,11 +199,11 @@ def test_a_periodic_z_column_needs_fluid_inertia_in_dem_cfd_and_sph(comm):
 
 def test_a_block_s_terminal_velocity_averages_its_acoustic_swing_out(comm):
     """A block's velocity swings about its plateau with about the column's acoustic period
-    2 L_z / c (fesed/sph_run.py block_acoustic_period); the plateau mean over that period
+    2 L_z / c (fesed/sph/acoustics.py block_acoustic_period); the plateau mean over that period
     removes a swing of +-10 %, the last 10 % of a 4 ms run does not (measured: +9.2 % there
     at eps = 0.7, c = 7.93 m/s, where the mean after 3 ms was +2.0 %)."""
-    from fesed.particle_run import plateau_mean
-    from fesed.sph_run import block_acoustic_period, sound_speed
+    from fesed.runs.recorder import plateau_mean
+    from fesed.sph.acoustics import block_acoustic_period, sound_speed
 
     case = load_case_collective(CASES / "cpb_070.toml", ["numerics.method=sph-dem", *QUIET], comm)
     c = sound_speed(case, 1, 9.81)

@@ -1,4 +1,4 @@
-"""The hard-case suite (fesed/stability.py) on 2 ranks: each scene runs through ``run_case``
+"""The hard-case suite (fesed/verification/hard_cases.py) on 2 ranks: each scene runs through ``run_case``
 as a user would run it, and what it wrote must be finite, bounded by the physics, conserve
 what the method conserves, and show no disturbance that grows; the cases marked
 ``compare_ranks`` must also give the same run on 1 rank. The 10^4-particle bed and the
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fesed.advisor import advise, block_coupling_multiplier
+from fesed.advisor import block_coupling_multiplier
 from fesed.config import CaseError
 from fesed.parallel import load_case_collective
-from fesed.run import run_case
-from fesed.stability import GROWTH_LIMIT, HARD_CASES, OSCILLATION_LIMIT, hard_case, measure
+from fesed.runs.case import run_case
+from fesed.verification.hard_cases import GROWTH_LIMIT, HARD_CASES, OSCILLATION_LIMIT, hard_case, measure
 
 from tests.conftest import CASES
 

@@ -1,4 +1,4 @@
-"""The two-point versions of the studies (issue 7) on 2 ranks: they run from the case files,
+"""The two-point versions of the studies on 2 ranks: they run from the case files,
 write their tables and plots, resume without rerunning, and their errors fall where the
 physics says they must:
 
@@ -13,7 +13,6 @@ physics says they must:
 import pathlib
 
 import pytest
-from mpi4py import MPI
 
 import fesed.study.sweep as sweep
 from fesed.study import main as study
@@ -24,9 +23,8 @@ def silent(*args, **kwargs):
 
 
 @pytest.fixture(scope="module")
-def study_dir(tmp_path_factory):
-    comm = MPI.COMM_WORLD
-    return pathlib.Path(comm.bcast(str(tmp_path_factory.mktemp("study")) if comm.Get_rank() == 0 else None))
+def study_dir(shared_tmp):
+    return pathlib.Path(str(shared_tmp("study")))
 
 
 def test_quick_accuracy_cost_study(comm, study_dir, monkeypatch):

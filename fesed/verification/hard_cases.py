@@ -200,11 +200,11 @@ def _particle_outputs(folder):
 
 def settling_speed(case):
     """[m/s] the terminal velocity of one free sphere in the scene's fluid, with its drag law."""
-    from fesed import analytic
+    from fesed.physics import settling
 
     p, f = case.particles, case.fluid
     rho = f.density if (case.has("buoyancy") or case.has("pressure_gradient")) else 0.0
-    return analytic.terminal_velocity(case.effect("drag").law, p.diameter, p.density, rho, f.viscosity,
+    return settling.terminal_velocity(case.effect("drag").law, p.diameter, p.density, rho, f.viscosity,
                                       case.effect("gravity").g)
 
 
@@ -249,7 +249,7 @@ def measure(summary, folder, case):
         out["density_oscillation"] = _oscillation(s["sph_density_deviation [-]"])
         out["density_deviation_max"] = float(s["sph_density_deviation [-]"].max())
     if outputs and not case.has("gravity") and case.has("drag"):
-        from fesed.analytic import relaxation_time
+        from fesed.physics.settling import relaxation_time
 
         tau = relaxation_time(p.diameter, p.density, case.fluid.viscosity)
         p0 = m * outputs[0][2].sum(axis=0)

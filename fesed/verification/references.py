@@ -6,7 +6,7 @@ Only named effects enter: without ``buoyancy`` the net weight is the full weight
 
 import numpy as np
 
-from fesed import analytic
+from fesed.physics import settling
 from fesed.config.schema import Block, Single
 
 
@@ -27,12 +27,12 @@ def settling_reference(case):
     arr = p.arrangement
     try:
         if isinstance(arr, Single):
-            vt = analytic.terminal_velocity(law, p.diameter, p.density, rho, f.viscosity, g)
+            vt = settling.terminal_velocity(law, p.diameter, p.density, rho, f.viscosity, g)
             kind = "single sphere, force balance of the drag law"
             if law == "stokes":
                 kind = "single sphere, seed eq 18 (Stokes)"
         elif isinstance(arr, Block):
-            vt = analytic.block_terminal_velocity(arr.porosity, p.diameter, p.density, rho, f.viscosity, g, law)
+            vt = settling.block_terminal_velocity(arr.porosity, p.diameter, p.density, rho, f.viscosity, g, law)
             kind = "constant-porosity block, seed eq 20 generalised to the drag law"
         else:
             return None
@@ -42,9 +42,9 @@ def settling_reference(case):
         "kind": kind,
         "drag_law": law,
         "terminal_velocity": vt,
-        "relaxation_time": analytic.relaxation_time(p.diameter, p.density, f.viscosity),
-        "reynolds": analytic.reynolds_number(vt, p.diameter, f.density, f.viscosity),
-        "archimedes": analytic.archimedes_number(p.diameter, p.density, f.density, f.viscosity, g),
+        "relaxation_time": settling.relaxation_time(p.diameter, p.density, f.viscosity),
+        "reynolds": settling.reynolds_number(vt, p.diameter, f.density, f.viscosity),
+        "archimedes": settling.archimedes_number(p.diameter, p.density, f.density, f.viscosity, g),
     }
 
 
@@ -84,5 +84,5 @@ def settling_history(case, t):
     rho = f.density if (case.has("buoyancy") or case.has("pressure_gradient")) else 0.0
     law = case.effect("drag").law
     if law == "stokes":
-        return analytic.stokes_settling_velocity(t, p.diameter, p.density, rho, f.viscosity, g)
-    return analytic.settling_velocity_history(law, np.asarray(t), p.diameter, p.density, rho, f.viscosity, g)
+        return settling.stokes_settling_velocity(t, p.diameter, p.density, rho, f.viscosity, g)
+    return settling.settling_velocity_history(law, np.asarray(t), p.diameter, p.density, rho, f.viscosity, g)

@@ -1,0 +1,81 @@
+r"""The DEM-CFD exchange: particles -> mesh (porosity, drag sources) and mesh -> particles.
+
+After the DEM has moved, the particles at the new time are smoothed onto the mesh
+(fesed/coupling/mesh.py): porosity, :math:`\beta = \sum\gamma_j W_j` and
+:math:`m = \sum\gamma_j v_j W_j`, with :math:`\gamma_j` from the drag law at the particle's slip
+and porosity; after the fluid step the new fluid is read back at the particles with the same
+weights, so the particle drag :math:`\sum_j\gamma_j(\bar u_j - v_j)` is exactly minus the drag
+on the fluid. With the ``pressure_gradient`` effect the particles also feel :math:`-V\nabla p`
+of the solved fluid (plus the periodic column's mean gradient).
+"""
+
+import numpy as np
+
+from fesed.coupling.mesh import MeshCoupling
+
+
+def cell_grid(case):
+    """(CellGrid, mesh planes z) of the cell porosity scheme: the lattice cells of a block
+    arrangement (whose top and bottom become mesh faces) unless numerics.pic_cell_size is set,
+    else cells of about numerics.cell_size."""
+    from fesed.config.schema import Block
+    from fesed.coupling.cells import lattice_grid, uniform_grid
+    from fesed.dem.arrangements import lattice_block
+
+    d, num, arr = case.domain, case.numerics, case.particles.arrangement
+    if isinstance(arr, Block) and num.pic_cell_size is None:
+        pos, spacing = lattice_block(arr, case.particles.diameter, d.size, d.periodic)
+        grid = lattice_grid(pos[0], spacing, d.size, d.periodic)
+        faces = (pos[:, 2].min() - 0.5 * spacing[2], pos[:, 2].max() + 0.5 * spacing[2])
+        tol = 1e-9 * d.size[2]
+        planes = () if d.periodic[2] else tuple(z for z in faces if tol < z < d.size[2] - tol)
+        return grid, planes
+    return uniform_grid(d.size, num.pic_cell_size or num.cell_size), ()
+
+
+class Exchange:
+    """The exchange between one DEM and one VANS fluid (the module docstring)."""
+
+    def __init__(self, case, sim, fluid, effects, grid=None):
+        self.case, self.sim, self.fluid = case, sim, fluid
+        params = case.effect("two_way")
+        radius = None if grid is not None else case.kernel_radius
+        self.coupling = MeshCoupling(fluid, case.domain.size, case.domain.periodic, radius,
+                                     params.porosity_floor, grid=grid)
+        self.drag = effects["drag"]
+        self.pressure = case.has("pressure_gradient")
+        self.sampled = sim.fluid
+        self.imbalance = 0.0
+        self.floored_max = 0
+
+    def particles(self):
+        return self.sim.gather(("pid", "x", "v", "volume", "radius"))
+
+    def deposit(self, first=False):
+        """Particles -> mesh at their current positions. Returns the deposited volume."""
+        g = self.particles()
+        self.coupling.locate(g["x"])
+        s = self.sampled
+        slip = np.linalg.norm(g["v"] - s.u, axis=1)
+        gamma = self.drag.coefficient(slip, s.eps, 2.0 * g["radius"])
+        self._last = (g, gamma)
+        volume = self.coupling.project(g["volume"], gamma, g["v"])
+        self.floored_max = max(self.floored_max, self.coupling.floored)
+        if first:
+            self.fluid.start_porosity()
+        return volume
+
+    def read_back(self, check=False):
+        """Mesh -> particles. ``check``: record the drag balance (costs 3 assemblies)."""
+        u, eps, gradp = self.coupling.sample()
+        g, gamma = self._last
+        if self.fluid.mean_pressure_gradient is not None:
+            gradp = gradp + self.fluid.mean_pressure_gradient
+        force = -g["volume"][:, None] * gradp if self.pressure else None
+        self.sampled.update(u, eps, force)
+        if check:
+            on_particles = np.sum(gamma[:, None] * (u - g["v"]), axis=0)
+            on_fluid = self.coupling.fluid_exchange()
+            scale = max(np.abs(on_particles).max(), 1e-300)
+            self.imbalance = max(self.imbalance, float(np.abs(on_particles + on_fluid).max() / scale))
+        return u, eps, gradp
