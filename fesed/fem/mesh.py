@@ -7,9 +7,10 @@ A mesh is made once per (size, cell size, periodicity, interior planes) and kept
 ``meshes/``, beside a ``.json`` with the generator's settings and the file's SHA-256: a cached
 file that does not match its key is made again. Generation is deterministic (one thread, a
 fixed random seed, no user option files, the periodic node pairs written in sorted order),
-so the same key gives the same bytes whatever the launcher, ranks or earlier meshes. Interior planes z = const (``planes_z``) are faces of the mesh: a porous block's
-top and bottom, so that the cell-volume porosity (fesed/coupling/cells.py) jumps across
-mesh faces, not inside cells.
+so the same key gives the same bytes whatever the launcher, ranks or earlier meshes.
+Interior planes z = const (``planes_z``) are faces of the mesh: a porous block's top and
+bottom, so that the cell-volume porosity (fesed/coupling/cells.py) jumps across mesh faces,
+not inside cells.
 """
 
 import hashlib
