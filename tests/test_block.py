@@ -33,6 +33,7 @@ def blocks(comm, shared_tmp):
     return {r: block(comm, shared_tmp, r) for r in (5e-4, 2.5e-4)}
 
 
+@pytest.mark.slow   # shares the two kernel blocks; the cell block checks the same balances
 def test_block_conserves_solid_and_exchange(blocks):
     for d in blocks.values():
         n, vol = d["particles"], np.pi / 6 * 1e-12
@@ -40,6 +41,7 @@ def test_block_conserves_solid_and_exchange(blocks):
         assert d["momentum_exchange_imbalance"] <= 1e-10 and d["porosity_floored_nodes"] == 0
 
 
+@pytest.mark.slow   # two kernel blocks, 33 s; the cell block stays fast
 def test_block_error_is_the_smoothed_edge_and_shrinks_with_the_kernel(blocks):
     wide, narrow = blocks[5e-4], blocks[2.5e-4]
     for d in (wide, narrow):                          # faster than eq 20: the edges see less drag

@@ -197,6 +197,7 @@ def _wait_for_checkpoint(proc, directory, timeout=120):
     return None
 
 
+@pytest.mark.slow   # 24 s; tests/test_errors.py reads output after a stop
 def test_killed_run_leaves_valid_output_and_resumes(rank0_only, tmp_path):
     """SIGKILL after the first checkpoint: the CSV rows are whole, every time the XDMF index
     names has its HDF5 data (ParaView opens fluid and particles), and --restart completes the

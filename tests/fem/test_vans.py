@@ -122,6 +122,7 @@ def moving_layer(mesh, s, t, V, A=0.4, zc=3e-3, sigma=0.8e-3):
     s.eps.interpolate(lambda X: 1 - A * np.exp(-(((X[2] - zc - V * t) / sigma) ** 2)))
 
 
+@pytest.mark.slow   # 25 s; tests/coupling/test_cells.py moves a slab fast
 def test_moving_porous_layer_displaces_the_fluid(comm, mesh_dir):
     """Continuity d(eps)/dt + d(eps w)/dz = 0 with eps(z - Vt): eps w = V (eps - 1), so the
     fluid rises through a settling layer at w = V (eps - 1)/eps (at its centre V A/(A - 1)).

@@ -27,6 +27,7 @@ def study_dir(shared_tmp):
     return pathlib.Path(str(shared_tmp("study")))
 
 
+@pytest.mark.slow   # 25 s; the study tools are tested on synthetic points
 def test_quick_accuracy_cost_study(comm, study_dir, monkeypatch):
     out, docs = study_dir / "runs", study_dir / "docs"
     records = study.accuracy_cost(comm, out, docs, quick=True, log=silent)
