@@ -10,12 +10,8 @@ through ``**{...}``, or with ``__`` for each dot (``numerics__cell_size=1e-3``);
 Python values (numbers, strings, booleans, lists, dicts; ``False`` removes an effect).
 """
 
-import csv
 import dataclasses
-import io
 import pathlib
-
-import numpy as np
 
 
 def load_case(path, comm=None, one_way=False, **overrides):
@@ -90,13 +86,10 @@ def run(case, comm=None, out=None, max_steps=None, restart=False, log=print):
         text = (folder / "timeseries.csv").read_text()
         names = sorted(f.name for f in folder.iterdir() if f.is_file())
     text, names = comm.bcast((text, names), root=0)
-    series = _columns(text)
+    from fesed.output.results import series_columns
+
+    series = series_columns(text)
     outputs = {name: folder / name for name in names}
     return RunResult(case=case, summary=summary, folder=folder, outputs=outputs, series=series,
                      wall_time=summary["wall_time"])
 
-
-def _columns(text):
-    rows = list(csv.reader(io.StringIO(text)))
-    header, data = rows[0], np.array(rows[1:], dtype=float).reshape(-1, len(rows[0]))
-    return {name: data[:, k] for k, name in enumerate(header)}

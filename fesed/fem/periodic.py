@@ -1,7 +1,7 @@
 """Periodic constraints for the Taylor-Hood column, with the dolfinx_mpc 0.5 workaround.
 
 ``create_periodic_constraint_*`` on the blocked velocity sub-space of a mixed space gives
-wrong slaves without any error (dolfinx_mpc issue 235, fixed only in 0.11; docs/platform.md).
+wrong slaves without any error (an upstream dolfinx_mpc bug, fixed only in 0.11; docs/platform.md).
 So each velocity component ``W.sub(0).sub(i)`` and the pressure ``W.sub(1)`` are constrained
 separately, with ONE relation that maps x = Lx, y = Ly (and z = Lz) together: the (Lx, Ly, z)
 edge goes straight to (0, 0, z) and no slave is also a master. The Dirichlet conditions are passed so

@@ -86,6 +86,17 @@ class TimeSeries:
             self._file.close()
 
 
+def series_columns(text):
+    """A time-series CSV's text as columns: header -> float array (one entry per data row)."""
+    import io
+
+    import numpy as np
+
+    rows = list(csv.reader(io.StringIO(text)))
+    data = np.array(rows[1:], dtype=float).reshape(-1, len(rows[0]))
+    return {name: data[:, k] for k, name in enumerate(rows[0])}
+
+
 class Progress:
     """Rank-0 progress lines at most every ``interval`` seconds of wall time."""
 

@@ -38,12 +38,13 @@ quantities the suite bounds:
   :math:`P_0 e^{-t/\tau_p}` exactly; the largest relative deviation from it.
 """
 
-import csv
 import dataclasses
 import math
 import pathlib
 
 import numpy as np
+
+from fesed.output.results import series_columns
 
 #: A settling particle's speed bound, in terminal velocities of the scene's reference.
 SPEED_MARGIN = 1.5
@@ -150,11 +151,7 @@ def hard_case(name):
 
 
 def _series(path):
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    head = rows[0]
-    data = np.array([[float(v) for v in r] for r in rows[1:]], float)
-    return {h: data[:, i] for i, h in enumerate(head)}
+    return series_columns(pathlib.Path(path).read_text())
 
 
 def _growth(t, values, speed=None):
