@@ -1,11 +1,20 @@
 #!/usr/bin/env bash
-# Set up fesed on a Debian 12 machine: Debian's numerical stack, a venv that sees it, an
-# editable install of fesed, and the linter (ruff). Idempotent: a second run only checks and returns within seconds.
+# Set up fesed on Debian 12 (dolfinx 0.5.2) or Debian 13 (dolfinx 0.9.0): Debian's numerical
+# stack, a venv that sees it, an editable install of fesed, and the linter (ruff). Idempotent: a
+# second run only checks and returns within seconds.
 #
 #   bash scripts/setup.sh            # from the repository root (any folder works)
+# FESED_VENV names the venv (default .venv; scripts/debian13.sh uses .venv13).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
+venv=${FESED_VENV:-.venv}
+
+debian=$(cut -d. -f1 /etc/debian_version 2>/dev/null || echo unknown)
+case "$debian" in
+  12|13) ;;
+  *) echo "setup: warning: Debian 12 or 13 expected, /etc/debian_version says '$(cat /etc/debian_version 2>/dev/null)'" ;;
+esac
 
 # The Debian packages fesed uses (dolfinx and friends live under /usr/bin/python3 only).
 packages=(
@@ -29,25 +38,25 @@ if ((${#missing[@]})); then
 fi
 
 # A venv on the system interpreter, so the Debian packages stay visible.
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import dolfinx" >/dev/null 2>&1; then
-  echo "setup: creating .venv from /usr/bin/python3 (--system-site-packages)"
-  rm -rf .venv
-  /usr/bin/python3 -m venv --system-site-packages .venv
+if [ ! -x "$venv"/bin/python ] || ! "$venv"/bin/python -c "import dolfinx" >/dev/null 2>&1; then
+  echo "setup: creating $venv from /usr/bin/python3 (--system-site-packages)"
+  rm -rf "$venv"
+  /usr/bin/python3 -m venv --system-site-packages "$venv"
 fi
 
 # Editable install; redone only when pyproject.toml changes. No build isolation: the build
 # uses Debian's setuptools, so nothing is downloaded.
-stamp=.venv/.fesed-installed
+stamp="$venv"/.fesed-installed
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
-if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ] || ! .venv/bin/python -c "import fesed" >/dev/null 2>&1; then
-  echo "setup: installing fesed (editable) into .venv"
-  .venv/bin/python -m pip install -q --no-deps --no-build-isolation --no-index -e . \
-    || .venv/bin/python -m pip install -q --no-deps --no-build-isolation -e .
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ] || ! "$venv"/bin/python -c "import fesed" >/dev/null 2>&1; then
+  echo "setup: installing fesed (editable) into $venv"
+  "$venv"/bin/python -m pip install -q --no-deps --no-build-isolation --no-index -e . \
+    || "$venv"/bin/python -m pip install -q --no-deps --no-build-isolation -e .
   echo "$want" > "$stamp"
 fi
-# The linter the test command runs (Debian 12 packages none): ruff from PyPI into .venv.
-if [ ! -x .venv/bin/ruff ]; then
-  echo "setup: installing ruff into .venv"
-  .venv/bin/python -m pip install -q "ruff>=0.4,<1"
+# The linter the test command runs (Debian 12 packages none): ruff from PyPI into the venv.
+if [ ! -x "$venv"/bin/ruff ]; then
+  echo "setup: installing ruff into $venv"
+  "$venv"/bin/python -m pip install -q "ruff>=0.4,<1"
 fi
-echo "setup: ready ($(.venv/bin/python -c 'import fesed; print("fesed", fesed.__version__)'))"
+echo "setup: ready ($("$venv"/bin/python -c 'import fesed; print("fesed", fesed.__version__)'))"

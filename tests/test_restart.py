@@ -164,6 +164,20 @@ def test_restart_refuses_another_case_or_no_checkpoint(comm, shared_tmp):
                                                             "numerics.dem_substeps=5"], comm)
     with pytest.raises(CaseError, match="different case"):
         run_case(other, comm, out=out, restart=True, log=lambda *a, **k: None)
+    # a checkpoint of the other dolfinx (Debian 12 <-> 13) is refused with one message
+    mark = pathlib.Path(out) / "checkpoint" / "latest.json"
+    if comm.Get_rank() == 0:
+        saved = mark.read_text()
+        meta = json.loads(saved)
+        meta["stack"]["dolfinx"] = "0.9.0" if meta["stack"]["dolfinx"].startswith("0.5") else "0.5.2"
+        mark.write_text(json.dumps(meta))
+    comm.Barrier()
+    with pytest.raises(CaseError, match=r"was written with dolfinx 0\.[59].*resumes only on the stack that wrote it"):
+        run_case(case, comm, out=out, restart=True, log=lambda *a, **k: None)
+    comm.Barrier()
+    if comm.Get_rank() == 0:
+        mark.write_text(saved)
+    comm.Barrier()
     # output settings are not part of the case: a restart may change them
     again = load_case_collective(CASES / "sps_water.toml", [*QUIET, *DEM_CFD, "output.xdmf=false",
                                                             "output.progress_interval=5"], comm)

@@ -1,11 +1,26 @@
-"""Every dolfinx call whose spelling changed after 0.5.2, in one place.
+"""Every dolfinx call whose spelling or meaning differs between 0.5.2 (Debian 12) and 0.9.0
+(Debian 13), in one place; nothing else in fesed knows which one it runs on.
 
-Porting fesed to a newer Debian's dolfinx should touch this file only (see
-docs/platform.md: ``io.gmshio`` became ``io.gmsh`` in 0.10, ``BoundingBoxTree`` became
-``bb_tree``, ``FunctionSpace`` became ``functionspace``, ...).
+The differences handled here (docs/platform.md has the table): elements and spaces
+(``ufl.MixedElement`` + ``fem.FunctionSpace`` -> ``basix.ufl`` + ``fem.functionspace``), the
+PETSc vector of a Function (``.vector`` -> ``.x.petsc_vec``), point location
+(``BoundingBoxTree`` -> ``bb_tree``, ``compute_collisions`` -> ``compute_collisions_points``),
+flattened dofmaps, and the custom partitioner, whose ghost mode must be asked for on 0.9
+(its default there is none; 0.5.2 ghosts shared facets). Other versions are refused at import.
 """
 
+import contextlib
+import pathlib
+
+import dolfinx
 import numpy as np
+
+DOLFINX = tuple(int(p) for p in dolfinx.__version__.split(".")[:2])
+if DOLFINX not in ((0, 5), (0, 9)):
+    raise ImportError(f"fesed runs on dolfinx 0.5.x (Debian 12) and 0.9.x (Debian 13); this is dolfinx "
+                      f"{dolfinx.__version__} ({dolfinx.__file__})")
+NEW = DOLFINX >= (0, 9)
+"""True on dolfinx 0.9."""
 
 
 def read_gmsh(path, comm, gdim=3):
@@ -32,7 +47,12 @@ def read_gmsh(path, comm, gdim=3):
         part = _cpp_mesh().create_cell_partitioner(slab_partitioner(cells, x, comm_))
         return default(comm_, cells, x, domain, ghost_mode, part)
 
-    gmshio.create_mesh = create_mesh            # model_to_mesh of 0.5.2 takes no partitioner
+    if NEW:   # 0.9 calls create_mesh(comm, cells, x, domain, partitioner)
+        def create_mesh(comm_, cells, x, domain, partitioner=None):  # noqa: F811
+            part = dmesh.create_cell_partitioner(slab_partitioner(cells, x, comm_), dmesh.GhostMode.shared_facet)
+            return default(comm_, cells, x, domain, part)
+
+    gmshio.create_mesh = create_mesh            # the partition needs the cells and x, known only here
     try:
         return gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=gdim)
     finally:
@@ -100,8 +120,16 @@ def _max():
 
 def taylor_hood_space(mesh):
     """The Taylor-Hood (P2 velocity, P1 pressure) mixed space on ``mesh``."""
-    import ufl
     from dolfinx import fem
+
+    if NEW:
+        import basix.ufl
+
+        cell, d = mesh.basix_cell(), mesh.geometry.dim
+        element = basix.ufl.mixed_element([basix.ufl.element("Lagrange", cell, 2, shape=(d,)),
+                                           basix.ufl.element("Lagrange", cell, 1)])
+        return fem.functionspace(mesh, element)
+    import ufl
 
     cell = mesh.ufl_cell()
     element = ufl.MixedElement([ufl.VectorElement("Lagrange", cell, 2), ufl.FiniteElement("Lagrange", cell, 1)])
@@ -109,8 +137,8 @@ def taylor_hood_space(mesh):
 
 
 def petsc_vector(function):
-    """The PETSc vector behind a Function (``u.x.petsc_vec`` in newer dolfinx)."""
-    return function.vector
+    """The PETSc vector behind a Function."""
+    return function.x.petsc_vec if NEW else function.vector
 
 
 def evaluate(function, points, comm, tolerance=1e-10):
@@ -120,7 +148,9 @@ def evaluate(function, points, comm, tolerance=1e-10):
     cell boundaries are found by several ranks). ``compute_colliding_cells`` misses some
     points lying exactly on mesh vertices or a round-off outside the boundary
     (docs/platform.md), so a point no rank finds goes to the closest owned cell of any rank,
-    if that cell is within ``tolerance`` times the mesh extent; beyond that it is NaN.
+    if that cell is within ``tolerance`` times the mesh extent; beyond that it is NaN. 0.9
+    "finds" points up to 1e-6 (absolute, i.e. 1 µm in SI units) outside a cell; those farther
+    than the tolerance are dropped again, so that both versions find the same points.
     """
     import numpy as np
     from dolfinx import geometry
@@ -131,8 +161,13 @@ def evaluate(function, points, comm, tolerance=1e-10):
     points = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
     n_owned = mesh.topology.index_map(tdim).size_local
     owned = np.arange(n_owned, dtype=np.int32)
-    tree = geometry.BoundingBoxTree(mesh, tdim, owned)
-    cells = geometry.compute_colliding_cells(mesh, geometry.compute_collisions(tree, points), points)
+    if NEW:
+        tree = geometry.bb_tree(mesh, tdim, owned)
+        candidates = geometry.compute_collisions_points(tree, points)
+    else:
+        tree = geometry.BoundingBoxTree(mesh, tdim, owned)
+        candidates = geometry.compute_collisions(tree, points)
+    cells = geometry.compute_colliding_cells(mesh, candidates, points)
     width = int(np.prod(function.ufl_shape)) if function.ufl_shape else 1
     values = np.zeros((len(points), width))
     size, rank = comm.Get_size(), comm.Get_rank()
@@ -142,12 +177,17 @@ def evaluate(function, points, comm, tolerance=1e-10):
         found = cells.links(k)
         if len(found):
             owner[k], cell_of[k] = rank, found[0]
+    x = mesh.geometry.x
+    extent = comm.allreduce(float(np.ptp(x, axis=0).max()) if len(x) else 0.0, op=MPI.MAX)
+    if NEW:
+        hit = np.flatnonzero(cell_of >= 0)
+        if len(hit):
+            far = np.sqrt(geometry.squared_distance(mesh, tdim, cell_of[hit], points[hit])) > tolerance * extent
+            owner[hit[far]], cell_of[hit[far]] = size, -1
     comm.Allreduce(MPI.IN_PLACE, owner, op=MPI.MIN)
     missing = np.flatnonzero(owner == size)
     if len(missing):
-        x = mesh.geometry.x
-        extent = comm.allreduce(float(np.ptp(x, axis=0).max()) if len(x) else 0.0, op=MPI.MAX)
-        distance = np.full(len(missing), np.inf)
+        distance, closest = np.full(len(missing), np.inf), np.full(len(missing), -1, dtype=np.int32)
         if n_owned:
             midpoints = geometry.create_midpoint_tree(mesh, tdim, owned)
             closest = np.asarray(geometry.compute_closest_entity(tree, midpoints, mesh, points[missing]),
@@ -171,20 +211,35 @@ def scalar_space(mesh, degree=1, family="Lagrange"):
     pressure-like fields) or "DG" (degree 0: one value per cell, the cell-volume porosity)."""
     from dolfinx import fem
 
-    return fem.FunctionSpace(mesh, (family, degree))
+    return fem.functionspace(mesh, (family, degree)) if NEW else fem.FunctionSpace(mesh, (family, degree))
 
 
+@contextlib.contextmanager
 def xdmf_file(comm, path, mode="w"):
-    """A dolfinx XDMF file (``io.XDMFFile``)."""
+    """A dolfinx XDMF file (``io.XDMFFile``), as a context manager.
+
+    0.9 declares the XInclude namespace as ``https://www.w3.org/2001/XInclude``, which is not
+    XInclude's name (``http://``): its ``xi:include`` of the mesh is then not resolved and
+    ParaView 5.13's XDMF reader crashes on the file. Rank 0 writes the right name back after
+    each close."""
     from dolfinx import io
 
-    return io.XDMFFile(comm, str(path), mode)
+    with io.XDMFFile(comm, str(path), mode) as f:
+        yield f
+    if NEW and comm.Get_rank() == 0:
+        text = pathlib.Path(path).read_text()
+        wrong = 'xmlns:xi="https://www.w3.org/2001/XInclude"'
+        if wrong in text:
+            pathlib.Path(path).write_text(text.replace(wrong, 'xmlns:xi="http://www.w3.org/2001/XInclude"'))
 
 
 def vector_space(mesh, degree=1, family="Lagrange"):
-    """Vector space of the given family (P1 for output: 0.5.2 writes P2 as vertex values only)."""
+    """Vector space of the given family (P1 for output: 0.5.2 writes P2 as vertex values
+    only, 0.9 refuses it)."""
     from dolfinx import fem
 
+    if NEW:
+        return fem.functionspace(mesh, (family, degree, (mesh.geometry.dim,)))
     return fem.VectorFunctionSpace(mesh, (family, degree))
 
 
@@ -196,11 +251,16 @@ def cell_tetrahedra(space):
     n_cells = mesh.topology.index_map(mesh.topology.dim).size_local
     if n != n_cells or space.dofmap.index_map_bs != 1:
         raise ValueError("cell_tetrahedra needs a scalar space with one dof per cell (DG0)")
-    geometry = np.asarray(mesh.geometry.dofmap.array).reshape(-1, 4)[:n_cells]
-    dofs = np.asarray(space.dofmap.list.array).reshape(-1)[:n_cells]
+    geometry = _array(mesh.geometry.dofmap).reshape(-1, 4)[:n_cells]
+    dofs = _array(space.dofmap.list).reshape(-1)[:n_cells]
     out = np.empty((n, 4, 3))
     owned = dofs < n
     out[dofs[owned]] = mesh.geometry.x[geometry[owned]]
     if not np.all(owned) or len(np.unique(dofs[owned])) != n:
         raise RuntimeError("cell_tetrahedra: owned cells and owned DG0 dofs do not match one to one")
     return out
+
+
+def _array(adjacency):
+    """The links of a fixed-width AdjacencyList (0.5.2) or the 2-D array that replaced it (0.9)."""
+    return np.asarray(getattr(adjacency, "array", adjacency))

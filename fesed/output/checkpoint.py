@@ -8,7 +8,9 @@ removed after the new mark is written.
 
 A restart must use the same case (compared as parsed, output settings aside) and the same
 number of ranks (each rank reloads its own arrays, so the continuation executes the same
-arithmetic as the uninterrupted run: results agree to round-off, tested to 1e-12). Components
+arithmetic as the uninterrupted run: results agree to round-off, tested to 1e-12), on the same
+numerical stack (:data:`STACK`: dolfinx 0.5.2 and 0.9.0 number dofs, ghost and partition
+differently, and gmsh 4.8 and 4.13 mesh the same box differently). Components
 give their state as a dict of arrays (``checkpoint_state``) and take it back
 (``restore_state``); what they compute from it again (neighbour lists, ghosts, matrices) is
 rebuilt, at the same step of the uninterrupted run, which rebuilds there too.
@@ -25,6 +27,15 @@ import numpy as np
 from fesed.config import CaseError
 
 LATEST = "latest.json"
+#: The packages whose versions a checkpoint must be resumed with.
+STACK = ("dolfinx", "gmsh", "numba", "numpy")
+
+
+def stack_versions():
+    from fesed.output.results import versions
+
+    found = versions()
+    return {name: found.get(name, "none") for name in STACK}
 
 
 def case_fingerprint(case):
@@ -54,6 +65,7 @@ class Checkpoints:
         self.dir = pathlib.Path(folder) / "checkpoint"
         self.comm, self.rank, self.size = comm, comm.Get_rank(), comm.Get_size()
         self.fingerprint = case_fingerprint(case)
+        self.stack = stack_versions()
         self.written = 0
         if fresh and self.rank == 0 and self.dir.exists():
             shutil.rmtree(self.dir)
@@ -75,7 +87,8 @@ class Checkpoints:
         tmp.replace(path)
         self.comm.Barrier()
         if self.rank == 0:
-            mark = {"step": step, "time": time, "ranks": self.size, "case": self.fingerprint, **(meta or {})}
+            mark = {"step": step, "time": time, "ranks": self.size, "case": self.fingerprint, "stack": self.stack,
+                    **(meta or {})}
             tmp = self.dir / (LATEST + ".tmp")
             tmp.write_text(json.dumps(mark, indent=1) + "\n")
             tmp.replace(self.dir / LATEST)
@@ -119,6 +132,12 @@ class Checkpoints:
                 elif meta["case"] != self.fingerprint:
                     problem = (f"--restart: the checkpoint in {self.dir} belongs to a different case "
                                "(the case file or --set overrides changed); remove it or use the original case")
+                elif meta.get("stack") != self.stack:
+                    def said(stack):
+                        return ", ".join(f"{k} {v}" for k, v in (stack or {}).items()) or "an older fesed"
+                    problem = (f"--restart: the checkpoint in {self.dir} was written with {said(meta.get('stack'))}; "
+                               f"this run has {said(self.stack)}: a checkpoint resumes only on the stack that wrote "
+                               "it (dof numbering, partition and meshes differ); start the run afresh")
         problem, meta = self.comm.bcast((problem, meta), root=0)
         if problem:
             raise CaseError.from_message(problem)

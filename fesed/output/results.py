@@ -16,7 +16,7 @@ import time
 def versions():
     """Versions of fesed and the numerical stack it ran with."""
     out = {"python": platform.python_version()}
-    for mod in ("fesed", "numpy", "scipy", "numba", "mpi4py", "petsc4py", "dolfinx"):
+    for mod in ("fesed", "numpy", "scipy", "numba", "mpi4py", "petsc4py", "dolfinx", "gmsh"):
         m = sys.modules.get(mod)
         if m is None:
             try:

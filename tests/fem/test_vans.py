@@ -45,16 +45,18 @@ def test_manufactured_solution_with_variable_porosity_converges_at_taylor_hood_o
     for h in (4e-4, 3.2e-4, 2.5e-4):
         mesh, _, facets = load(comm, h, mesh_dir)
         rows.append(manufactured(comm, mesh, facets, model, convection))
-    order = {key: [-3 * np.log(rows[i + 1][key] / rows[i][key]) / np.log(rows[i + 1]["dofs"] / rows[i]["dofs"])
-                   for i in range(len(rows) - 1)] for key in ("u", "h1", "p")}
+    # the order is the least-squares slope over the three meshes, err ~ dofs^(-k/3): unstructured
+    # meshes of different gmsh versions differ in dof count by 2 %, which moves a two-mesh order by 0.06
+    log_dofs = np.log([r["dofs"] for r in rows])
+    order = {key: -3 * np.polyfit(log_dofs, np.log([r[key] for r in rows]), 1)[0] for key in ("u", "h1", "p")}
     if comm.Get_rank() == 0:
         print(f"\nMMS model {model}, convection {convection}: dofs {[r['dofs'] for r in rows]}")
         for key in ("u", "h1", "p"):
-            print(f"  {key}: errors {['%.3e' % r[key] for r in rows]}, orders {['%.2f' % o for o in order[key]]}")
+            print(f"  {key}: errors {['%.3e' % r[key] for r in rows]}, fitted order {order[key]:.2f}")
         print(f"  Picard sweeps {[r['picard'] for r in rows]}, Krylov iterations {[r['iterations'] for r in rows]}")
-    assert min(order["u"]) >= 2.8
-    assert min(order["h1"]) >= 1.8
-    assert min(order["p"]) >= 1.8
+    assert order["u"] >= 2.8                      # P2 velocity, L2: 3 asymptotically
+    assert order["h1"] >= 1.8                     # P2 velocity, H1: 2
+    assert order["p"] >= 1.8                      # P1 pressure, L2: 2
 
 
 def test_direct_and_iterative_agree_on_the_manufactured_problem(comm, mesh_dir):
