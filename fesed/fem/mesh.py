@@ -26,7 +26,7 @@ MESH_DIR = pathlib.Path(__file__).resolve().parents[2] / "meshes"
 
 
 def gmsh_version():
-    """The generator's version: it is part of a cached mesh's key (4.11 and 4.13 mesh the same
+    """The generator's version: it is part of a cached mesh's key (4.8 and 4.13 mesh the same
     box differently, measured: 37,642 against 36,903 Taylor-Hood dofs at h = 0.4 mm)."""
     import gmsh
 

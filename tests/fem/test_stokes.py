@@ -134,6 +134,7 @@ def test_iterative_solver_agrees_with_mumps(comm, mesh_path):
         print(f"\niterative: {krylov.iterations} iterations, max |du|/|u| = {du / scale:.2e}")
 
 
+@pytest.mark.slow   # 18 s: 70 Stokes solves; test_vans.py's BDF2 test (convection, moving porosity) is the fast twin
 def test_bdf2_is_second_order_in_time(comm, mesh_path):
     """u = A sin(t/tau) z (H - z) is exact in P2, so only the time error is left."""
     import ufl
