@@ -49,9 +49,24 @@ def shared_tmp(tmp_path_factory, comm):
 
 @pytest.fixture
 def rank0_only(comm):
-    """Nested runs start processes of their own: do them once, on rank 0."""
+    """Nested runs start processes of their own (usually 2 ranks): do them once, on rank 0.
+    The other ranks wait for rank 0 asleep rather than spinning in an MPI call, which would
+    take a core from the nested ranks."""
     if comm.Get_rank() != 0:
+        _sleep_until_every_rank_arrives(comm)
         pytest.skip("nested command-line runs happen on rank 0 only")
+    try:
+        yield
+    finally:
+        _sleep_until_every_rank_arrives(comm)
+
+
+def _sleep_until_every_rank_arrives(comm):
+    import time
+
+    request = comm.Ibarrier()
+    while not request.Test():
+        time.sleep(0.01)
 
 
 def pytest_configure(config):

@@ -51,6 +51,7 @@ def test_quick_accuracy_cost_study(comm, study_dir, monkeypatch):
     assert study.accuracy_cost(comm, out, docs, quick=True, log=silent) == records
 
 
+@pytest.mark.slow   # 14-20 s; its properties are held by test_vans.py (orders) and test_two_way.py (eq 18)
 def test_quick_mesh_resolution_study(comm, study_dir):
     res = study.mesh_resolution(comm, study_dir / "runs", study_dir / "docs", quick=True, log=silent)
     mms = res["manufactured"]
