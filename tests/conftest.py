@@ -17,6 +17,43 @@ def comm():
     return MPI.COMM_WORLD
 
 
+#: Small runs that compile the package's kernels, split between ranks 0 and 1 (see jit_warm_up).
+WARM_UP = {
+    0: [("sps_air_two_way.toml", (), 1),                                # SPH-DEM: the SPH kernels
+        ("pour_bed.toml", ("particles.arrangement.count=50",), 2)],   # DEM contacts
+    1: [("sps_water.toml", ("numerics.cell_size=1e-3", "numerics.kernel_width=2e-3"), 1),  # VANS forms, kernel deposit
+        ("cpb_060.toml", ("domain.size=[1e-3, 1e-3, 6e-3]", "particles.arrangement.center=[5e-4, 5e-4, 3e-3]",
+                          "particles.arrangement.extent=[1e-3, 1e-3, 4e-3]", "numerics.cell_size=5e-4"), 1)],  # cell volumes
+}
+
+
+@pytest.fixture(scope="session", autouse=True)
+def jit_warm_up(comm):
+    """Compile the kernels once, half on each rank, before the tests.
+
+    On a fresh cache every rank compiles each Numba kernel itself, and dolfinx compiles each
+    form on rank 0 while the others wait: the JIT of a 2-rank test run is mostly serial or
+    duplicated. Here rank 0 runs the SPH and contact scenes and rank 1 the DEM-CFD ones, each
+    on its own (COMM_SELF), into the shared caches; the tests then load what they compiled.
+    Nothing is tested here; the runs write to throw-away folders."""
+    import tempfile
+
+    from mpi4py import MPI
+
+    if comm.Get_size() > 1 and comm.Get_rank() in WARM_UP:
+        from fesed.parallel import load_case_collective
+        from fesed.runs.case import run_case
+
+        with tempfile.TemporaryDirectory() as out:
+            for k, (name, sets, steps) in enumerate(WARM_UP[comm.Get_rank()]):
+                case = load_case_collective(CASES / name, (*sets, "output.xdmf=false", "output.progress_interval=0"),
+                                            MPI.COMM_SELF)
+                run_case(case, MPI.COMM_SELF, out=f"{out}/{k}", max_steps=steps, log=lambda *a, **kw: None)
+    if comm.Get_size() > 1:
+        _sleep_until_every_rank_arrives(comm)
+    yield
+
+
 @pytest.fixture(autouse=True)
 def _collect_and_barrier():
     """Destructors may be collective (PETSc objects): collect, then meet, after each test."""
