@@ -21,9 +21,6 @@ SPS = ("sps_water", "sps_water_glycerol")
 FLUID_OF = {"sps_water": "water", "sps_water_glycerol": "water-glycerol", "sps_air": "air",
             "sps_air_two_way": "air"}
 POROSITIES = (0.6, 0.7, 0.8, 0.9)
-#: SPH-DEM block settings: the default sound speed (10x the settling velocity) lets the closed,
-#: weakly compressible column ring far longer than the block relaxes; 10 m/s keeps L/c < 1 ms.
-SPH_BLOCK = ("numerics.sph.sound_speed=10.0",)
 #: SPH lattice spacings that tile the 4 mm periodic width (4 mm / n) with the kernel support
 #: 2h = 3 dx below half of it (n >= 7).
 SPH_SPACINGS = (4e-3 / 7, 5e-4, 4e-4, 4e-3 / 12)
@@ -62,12 +59,17 @@ def sph_kernel(scene, factor, dx=5e-4):
                       (f"numerics.sph.spacing={dx!r}", f"numerics.sph.smoothing_factor={factor!r}"))
 
 
-def block(eps, method, h=2.5e-4, radius=None, knob="porosity", value=None):
+def block(eps, method, h=None, radius=None, knob="porosity", value=None):
+    """A block at its case file's settings (DEM-CFD: cell-volume porosity, h = 0.25 mm; SPH-DEM:
+    spacing 4 mm / 30 and the block's acoustics), ``h`` the mesh size or SPH spacing instead;
+    ``radius`` runs DEM-CFD with the kernel scheme of that radius, for comparison."""
     scene = f"cpb_{round(100 * eps):03d}"
+    sets = ()
     if method == "dem-cfd":
-        sets = (f"numerics.cell_size={h!r}", "numerics.porosity_scheme=kernel", f"numerics.kernel_width={(radius or h)!r}")
-    else:
-        sets = (f"numerics.sph.spacing={h!r}",) + SPH_BLOCK
+        sets += (f"numerics.cell_size={h!r}",) if h else ()
+        sets += ("numerics.porosity_scheme=kernel", f"numerics.kernel_width={radius!r}") if radius else ()
+    elif h:
+        sets += (f"numerics.sph.spacing={h!r}",)
     return StudyPoint(scene, method, knob, eps if value is None else value, sets)
 
 
@@ -86,8 +88,8 @@ def accuracy_cost(quick=False):
     pts += [StudyPoint("sps_air", "dem-cfd", "one_way", 0.0, one_way=True)]
     pts += [sph_spacing("sps_air_two_way", dx) for dx in SPH_SPACINGS[:2]]
     pts += [block(0.8, "dem-cfd", h, knob="cell_size", value=h) for h in (5e-4, 2.5e-4)]
-    pts += [block(0.8, "dem-cfd", 2.5e-4, 5e-4, knob="kernel_width", value=5e-4)]
-    pts += [block(0.8, "sph-dem", dx, knob="spacing", value=dx) for dx in (5e-4, 3.54e-4, 2.5e-4)]
+    pts += [block(0.8, "dem-cfd", 2.5e-4, 5e-4, knob="kernel_width", value=5e-4)]   # the kernel scheme, R = 2 h
+    pts += [block(0.8, "sph-dem", dx, knob="spacing", value=dx) for dx in (4e-3 / 20, 4e-3 / 30)]
     return pts
 
 

@@ -21,13 +21,14 @@ LIMITS = {
                               "it falls as R widens, and R is capped by the periodic width (R < L/2)",
     ("sps_water_glycerol", "dem-cfd"): "as in water: the self-disturbance bias falls with R, R < L/2",
     ("sps_air", "dem-cfd"): "one-way only: a periodic-z DEM-CFD fluid is not written (two-way air runs by SPH-DEM)",
-    ("cpb_080", "dem-cfd"): "the kernel smooths the block's top and bottom edges over R; the error scales with R/H",
+    ("cpb_080", "dem-cfd"): "cell-volume porosity (the block's faces on mesh faces): what is left is the fluid's "
+                            "approximation of the porosity jump; the kernel point smooths the edges over R (error ~ R/H)",
     ("sps_water", "sph-dem"): "the same self-disturbance bias: it falls as h widens (h/dx) and rises as dx refines "
                               "at fixed h/dx; 2h is capped by L/2",
     ("sps_water_glycerol", "sph-dem"): "as in water: the bias falls with h, 2h < L/2",
     ("sps_air_two_way", "sph-dem"): "as in water: the bias falls with h, 2h < L/2",
-    ("cpb_080", "sph-dem"): "not on a plateau by t_end = 4 ms: the closed weakly compressible column rings "
-                            "(c = 10 m/s); the error falls as dx refines",
+    ("cpb_080", "sph-dem"): "the kernel support 2h smooths the block's top and bottom over 2h; the error falls as "
+                            "dx refines (2h/H = 0.1 at the default 4 mm / 30)",
 }
 
 
