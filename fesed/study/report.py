@@ -22,8 +22,8 @@ def setting(r):
     if r["one_way"]:
         return "one-way (fluid at rest, not solved)"
     if r["method"] == "dem-cfd":
-        return (f"h {_mm(r['cell_size'])} mm, R {_mm(r['kernel_radius'])} mm, "
-                f"dt/dt_DEM {r['dem_substeps']}")
+        porosity = "cell volumes" if r["kernel_radius"] is None else f"R {_mm(r['kernel_radius'])} mm"
+        return f"h {_mm(r['cell_size'])} mm, {porosity}, dt/dt_DEM {r['dem_substeps']}"
     return (f"dx {_mm(r['sph_spacing'])} mm, h/dx {r['smoothing_factor']:g}, c {r['sound_speed']:.3g} m/s")
 
 
@@ -112,6 +112,7 @@ def plot_error_cost(records, path, title):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     scenes = list(dict.fromkeys(r["scene"] for r in records if r["error"] is not None))
     if not scenes:
@@ -136,6 +137,10 @@ def plot_error_cost(records, path, title):
         ax.set_xlabel("cost [core-s]")
         ax.set_ylabel("terminal-velocity error [%]")
         ax.grid(True, which="major", alpha=0.3)
+        lo, hi = ax.get_xlim()
+        if math.floor(math.log10(lo)) == math.floor(math.log10(hi)):   # within a decade: show the decade
+            ax.set_xlim(10.0 ** math.floor(math.log10(lo)), 10.0 ** (math.floor(math.log10(lo)) + 1))
+        ax.xaxis.set_minor_formatter(NullFormatter())   # a narrow log range would label every minor tick
         ax.legend(fontsize=7)
     for ax in list(axes.flat)[len(scenes):]:
         ax.set_visible(False)
