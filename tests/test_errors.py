@@ -9,8 +9,8 @@ import xml.etree.ElementTree as ET
 from tests.conftest import CASES
 from tests.test_cli import PY, clean_env, fesed
 
-#: Both ranks must be gone this long after the run starts (set-up takes a few seconds).
-LIMIT_S = 60.0
+#: Both ranks must be gone this long after the run starts (set-up included; measured 3-5 s).
+LIMIT_S = 30.0
 
 
 def readable(out, fluid=False):
