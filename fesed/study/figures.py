@@ -140,8 +140,10 @@ def figure4(records, path):
 
 def setting_short(r):
     if r["method"] == "dem-cfd":
-        return f"h = R = {1e3 * r['cell_size']:g} mm"
-    return f"dx {1e3 * r['sph_spacing']:g} mm, c {r['sound_speed']:g} m/s"
+        if r.get("kernel_radius") is None:
+            return f"h = {1e3 * r['cell_size']:g} mm, cell volumes"
+        return f"h = {1e3 * r['cell_size']:g} mm, R = {1e3 * r['kernel_radius']:g} mm"
+    return f"dx {1e3 * r['sph_spacing']:.3g} mm, c {r['sound_speed']:.3g} m/s"
 
 
 def figure5(records, path):
