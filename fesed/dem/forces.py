@@ -95,7 +95,7 @@ normal_law, tangential_law, rolling_law = linear_spring_dashpot, cundall_strack,
 # FMA contraction keeps the pair computation exactly antisymmetric (both sides of a pair run
 # the same instructions on negated inputs, and rounding commutes with negation).
 _OPTIONS = {"error_model": "numpy", "boundscheck": False, "fastmath": {"contract"}}
-_DEFAULT = (linear_spring_dashpot, cundall_strack, constant_rolling_torque)
+_DEFAULT = (normal_law, tangential_law, rolling_law)
 _COMPILED = {}
 
 

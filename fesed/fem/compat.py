@@ -177,16 +177,16 @@ def evaluate(function, points, comm, tolerance=1e-10):
         found = cells.links(k)
         if len(found):
             owner[k], cell_of[k] = rank, found[0]
-    x = mesh.geometry.x
-    extent = comm.allreduce(float(np.ptp(x, axis=0).max()) if len(x) else 0.0, op=MPI.MAX)
     if NEW:
+        reach = tolerance * _extent(mesh, comm)
         hit = np.flatnonzero(cell_of >= 0)
         if len(hit):
-            far = np.sqrt(geometry.squared_distance(mesh, tdim, cell_of[hit], points[hit])) > tolerance * extent
+            far = np.sqrt(geometry.squared_distance(mesh, tdim, cell_of[hit], points[hit])) > reach
             owner[hit[far]], cell_of[hit[far]] = size, -1
     comm.Allreduce(MPI.IN_PLACE, owner, op=MPI.MIN)
     missing = np.flatnonzero(owner == size)
     if len(missing):
+        extent = _extent(mesh, comm)
         distance, closest = np.full(len(missing), np.inf), np.full(len(missing), -1, dtype=np.int32)
         if n_owned:
             midpoints = geometry.create_midpoint_tree(mesh, tdim, owned)
@@ -204,6 +204,14 @@ def evaluate(function, points, comm, tolerance=1e-10):
     comm.Allreduce(MPI.IN_PLACE, values, op=MPI.SUM)
     values[owner == size] = np.nan
     return values
+
+
+def _extent(mesh, comm):
+    """The mesh's largest side [m] (collective)."""
+    from mpi4py import MPI
+
+    x = mesh.geometry.x
+    return comm.allreduce(float(np.ptp(x, axis=0).max()) if len(x) else 0.0, op=MPI.MAX)
 
 
 def scalar_space(mesh, degree=1, family="Lagrange"):
