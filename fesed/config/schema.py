@@ -176,6 +176,10 @@ class Numerics:
     dt_dem: float | None = param(None, unit="s", rule=POSITIVE,
                                  doc="DEM time step; default dt/dem_substeps")
     cell_size: float = param(5.0e-4, unit="m", rule=POSITIVE, doc="fluid mesh cell size")
+    mesh: str = param("unstructured", rule=OneOf(("unstructured", "structured")),
+                      doc="fluid mesh (DEM-CFD): 'unstructured' (gmsh Delaunay; its nodes differ between "
+                          "gmsh versions) or 'structured' (round(L/cell_size) layers along each edge, six "
+                          "tetrahedra per box; the same mesh from every gmsh version)")
     kernel_width: float | None = param(None, unit="m", rule=POSITIVE,
                                        doc="support radius of the coupling kernel; default 2 max(d, cell_size)")
     porosity_scheme: str = param("kernel", rule=OneOf(("kernel", "cell")),

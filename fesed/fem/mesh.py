@@ -33,20 +33,31 @@ def gmsh_version():
     return gmsh.__version__
 
 
-def mesh_name(size, cell_size, periodic, planes_z=()):
+def mesh_name(size, cell_size, periodic, planes_z=(), kind="unstructured"):
     key = f"{tuple(float(s) for s in size)}|{float(cell_size)}|{tuple(bool(p) for p in periodic)}"
     if len(planes_z):
         key += f"|z={tuple(float(z) for z in planes_z)}"
-    key += f"|gmsh {gmsh_version()}"
+    if kind == "structured":
+        key += "|structured"
+    else:
+        key += f"|gmsh {gmsh_version()}"
     digest = hashlib.sha1(key.encode()).hexdigest()[:10]
     return f"column_{size[0]:.3g}x{size[1]:.3g}x{size[2]:.3g}_h{cell_size:.3g}_{digest}.msh"
 
 
-def make_column_msh(path, size, cell_size, periodic=(True, True, False), planes_z=()):
+def layers(length, cell_size):
+    """Cells along an edge of a structured mesh: the nearest whole number to length / h, at
+    least one."""
+    return max(1, int(round(length / cell_size)))
+
+
+def make_column_msh(path, size, cell_size, periodic=(True, True, False), planes_z=(), kind="unstructured"):
     """Write a tetrahedral gmsh mesh of the column to ``path`` (serial; call on one rank).
 
     ``planes_z``: heights strictly inside (0, Lz) that must be mesh faces; the column is then
-    built as stacked boxes fragmented into one conforming mesh."""
+    built as stacked boxes fragmented into one conforming mesh. ``kind``: "unstructured"
+    (Delaunay, cell size h) or "structured" (transfinite: round(L/h) equal layers along every
+    edge, each hexahedron split into six tetrahedra)."""
     import gmsh
 
     lx, ly, lz = map(float, size)
@@ -89,6 +100,8 @@ def make_column_msh(path, size, cell_size, periodic=(True, True, False), planes_
                 gmsh.model.mesh.setPeriodic(2, [slave], [master], shift.ravel().tolist())
     gmsh.option.setNumber("Mesh.CharacteristicLengthMin", cell_size)
     gmsh.option.setNumber("Mesh.CharacteristicLengthMax", cell_size)
+    if kind == "structured":
+        _transfinite(cell_size)
     gmsh.model.mesh.generate(3)
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -99,6 +112,20 @@ def make_column_msh(path, size, cell_size, periodic=(True, True, False), planes_
     tmp.write_text(_sorted_periodic(tmp.read_text()))
     tmp.replace(path)
     return path
+
+
+def _transfinite(cell_size):
+    """Mark every curve, surface and volume of the current model transfinite (a structured
+    mesh: the same nodes and cells from every gmsh version, measured 4.8 against 4.13)."""
+    import gmsh
+
+    for _, tag in gmsh.model.getEntities(1):
+        lo = np.array(gmsh.model.getBoundingBox(1, tag))
+        gmsh.model.mesh.setTransfiniteCurve(tag, layers(np.max(lo[3:] - lo[:3]), cell_size) + 1)
+    for _, tag in gmsh.model.getEntities(2):
+        gmsh.model.mesh.setTransfiniteSurface(tag)
+    for _, tag in gmsh.model.getEntities(3):
+        gmsh.model.mesh.setTransfiniteVolume(tag)
 
 
 #: gmsh settings that make generation reproducible (and quiet).
@@ -126,17 +153,19 @@ def _sorted_periodic(text):
     return head + sep + "\n".join(out) + "\n" + end + tail
 
 
-def _settings(size, cell_size, periodic, planes_z):
-    return {"size": [float(v) for v in size], "cell_size": float(cell_size), "periodic": [bool(v) for v in periodic],
-            "planes_z": [float(z) for z in planes_z], "gmsh": GMSH_OPTIONS,
-            "gmsh_version": gmsh_version()}
+def _settings(size, cell_size, periodic, planes_z, kind):
+    out = {"size": [float(v) for v in size], "cell_size": float(cell_size), "periodic": [bool(v) for v in periodic],
+           "planes_z": [float(z) for z in planes_z], "gmsh": GMSH_OPTIONS, "kind": kind}
+    if kind != "structured":
+        out["gmsh_version"] = gmsh_version()
+    return out
 
 
 def _digest(path):
     return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
 
 
-def cached_mesh_is_valid(path, size, cell_size, periodic, planes_z=()):
+def cached_mesh_is_valid(path, size, cell_size, periodic, planes_z=(), kind="unstructured"):
     """True when ``path`` and its ``.json`` exist and match the settings and the file's hash."""
     path = pathlib.Path(path)
     meta = path.with_suffix(".json")
@@ -146,25 +175,27 @@ def cached_mesh_is_valid(path, size, cell_size, periodic, planes_z=()):
         data = json.loads(meta.read_text())
     except ValueError:
         return False
-    return data.get("settings") == _settings(size, cell_size, periodic, planes_z) and data.get("sha256") == _digest(path)
+    return (data.get("settings") == _settings(size, cell_size, periodic, planes_z, kind)
+            and data.get("sha256") == _digest(path))
 
 
-def column_mesh_file(size, cell_size, periodic=(True, True, False), comm=None, directory=MESH_DIR, planes_z=()):
+def column_mesh_file(size, cell_size, periodic=(True, True, False), comm=None, directory=MESH_DIR, planes_z=(),
+                     kind="unstructured"):
     """Path of the cached mesh, made on rank 0 if it is not there yet (collective if comm)."""
-    path = pathlib.Path(directory) / mesh_name(size, cell_size, periodic, planes_z)
+    path = pathlib.Path(directory) / mesh_name(size, cell_size, periodic, planes_z, kind)
     rank = comm.Get_rank() if comm is not None else 0
-    if rank == 0 and not cached_mesh_is_valid(path, size, cell_size, periodic, planes_z):
-        make_column_msh(path, size, cell_size, periodic, planes_z)
-        meta = {"settings": _settings(size, cell_size, periodic, planes_z), "sha256": _digest(path)}
+    if rank == 0 and not cached_mesh_is_valid(path, size, cell_size, periodic, planes_z, kind):
+        make_column_msh(path, size, cell_size, periodic, planes_z, kind)
+        meta = {"settings": _settings(size, cell_size, periodic, planes_z, kind), "sha256": _digest(path)}
         path.with_suffix(".json").write_text(json.dumps(meta, indent=1) + "\n")
     if comm is not None:
         comm.Barrier()
     return path
 
 
-def column_mesh(comm, size, cell_size, periodic=(True, True, False), path=None, planes_z=()):
+def column_mesh(comm, size, cell_size, periodic=(True, True, False), path=None, planes_z=(), kind="unstructured"):
     """(mesh, cell_tags, facet_tags) of the column on ``comm``: from ``path`` or the cache."""
     from fesed.fem.compat import read_gmsh
 
-    path = path or column_mesh_file(size, cell_size, periodic, comm, planes_z=planes_z)
+    path = path or column_mesh_file(size, cell_size, periodic, comm, planes_z=planes_z, kind=kind)
     return read_gmsh(path, comm)

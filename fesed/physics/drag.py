@@ -174,6 +174,80 @@ def beetstra(re, eps):
     return low + 0.413 / (24.0 * e2) * inertial
 
 
+@_jit
+def dallavalle(re, eps):
+    """Dallavalle (1948) single-sphere drag, :math:`C_d = (0.63 + 4.8/\\sqrt{Re})^2`, no
+    voidage function: :math:`\\hat F = (0.63\\sqrt{Re} + 4.8)^2/24` (0.96 as Re -> 0).
+
+    The drag coefficient inside Di Felice's, Rong's and Syamlal & O'Brien's laws.
+    """
+    s = 0.63 * math.sqrt(re) + 4.8
+    return s * s / 24.0
+
+
+@_jit
+def rong(re, eps):
+    """Rong, Dong & Yu (2013), Chem. Eng. Sci. 99, 44: Di Felice's form with an exponent
+    fitted to LBM data of random packings, 0.4 <= eps <= 0.9, 10 <= Re <= 1000.
+
+    :math:`\\hat F = (0.63\\sqrt{Re} + 4.8)^2/24\\;\\varepsilon^{-\\chi}`,
+    :math:`\\chi = 2.65(\\varepsilon + 1) - (5.3 - 3.5\\varepsilon)\\varepsilon^2
+    \\exp[-(1.5 - \\log_{10} Re)^2/2]`, Re on the superficial slip. At Re -> 0 the
+    exponential vanishes and :math:`\\chi \\to 2.65(\\varepsilon + 1)`.
+    """
+    chi = 2.65 * (eps + 1.0)
+    if re > 0.0:
+        lg = 1.5 - math.log10(re)
+        chi -= (5.3 - 3.5 * eps) * eps * eps * math.exp(-0.5 * lg * lg)
+    return dallavalle(re, eps) * eps ** (-chi)
+
+
+@_jit
+def koch_hill(re, eps):
+    """Koch & Hill (2001), J. Fluid Mech. 448, 213, in the form of van der Hoef et al. (2005):
+    :math:`\\beta = 18\\mu\\varepsilon^2\\phi/d^2\\,(F_0 + F_3 Re/2)`, :math:`\\phi = 1-\\varepsilon`,
+
+    .. math:: F_0 = \\frac{1 + 3\\sqrt{\\phi/2} + \\tfrac{135}{64}\\phi\\ln\\phi + 16.14\\phi}
+                          {1 + 0.681\\phi - 8.48\\phi^2 + 8.16\\phi^3} \\ (\\phi < 0.4), \\quad
+              F_0 = \\frac{10\\phi}{\\varepsilon^3} \\ (\\phi \\ge 0.4), \\quad
+              F_3 = 0.0673 + 0.212\\phi + \\frac{0.0232}{\\varepsilon^5},
+
+    Re on the superficial slip and the diameter; hence :math:`\\hat F = \\varepsilon (F_0 + F_3 Re/2)`.
+    Fitted to LBM data for Re < ~40; F_0 jumps by 1 % at phi = 0.4.
+    """
+    phi = 1.0 - eps
+    if phi >= 0.4:
+        f0 = 10.0 * phi / eps**3
+    elif phi > 0.0:
+        f0 = ((1.0 + 3.0 * math.sqrt(0.5 * phi) + 135.0 / 64.0 * phi * math.log(phi) + 16.14 * phi)
+              / (1.0 + 0.681 * phi - 8.48 * phi * phi + 8.16 * phi**3))
+    else:
+        f0 = 1.0
+    f3 = 0.0673 + 0.212 * phi + 0.0232 / eps**5
+    return eps * (f0 + 0.5 * f3 * re)
+
+
+@_jit
+def syamlal_obrien(re, eps):
+    """Syamlal & O'Brien (1988, as in MFiX): the single-sphere Dallavalle drag at the Reynolds
+    number Re_i/V_r, with V_r the terminal velocity of the suspension over that of one sphere
+    (from Richardson-Zaki data; C1 = 0.8, D1 = 2.65):
+
+    .. math:: \\beta = \\frac{3\\mu\\varepsilon\\phi}{4 V_r d^2}\\,(0.63\\sqrt{Re_i/V_r} + 4.8)^2,\\quad
+              V_r = \\tfrac12\\left[A - 0.06 Re_i + \\sqrt{(0.06 Re_i)^2 + 0.12 Re_i(2B - A) + A^2}\\right],
+
+    :math:`A = \\varepsilon^{4.14}`, :math:`B = 0.8\\varepsilon^{1.28}` (eps <= 0.85) or
+    :math:`\\varepsilon^{2.65}`, with Re_i = Re/eps on the interstitial slip. Hence
+    :math:`\\hat F = (0.63\\sqrt{Re_i/V_r} + 4.8)^2/(24 V_r)`; Dallavalle at eps = 1.
+    """
+    rei = re / eps
+    a = eps**4.14
+    b = 0.8 * eps**1.28 if eps <= 0.85 else eps**2.65
+    vr = 0.5 * (a - 0.06 * rei + math.sqrt(0.0036 * rei * rei + 0.12 * rei * (2.0 * b - a) + a * a))
+    s = 0.63 * math.sqrt(rei / vr) + 4.8
+    return s * s / (24.0 * vr)
+
+
 @dataclasses.dataclass(frozen=True)
 class DragLaw:
     """A registered drag law: its normalised-drag kernel and where it may be trusted."""
@@ -206,6 +280,14 @@ DRAG_LAWS = {
                 "0.4 < eps <= 1", True),
         DragLaw("beetstra", beetstra, "Beetstra, van der Hoef & Kuipers 2007",
                 "0.4 < eps < 0.9 (fitted), Re < 1000; Stokes limit at eps -> 1", True),
+        DragLaw("dallavalle", dallavalle, "Dallavalle 1948, Cd = (0.63 + 4.8/sqrt(Re))^2",
+                "Re < 1e4, isolated sphere", False),
+        DragLaw("rong", rong, "Rong, Dong & Yu 2013: Di Felice's form, exponent fitted to packings",
+                "0.4 < eps < 0.9, 10 < Re < 1000", True),
+        DragLaw("koch_hill", koch_hill, "Koch & Hill 2001 (van der Hoef et al. 2005 form)",
+                "0.4 < eps < 1, Re < ~40", True),
+        DragLaw("syamlal_obrien", syamlal_obrien, "Syamlal & O'Brien 1988 (MFiX's C1 = 0.8, D1 = 2.65)",
+                "fluidised beds, 0.4 < eps <= 1", True),
     )
 }
 

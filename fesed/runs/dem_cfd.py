@@ -56,7 +56,8 @@ def fluid_solver(case, comm, planes_z=(), solid_volume=0.0):
     from fesed.fem.vans import VANSSolver
 
     d = case.domain
-    mesh, _, facets = column_mesh(comm, d.size, case.numerics.cell_size, d.periodic, planes_z=planes_z)
+    mesh, _, facets = column_mesh(comm, d.size, case.numerics.cell_size, d.periodic, planes_z=planes_z,
+                                  kind=case.numerics.mesh)
     gravity = (0.0, 0.0, -case.effect("gravity").g) if case.has("gravity") else None
     solver, options = solver_settings(case)
     space = "DG0" if case.numerics.porosity_scheme == "cell" else "P1"

@@ -51,6 +51,30 @@ def ref_force(law, slip, eps):
              + 0.413 * re / (24 * eps**2) * (1 / eps + 3 * phi * eps + 8.4 * re**-0.343)
              / (1 + 10 ** (3 * phi) * re ** (-(1 + 4 * phi) / 2)))
         return 3.0 * math.pi * MU * D * ut * f
+    if law == "dallavalle":              # F = Cd rho pi d^2/8 |u_t|^2
+        return (0.63 + 4.8 / math.sqrt(re)) ** 2 * RHO * math.pi * D**2 / 8.0 * ut**2
+    if law == "rong":                    # Rong et al. 2013 eqs 5-7: Di Felice's F with their beta
+        cd = (0.63 + 4.8 / math.sqrt(re)) ** 2
+        b = 2.65 * (eps + 1) - (5.3 - 3.5 * eps) * eps**2 * math.exp(-((1.5 - math.log10(re)) ** 2) / 2)
+        return 0.5 * cd * RHO * math.pi * D**2 / 4.0 * eps**2 * slip**2 * eps**-b
+    if law == "koch_hill":               # van der Hoef et al. 2005 eq 7 with Koch & Hill's F0, F3;
+        phi = 1.0 - eps                  # beta = 18 mu eps^2 phi F / d^2, force = beta V / phi |u|
+        if phi < 0.4:
+            f0 = (1 + 3 * (phi / 2) ** 0.5 + 135 / 64 * phi * math.log(phi) + 16.14 * phi) / (
+                1 + 0.681 * phi - 8.48 * phi**2 + 8.16 * phi**3)
+        else:
+            f0 = 10 * phi / (1 - phi) ** 3
+        f3 = 0.0673 + 0.212 * phi + 0.0232 / (1 - phi) ** 5
+        beta = 18 * MU * eps**2 * phi / D**2 * (f0 + 0.5 * f3 * re)
+        return beta * V / phi * slip
+    if law == "syamlal_obrien":          # Syamlal & O'Brien 1988: beta = 3/4 eps phi rho |u| Cd(Re/Vr)/(Vr^2 d)
+        phi = 1.0 - eps
+        a = eps**4.14
+        b = 0.8 * eps**1.28 if eps <= 0.85 else eps**2.65
+        vr = 0.5 * (a - 0.06 * rep + math.sqrt((0.06 * rep) ** 2 + 0.12 * rep * (2 * b - a) + a**2))
+        cd = (0.63 + 4.8 * math.sqrt(vr / rep)) ** 2
+        beta = 0.75 * eps * phi * RHO * slip / (vr**2 * D) * cd
+        return beta * V / phi * slip
     raise AssertionError(law)
 
 
@@ -77,8 +101,10 @@ def test_stokes_regime_limits():
     assert drag.beetstra(re_small, 1.0) == pytest.approx(1.0, abs=1e-6)
     assert drag.wen_yu(re_small, 1.0) == pytest.approx(1.0, abs=1e-5)
     assert drag.gidaspow(re_small, 1.0) == pytest.approx(1.0, abs=1e-5)
-    # Di Felice's Dallavalle Cd gives 4.8^2/24 = 0.96 at Re -> 0, not 1
-    assert drag.di_felice(re_small, 1.0) == pytest.approx(0.96, rel=1e-3)
+    assert drag.koch_hill(re_small, 1.0) == pytest.approx(1.0, abs=1e-6)
+    # Dallavalle's Cd (Di Felice, Rong, Syamlal-O'Brien) gives 4.8^2/24 = 0.96 at Re -> 0, not 1
+    for name in ("dallavalle", "di_felice", "rong", "syamlal_obrien"):
+        assert drag.DRAG_LAWS[name](re_small, 1.0) == pytest.approx(0.96, rel=1e-3), name
     # Coulson-Richardson is a fit, within 4 % of Stokes' Cd = 24/Re over 0.01 <= Re <= 0.5
     for re in np.geomspace(0.01, 0.5, 20):
         assert abs(drag.coulson_richardson(re, 1.0) - 1.0) < 0.04
@@ -90,6 +116,10 @@ def test_dilute_limit_of_voidage_laws():
         assert drag.gidaspow(re, 1.0) == pytest.approx(drag.schiller_naumann(re, 1.0), rel=1e-14)
         dallavalle = (0.63 + 4.8 / math.sqrt(re)) ** 2 * re / 24.0
         assert drag.di_felice(re, 1.0) == pytest.approx(dallavalle, rel=1e-14)
+        assert drag.syamlal_obrien(re, 1.0) == pytest.approx(dallavalle, rel=1e-14)
+        assert drag.dallavalle(re, 0.5) == pytest.approx(dallavalle, rel=1e-14)
+        # Rong's exponent at eps = 1 is 5.3 - 1.8 exp(..): only eps^-chi = 1 survives
+        assert drag.rong(re, 1.0) == pytest.approx(dallavalle, rel=1e-14)
         # Beetstra at eps -> 1 keeps only its single-sphere inertial correction
         assert drag.beetstra(re, 1.0 - 1e-12) == pytest.approx(drag.beetstra(re, 1.0), rel=1e-5)
 
@@ -99,6 +129,23 @@ def test_beetstra_at_rest_is_exact():
         phi = 1 - eps
         assert drag.beetstra(0.0, eps) == 10 * phi / eps**2 + eps**2 * (1 + 1.5 * math.sqrt(phi))
         assert math.isfinite(drag.di_felice(0.0, eps)) and math.isfinite(drag.coulson_richardson(0.0, eps))
+
+
+def test_dense_laws_in_creeping_flow_are_carman_kozeny():
+    """At Re -> 0 Koch-Hill's dense branch is the Carman-Kozeny law (beta = 180 mu phi^2 /
+    (eps d^2), F_hat = 10 phi/eps^2) exactly, Beetstra adds eps^2 (1 + 1.5 sqrt(phi)) to it
+    (< 7 % at eps 0.4-0.6), and Ergun's 150 is 5/6 of Carman-Kozeny's 180."""
+    for eps in (0.4, 0.5, 0.6):
+        carman_kozeny = 10 * (1 - eps) / eps**2
+        assert drag.koch_hill(0.0, eps) == pytest.approx(carman_kozeny, rel=1e-14)
+        assert 1.0 < drag.beetstra(0.0, eps) / carman_kozeny < 1.07, eps
+        assert drag.ergun(0.0, eps) / carman_kozeny == pytest.approx(150 / 180, rel=1e-14)
+
+
+def test_koch_hill_at_rest_and_its_branch_jump():
+    assert drag.koch_hill(0.0, 0.5) == 0.5 * 10 * 0.5 / 0.5**3
+    below, above = drag.koch_hill(0.0, np.nextafter(0.6, 1)), drag.koch_hill(0.0, 0.6)
+    assert 0.0 < below / above - 1 < 0.02 or 0.0 < above / below - 1 < 0.02
 
 
 def test_jumps_are_where_the_laws_put_them():
