@@ -59,6 +59,8 @@ from fesed.fem.periodic import periodic_constraint
 MODELS = ("A", "B")
 CONVECTION = ("none", "oseen", "picard")
 WALLS = ("no-slip", "free-slip")
+#: What z = 0 and z = Lz may be: a wall, or an inlet (bottom) and an outlet (top).
+BOTTOMS, TOPS = WALLS + ("inlet",), WALLS + ("outlet",)
 SOLVERS = ("iterative", "mumps")
 
 #: FGMRES + full Schur fieldsplit (selfp) + one BoomerAMG V-cycle per block (docs/platform.md).
@@ -112,7 +114,9 @@ class FluidTerms:
     :math:`J = \sum_j V_j v_j W_j` [m/s], a field the caller fills (:attr:`VANSSolver.solid_flux`),
     tested by parts: a cell-volume porosity is constant while a block moves inside its cells,
     so its own time derivative would miss the fluid the block displaces; ``exchange`` adds beta u - m; ``bottom`` and ``top``:
-    "no-slip" (u = 0) or "free-slip" (w = 0, no tangential traction).
+    "no-slip" (u = 0) or "free-slip" (w = 0, no tangential traction); or, together, ``bottom``
+    "inlet" (u = (0, 0, U/eps_in), :meth:`VANSSolver.set_inlet`) and ``top`` "outlet" (zero
+    traction: the natural condition of the form, which fixes the pressure level there).
     """
 
     density: float
@@ -151,14 +155,24 @@ class FluidTerms:
             bad("porosity_source", self.porosity_source, "True only with porosity = True")
         if self.porosity_flux and not self.porosity_source:
             bad("porosity_flux", self.porosity_flux, "True only with porosity_source = True")
-        if self.top not in WALLS:
-            bad("top", self.top, WALLS)
-        if self.bottom not in WALLS:
-            bad("bottom", self.bottom, WALLS)
+        if self.top not in TOPS:
+            bad("top", self.top, TOPS)
+        if self.bottom not in BOTTOMS:
+            bad("bottom", self.bottom, BOTTOMS)
+        if (self.bottom == "inlet") != (self.top == "outlet"):
+            bad("top" if self.bottom == "inlet" else "bottom", self.top if self.bottom == "inlet" else self.bottom,
+                "an inlet at the bottom comes with an outlet at the top, and only so")
+        if self.open and self.periodic[2]:
+            bad("periodic", self.periodic, "z not periodic with an inlet and an outlet")
         if self.periodic[2] and not self.inertia:
             bad("periodic", self.periodic, "periodic z only with inertia = True (the mass term fixes the velocity)")
         if not self.picard_iterations >= 1:
             bad("picard_iterations", self.picard_iterations, ">= 1")
+
+    @property
+    def open(self):
+        """Fluid flows in at the bottom and out at the top."""
+        return self.bottom == "inlet"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -248,11 +262,22 @@ class VANSSolver:
         eps = self.eps if terms.porosity else 1.0
         jumps = terms.porosity and coupling_space == "DG0"
 
-        def minus_div(w, r):            # -int r div(eps w) dx (by parts when eps jumps)
-            return eps * ufl.inner(w, ufl.grad(r)) * ufl.dx if jumps else -r * ufl.div(eps * w) * ufl.dx
+        ends = ()
+        if terms.open:                  # the inlet and outlet facets: by-parts terms live there
+            ds = ufl.Measure("ds", domain=mesh, subdomain_data=facets)
+            ends = (ds(FACETS["bottom"]), ds(FACETS["top"]))
+        normal = ufl.FacetNormal(mesh)
+
+        def minus_div(w, r, through=ends):   # -int r div(eps w) dx (by parts when eps jumps)
+            if not jumps:
+                return -r * ufl.div(eps * w) * ufl.dx
+            form = eps * ufl.inner(w, ufl.grad(r)) * ufl.dx
+            for d in through:                # the flux through an open end
+                form -= r * eps * ufl.inner(w, normal) * d
+            return form
 
         a = eps * mu * ufl.inner(ufl.grad(u), ufl.grad(v)) * ufl.dx + minus_div(u, q)
-        a += minus_div(v, p) if terms.model == "A" else -p * ufl.div(v) * ufl.dx
+        a += minus_div(v, p, ends[1:]) if terms.model == "A" else -p * ufl.div(v) * ufl.dx
         rhs = []
         if terms.inertia:
             a += rho * eps * self._inv_dt * c[0] * ufl.inner(u, v) * ufl.dx
@@ -280,9 +305,9 @@ class VANSSolver:
         if mass_source is not None:
             continuity = continuity - mass_source
         self._continuity = None
-        if not isinstance(continuity, int):
+        if not isinstance(continuity, int):          # closed: the source's mean must vanish
             volume = comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ufl.dx(domain=mesh))))
-            self._continuity = fem.form(continuity / volume * dxs)
+            self._continuity = None if terms.open else fem.form(continuity / volume * dxs)
             rhs.append(q * (continuity - self._source_mean) * dxs)
         self._flux_source = None        # int q d(eps)/dt = int q div J = -int J . grad q (J.n = 0 on walls)
         if terms.porosity_flux:
@@ -295,6 +320,9 @@ class VANSSolver:
         # the discrete continuity residual of a solution: int q (div(eps u) + d(eps)/dt - g - mean)
         self._divergence = fem.form(-minus_div(self.u, q))
         self._mass_source = None if isinstance(continuity, int) else fem.form(q * (continuity - self._source_mean) * dxs)
+        if terms.open:
+            self._inlet_porosity = fem.form(eps * ends[0]) if terms.porosity else None
+            self._end_pressures = (fem.form(self.p * ends[0]), fem.form(self.p * ends[1]))
         self.forms = {"a": a, "L": L}                       # the UFL, to see which terms are in
         self._a = fem.form(a)
         self._L = fem.form(L)
@@ -308,8 +336,9 @@ class VANSSolver:
         mode.x.scatter_forward()
         self._mode = petsc_vector(mode).copy()
         self._mode.normalize()
-        self.nullspace = PETSc.NullSpace().create(vectors=[self._mode], comm=comm)
-        self.A.setNullSpace(self.nullspace)
+        self.nullspace = None if terms.open else PETSc.NullSpace().create(vectors=[self._mode], comm=comm)
+        if self.nullspace is not None:
+            self.A.setNullSpace(self.nullspace)
         self.ksp = self._make_ksp(solver, options_prefix, petsc_options or {})
         self.dofs = W.dofmap.index_map.size_global * W.dofmap.index_map_bs
 
@@ -318,10 +347,17 @@ class VANSSolver:
         from dolfinx import fem
 
         W, V = self.W, self.V
-        walls = {"no-slip": [], "free-slip": []}
+        walls = {"no-slip": [], "free-slip": [], "inlet": [], "outlet": []}
         for side in ("bottom", "top") if not self.terms.periodic[2] else ():
             walls[getattr(self.terms, side)].append(facets.find(FACETS[side]))
         bcs = []
+        self.inlet = None
+        if walls["inlet"]:                       # u = (0, 0, U/eps_in), set by set_inlet
+            self.inlet = fem.Function(V, name="inlet_velocity")
+            dofs = fem.locate_dofs_topological((W.sub(0), V), 2, walls["inlet"][0])
+            bcs.append(fem.dirichletbc(self.inlet, dofs, W.sub(0)))
+            self._inlet_area = self.box[0] * self.box[1]
+            self._inlet_dofs = fem.locate_dofs_topological(V, 2, walls["inlet"][0])
         if walls["no-slip"]:
             dofs = fem.locate_dofs_topological((W.sub(0), V), 2, np.concatenate(walls["no-slip"]))
             bcs.append(fem.dirichletbc(fem.Function(V), dofs, W.sub(0)))
@@ -373,6 +409,28 @@ class VANSSolver:
             raise RuntimeError("solve() is the steady solve; this solver has inertia: call step(dt)")
         self._u_adv.x.array[:] = self.u.x.array
         return self._nonlinear_solve()
+
+    def set_inlet(self, superficial):
+        """The inlet's velocity for the superficial velocity ``superficial`` [m/s, along +z]:
+        u = (0, 0, U/eps_in), eps_in the mean porosity over the inlet, so that exactly
+        U x area flows in. Collective; call before each step (after eps is set)."""
+        if self.inlet is None:
+            raise RuntimeError("set_inlet: this column has no inlet (FluidTerms.bottom = 'inlet')")
+        from dolfinx import fem
+
+        eps_in = 1.0
+        if self.terms.porosity:
+            eps_in = self.comm.allreduce(fem.assemble_scalar(self._inlet_porosity)) / self._inlet_area
+        self.inlet.x.array[:] = 0.0
+        self.inlet.x.array[3 * self._inlet_dofs + 2] = superficial / eps_in
+        self.inlet_superficial = float(superficial)
+        return eps_in
+
+    def end_pressures(self):
+        """(mean p over the inlet, mean p over the outlet) [Pa] of the current solution. Collective."""
+        from dolfinx import fem
+
+        return tuple(self.comm.allreduce(fem.assemble_scalar(f)) / self._inlet_area for f in self._end_pressures)
 
     def set_particle_velocity(self, velocity):
         """m = beta u_p at the nodes, from 3 numbers or a vector P1 array [m/s] (set beta first)."""
@@ -506,7 +564,8 @@ class VANSSolver:
         dolfinx_mpc.apply_lifting(self.b, [self._a], [self.bcs], self.mpc)
         self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem.petsc.set_bc(self.b, self.bcs)
-        self.nullspace.remove(self.b)
+        if self.nullspace is not None:
+            self.nullspace.remove(self.b)
         t1 = time.perf_counter()
         self.ksp.setOperators(self.A)
         x = petsc_vector(self._w)
@@ -562,4 +621,5 @@ class VANSSolver:
 
     def destroy(self):
         for obj in (self.ksp, self.A, self.b, self._mode, self.nullspace):
-            obj.destroy()
+            if obj is not None:
+                obj.destroy()
