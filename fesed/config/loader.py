@@ -184,6 +184,7 @@ def validate(case):
                             f"the fill region holds at most solid fraction {RANDOM_FILL_MAX_SOLID_FRACTION} "
                             f"(this count gives {fraction:.3f}); enlarge the region or lower the count")
 
+    _validate_ends(case, file)
     num = case.numerics
     sph = num.method == "sph-dem"
     if sph and case.has("two_way"):
@@ -217,6 +218,38 @@ def validate(case):
         raise CaseError(file, "numerics.cell_size", num.cell_size,
                         f"gives the default kernel radius 2 max(d, cell_size) = {case.kernel_radius:g} m, more "
                         f"than half the smallest box side ({0.5 * min(size):g} m); refine or set numerics.kernel_width")
+
+
+def _validate_ends(case, file):
+    """An inlet at the bottom and an outlet at the top come together, on a wall-bounded z, in a
+    DEM-CFD scene that solves its fluid; the inlet keys only with an inlet."""
+    dom = case.domain
+    inlet = dom.bottom == "inlet"
+    if inlet and dom.periodic[2]:
+        raise CaseError(file, "domain.bottom", dom.bottom, "an inlet needs z not periodic "
+                        "(domain.periodic = [.., .., false])", reason="inlet on a periodic axis")
+    if dom.top == "outlet" and not inlet:
+        raise CaseError(file, "domain.top", dom.top, "an outlet needs domain.bottom = 'inlet' (a closed bottom "
+                        "with an open top is not a flow-through column)", reason="outlet without an inlet")
+    if inlet and dom.top != "outlet":
+        raise CaseError(file, "domain.top", dom.top, "must be 'outlet' with domain.bottom = 'inlet' (what flows in "
+                        "must flow out)", reason="inlet without an outlet")
+    keys = {"inlet_velocity": dom.inlet_velocity, "inlet_ramp": dom.inlet_ramp, "inlet_schedule": dom.inlet_schedule}
+    if not inlet:
+        for name, value in keys.items():
+            if value is not None:
+                raise CaseError(file, f"domain.{name}", value, "needs domain.bottom = 'inlet'")
+        return
+    if (dom.inlet_velocity is None) == (dom.inlet_schedule is None):
+        raise CaseError(file, "domain.inlet_velocity", dom.inlet_velocity,
+                        "an inlet needs exactly one of domain.inlet_velocity and domain.inlet_schedule",
+                        reason="missing inlet velocity" if dom.inlet_velocity is None else "two inlet velocities")
+    if dom.inlet_ramp is not None and dom.inlet_schedule is not None:
+        raise CaseError(file, "domain.inlet_ramp", dom.inlet_ramp, "ramps domain.inlet_velocity only; write the "
+                        "ramp into domain.inlet_schedule instead")
+    if case.numerics.method != "dem-cfd" or not case.has("two_way"):
+        raise CaseError(file, "domain.bottom", dom.bottom, "an inlet needs the solved fluid: numerics.method = "
+                        "'dem-cfd' with the two_way effect")
 
 
 def _validate_sph(case, file, size, periodic, axes):

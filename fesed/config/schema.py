@@ -23,6 +23,25 @@ LATTICE_MIN_POROSITY = 1.0 - math.pi / 6.0
 SPH_BLOCK_EDGE_RATIO = 0.1
 
 
+def _schedule(raw, key, file):
+    """[[t, U], ...] -> ((t, U), ...), times non-decreasing from 0, velocities >= 0."""
+    def number(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    if not (isinstance(raw, list) and raw and all(isinstance(p, list) and len(p) == 2 and all(map(number, p))
+                                                 for p in raw)):
+        raise CaseError(file, key, raw, "must be a non-empty list of [time (s), superficial velocity (m/s)] pairs",
+                        reason="wrong type")
+    points = tuple((float(t), float(u)) for t, u in raw)
+    for i, (t, u) in enumerate(points):
+        if t < 0.0 or (i and t < points[i - 1][0]):
+            raise CaseError(file, f"{key}[{i}][0]", t, "times must be >= 0 and in order (non-decreasing)",
+                            reason="schedule out of order")
+        if u < 0.0:
+            raise CaseError(file, f"{key}[{i}][1]", u, "must be >= 0 m/s (the inlet feeds upward flow)")
+    return points
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Domain:
     """The box [0, Lx] x [0, Ly] x [0, Lz]; walls bound every non-periodic axis."""
@@ -30,8 +49,19 @@ class Domain:
     size: tuple[float, float, float] = param(materials.COLUMN_SIZE, unit="m", rule=POSITIVE,
                                              doc="box size (Lx, Ly, Lz)")
     periodic: tuple[bool, bool, bool] = param((True, True, False), doc="periodic axes (x, y, z)")
-    bottom: str = param("no-slip", rule=OneOf(WALLS), doc="wall at z = 0")
-    top: str = param("no-slip", rule=OneOf(WALLS), doc="wall at z = Lz")
+    bottom: str = param("no-slip", rule=OneOf(WALLS + ("inlet",)),
+                        doc="z = 0: a wall, or 'inlet' (DEM-CFD: fluid enters at inlet_velocity; a distributor "
+                            "plate for particles)")
+    top: str = param("no-slip", rule=OneOf(WALLS + ("outlet",)),
+                     doc="z = Lz: a wall, or 'outlet' (with an inlet: zero traction, p = 0 there; a screen "
+                         "for particles)")
+    inlet_velocity: float | None = param(None, unit="m/s", rule=NON_NEGATIVE,
+                                         doc="superficial velocity through the inlet, along +z")
+    inlet_ramp: float | None = param(None, unit="s", rule=POSITIVE,
+                                     doc="reach inlet_velocity linearly from 0 over this time")
+    inlet_schedule: tuple | None = param(None, unit="s, m/s", convert=_schedule,
+                                         doc="[[t0, U0], [t1, U1], ...] instead of inlet_velocity: U linear "
+                                             "between the points (equal times make a step), held after the last")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -50,6 +80,8 @@ class Single:
     type: str = param("single", rule=OneOf(("single",)))
     position: tuple[float, float, float] = param(unit="m", doc="particle centre")
     velocity: tuple[float, float, float] = param((0.0, 0.0, 0.0), unit="m/s", doc="initial velocity")
+    fixed: bool = param(False, doc="hold the particles still where they are placed (a packed bed): they feel "
+                                  "every force and never move")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -67,6 +99,8 @@ class Block:
     extent: tuple[float, float, float] = param(unit="m", rule=POSITIVE, doc="size of the block box")
     rigid: bool = param(True, doc="move as one rigid body under the block-average force")
     velocity: tuple[float, float, float] = param((0.0, 0.0, 0.0), unit="m/s", doc="initial velocity of the block")
+    fixed: bool = param(False, doc="hold the particles still where they are placed (a packed bed): they feel "
+                                  "every force and never move")
 
 
 def block_edge_spacing(block, smoothing_factor):
@@ -88,6 +122,8 @@ class RandomPacking:
     velocity_spread: float = param(0.0, unit="m/s", rule=NON_NEGATIVE,
                                    doc="standard deviation of each initial velocity component about the mean "
                                        "(Gaussian, from the same seed)")
+    fixed: bool = param(False, doc="hold the particles still where they are placed (a packed bed): they feel "
+                                  "every force and never move")
 
 
 ARRANGEMENTS = {"single": Single, "block": Block, "random": RandomPacking}

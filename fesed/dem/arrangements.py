@@ -141,7 +141,7 @@ def initial_particles(case):
         return np.array([arr.position]), np.array([arr.velocity]), None
     if isinstance(arr, Block):
         pos, _ = lattice_block(arr, d, box, periodic)
-        blocks = np.zeros(len(pos), np.int32) if arr.rigid else None
+        blocks = np.zeros(len(pos), np.int32) if arr.rigid and not arr.fixed else None
         return pos, np.broadcast_to(np.asarray(arr.velocity, float), pos.shape).copy(), blocks
     if isinstance(arr, RandomPacking):
         pos = random_positions(arr, d, box, periodic)

@@ -1,5 +1,7 @@
 """The DEM of a case: its box, walls, body forces, drag and particles."""
 
+import numpy as np
+
 from fesed.dem.arrangements import initial_particles
 from fesed.dem.simulation import DEMConfig, DEMSimulation, walls_of_box
 
@@ -15,7 +17,8 @@ def build_dem(case, comm, effects, dt_dem, fluid=None, drag=None, particles=None
     body = [effects[name] for name in ("gravity", "buoyancy") if name in effects]
     sim = DEMSimulation(comm, config, body_forces=body, drag=drag or effects.get("drag"), fluid=fluid)
     pos, vel, blocks = particles or initial_particles(case)
-    sim.add_particles(pos, case.particles.diameter, case.particles.density, velocities=vel, blocks=blocks)
+    fixed = np.full(len(pos), case.particles.arrangement.fixed) if case.particles.arrangement.fixed else None
+    sim.add_particles(pos, case.particles.diameter, case.particles.density, velocities=vel, blocks=blocks, fixed=fixed)
     if setup:
         sim.setup()
     return sim

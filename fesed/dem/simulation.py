@@ -67,14 +67,17 @@ class DEMSimulation:
         self._walls = np.array(config.walls, float).reshape(-1, 3) if self.contacts else np.zeros((0, 3))
         self._nbr = None
         self._mpi = _mpi()
+        self._any_fixed = False
         self._flag = np.zeros(1, np.int32)
         self.nblocks = 0
         self._ready = False
         self._force_rebuild = False
 
     # -- set-up ---------------------------------------------------------------------------
-    def add_particles(self, positions, diameters, densities, velocities=None, blocks=None, ids=None):
-        """Add spheres given globally (the same on every rank); each rank keeps its own."""
+    def add_particles(self, positions, diameters, densities, velocities=None, blocks=None, ids=None, fixed=None):
+        """Add spheres given globally (the same on every rank); each rank keeps its own.
+        ``fixed`` (bool per particle): held still where they are (a packed bed, a frozen
+        pour); they feel every force, so the fluid's drag on them is the bed's resistance."""
         positions = np.asarray(positions, float).reshape(-1, 3)
         n = positions.shape[0]
         ids = np.arange(n) if ids is None else np.asarray(ids)
@@ -92,7 +95,11 @@ class DEMSimulation:
             return None if a is None else np.broadcast_to(np.asarray(a), (n, *shape))[mine]
 
         add_spheres(self.state, positions[mine], d[mine], pick(np.asarray(densities, float)), ids[mine],
-                    pick(velocities, (3,)), pick(blocks))
+                    pick(velocities, (3,)), pick(blocks), pick(fixed))
+        if fixed is not None and np.any(fixed):
+            self.state.v[: self.state.n_real][self.state.fixed[: self.state.n_real]] = 0.0
+        self._any_fixed = self.comm.allreduce(bool(np.any(self.state.fixed[: self.state.n_real])),
+                                              op=self._mpi.LOR)
         self._ready = False
 
     def _rebuild(self):
@@ -120,6 +127,9 @@ class DEMSimulation:
         for force in self.body_forces:
             s.f_ext[:n] += force.force(s.mass[:n], s.volume[:n])
         self.counters["rebuilds"] += 1
+        self._motion = (s.mass, s.inertia)
+        if self._any_fixed:       # what the integrator moves by: fixed particles as infinitely heavy
+            self._motion = (np.where(s.fixed, np.inf, s.mass), np.where(s.fixed, np.inf, s.inertia))
 
     def _check_lost(self):
         """Raise :class:`ParticleLost` on every rank when a particle is outside a side that is
@@ -190,8 +200,9 @@ class DEMSimulation:
         limit = (0.5 * self._skin) ** 2 if self.contacts else math.inf
         for k in range(nsteps):
             # the previous step's closing half kick is fused into this step's advance
-            moved = integrator.advance_to_prediction(s.x, s.v, s.w, s.vh, s.wh, s.f, s.t, s.f_ext, s.mass,
-                                                     s.inertia, s.gamma, s.u_fluid, dt, s.n_real, s.x_ref,
+            mass, inertia = self._motion
+            moved = integrator.advance_to_prediction(s.x, s.v, s.w, s.vh, s.wh, s.f, s.t, s.f_ext, mass,
+                                                     inertia, s.gamma, s.u_fluid, dt, s.n_real, s.x_ref,
                                                      k > 0)
             rebuild = self._force_rebuild or self._any_rank(moved > limit)
             rebuild = rebuild or (not self.contacts and self._every_so_often())
@@ -206,7 +217,8 @@ class DEMSimulation:
             self.time += dt
             self.counters["steps"] += 1
         if nsteps > 0:
-            integrator.finish_step(s.v, s.w, s.vh, s.wh, s.f, s.t, s.mass, s.inertia, s.gamma, s.u_fluid,
+            mass, inertia = self._motion
+            integrator.finish_step(s.v, s.w, s.vh, s.wh, s.f, s.t, mass, inertia, s.gamma, s.u_fluid,
                                    dt, s.n_real)
 
     # -- checkpoints (fesed/output/checkpoint.py) ---------------------------------------------------
@@ -235,8 +247,9 @@ class DEMSimulation:
         s.n_real, s.n_ghost = 0, 0
         s.reserve(n)
         for name in list(FIELDS) + list(self.CARRIED):
-            getattr(s, name)[:n] = data[name]
+            getattr(s, name)[:n] = data[name] if name in data else FIELDS[name][2]
         s.n_real = n
+        self._any_fixed = self.comm.allreduce(bool(np.any(s.fixed[:n])), op=self._mpi.LOR)
         self.time = float(data["time"])
         self.nblocks = int(data["nblocks"])
         for k in self.counters:

@@ -27,6 +27,7 @@ FIELDS = {
     "volume": ((), np.float64, 0.0),       # [m^3]
     "pid": ((), np.int64, -1),             # global id
     "block": ((), np.int32, -1),           # rigid block index, -1 = free
+    "fixed": ((), np.bool_, False),        # held still: feels forces, never moves
     "hist_id": ((HISTORY_SLOTS,), np.int64, -1),            # contact partners' ids
     "hist_xi": ((HISTORY_SLOTS, 3), np.float64, 0.0),       # tangential springs [m]
     "wall_xi": ((MAX_WALLS, 3), np.float64, 0.0),           # wall tangential springs [m]
@@ -121,7 +122,7 @@ class ParticleState:
         self.n_ghost += n_new
 
 
-def add_spheres(state, positions, diameters, densities, ids, velocities=None, blocks=None):
+def add_spheres(state, positions, diameters, densities, ids, velocities=None, blocks=None, fixed=None):
     """Append spheres (solid: :math:`m = \\rho\\pi d^3/6`, :math:`I = m d^2/10`)."""
     n = len(positions)
     d = np.broadcast_to(np.asarray(diameters, float), (n,))
@@ -137,5 +138,6 @@ def add_spheres(state, positions, diameters, densities, ids, velocities=None, bl
         "volume": volume,
         "pid": np.asarray(ids, np.int64),
         "block": np.full(n, -1, np.int32) if blocks is None else np.asarray(blocks, np.int32),
+        "fixed": np.zeros(n, np.bool_) if fixed is None else np.asarray(fixed, np.bool_),
     }
     state.append_real(rows)

@@ -328,6 +328,10 @@ class VANSSolver:
         self._L = fem.form(L)
 
         self.A = dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs)
+        self._diagval = 1.0
+        if self.inlet is not None:          # Dirichlet rows on the scale of the others (see _row_scale)
+            self._diagval = self._row_scale()
+            dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, diagval=self._diagval, A=self.A)
         self.b = dolfinx_mpc.assemble_vector(self._L, self.mpc)
         self._w = fem.Function(self.mpc.function_space)
         mode = fem.Function(self.mpc.function_space)
@@ -366,6 +370,18 @@ class VANSSolver:
             dofs = fem.locate_dofs_topological((W.sub(0).sub(2), Vz), 2, np.concatenate(walls["free-slip"]))
             bcs.append(fem.dirichletbc(fem.Function(Vz), dofs, W.sub(0).sub(2)))
         return bcs
+
+    def _row_scale(self):
+        """The mean |diagonal| of the rows that are not Dirichlet rows (those hold 1).
+
+        With a non-zero inlet velocity the Dirichlet rows (1 x U ~ 1e-2 in SI) would dominate
+        the right-hand side's norm, against ~1e-9 of the equations' rows, and a relative
+        tolerance would then stop the Krylov solver long before the equations are solved
+        (measured: a packed bed's pressure drop 2-7 % off at rtol 1e-8). Collective."""
+        d = np.abs(self.A.getDiagonal().array)
+        keep = d != 1.0
+        total, count = self.comm.allreduce(float(d[keep].sum())), self.comm.allreduce(int(keep.sum()))
+        return total / max(count, 1)
 
     def _make_ksp(self, solver, prefix, options):
         """The KSP, configured through the options table under its own prefix. The table is
@@ -559,11 +575,11 @@ class VANSSolver:
         t0 = time.perf_counter()
         if self._continuity is not None:
             self._source_mean.value = self.comm.allreduce(fem.assemble_scalar(self._continuity))
-        dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, A=self.A)
+        dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, diagval=self._diagval, A=self.A)
         dolfinx_mpc.assemble_vector(self._L, self.mpc, b=self.b)
         dolfinx_mpc.apply_lifting(self.b, [self._a], [self.bcs], self.mpc)
         self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        fem.petsc.set_bc(self.b, self.bcs)
+        fem.petsc.set_bc(self.b, self.bcs, None, self._diagval)     # b = diagval x g on the Dirichlet rows
         if self.nullspace is not None:
             self.nullspace.remove(self.b)
         t1 = time.perf_counter()

@@ -27,6 +27,7 @@ from fesed.dem.sampled_fluid import SampledFluid
 from fesed.dem.scene import build_dem
 from fesed.dem.time_step import substeps, time_steps
 from fesed.physics.column import mean_pressure_gradient
+from fesed.physics.inflow import superficial_velocity
 from fesed.physics.settling import particle_volume
 from fesed.runs.stepper import Stepper
 
@@ -94,12 +95,18 @@ class DEMCFD(Stepper):
             rho, g, top = case.fluid.density, case.effect("gravity").g, case.domain.size[2]
             self.fluid.p.interpolate(lambda X: rho * g * (top - X[2]))
         self.volume = self.ex.deposit(first=True)
+        if case.domain.bottom == "inlet":
+            self.fluid.set_inlet(superficial_velocity(case.domain, 0.0))
         self.ex.read_back()
         self.sim.setup()       # once, with the sampled fluid: each force call advances contact springs
         self.solid = float(np.sum(self.ex.particles()["volume"]))
         self.loop = {"iterations": 0, "last_its": 0, "dem_s": 0.0, "coupling_s": 0.0, "fluid_s": 0.0,
                      "continuity_residual": 0.0, "solid_volume_error": 0.0}
         self.resid = (0.0, 0.0)                # continuity residual (absolute, relative) of the last sample
+        self.inflow = case.domain.bottom == "inlet"
+        self.bed_rows = []                     # (t, U, dP) at the samples of a flow-through column
+        if self.inflow:
+            self.columns = self.columns + ("superficial_velocity [m/s]", "pressure_drop [Pa]")
         self.fields = None
         self.setup_s = time.perf_counter() - t0
 
@@ -120,6 +127,8 @@ class DEMCFD(Stepper):
             self.sim.step(self.substeps)
             b = time.perf_counter()
             deposited = ex.deposit()
+            if self.inflow:
+                fluid.set_inlet(superficial_velocity(self.case.domain, self.sim.time))
             c = time.perf_counter()
             info = fluid.step(self.dt, residual=check)
             d = time.perf_counter()
@@ -139,7 +148,25 @@ class DEMCFD(Stepper):
     def row(self):
         g = self.case.effect("gravity").g if self.case.has("gravity") and not self.periodic_z else 0.0
         disturbance = self.fluid.pressure_disturbance(self.case.fluid.density, g, self.case.domain.size[2])
-        return self.loop["last_its"], self.resid[1], disturbance
+        row = (self.loop["last_its"], self.resid[1], disturbance)
+        if self.inflow:
+            row += (self.fluid.inlet_superficial, self.pressure_drop())
+            self.bed_rows.append((self.sim.time, *row[-2:]))
+        return row
+
+    def report(self, log=print):
+        if not self.inflow:
+            return {}
+        from fesed.verification.beds import levels_from_rows, packed_bed_report
+
+        return packed_bed_report(self.case, *levels_from_rows(self.bed_rows), self.comm.Get_rank(), log)
+
+    def pressure_drop(self):
+        """[Pa] mean inlet minus mean outlet pressure, less the fluid's hydrostatic rho_f g Lz:
+        what the flow through the bed costs. Collective."""
+        p_in, p_out = self.fluid.end_pressures()
+        g = self.case.effect("gravity").g if self.case.has("gravity") else 0.0
+        return p_in - p_out - self.case.fluid.density * g * self.case.domain.size[2]
 
     def open_output(self, folder, kept_rows, kept_time):
         if self.case.output.xdmf:
@@ -161,12 +188,14 @@ class DEMCFD(Stepper):
     def checkpoint_state(self):
         loop = {**self.loop, "imbalance": self.ex.imbalance, "floored_max": self.ex.floored_max}
         return {"dem": self.sim.checkpoint_state(), "fluid": self.fluid.checkpoint_state(),
-                "sampled": self.sampled.checkpoint_state(), "loop": loop}
+                "sampled": self.sampled.checkpoint_state(), "loop": loop,
+                "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, 3)}}
 
     def restore_state(self, parts):
         self.sim.restore_state(parts["dem"])
         self.fluid.restore_state(parts["fluid"])
         self.sampled.restore_state(parts["sampled"])
+        self.bed_rows = [tuple(r) for r in np.asarray(parts["bed"]["rows"]).reshape(-1, 3)] if "bed" in parts else []
         loop = parts["loop"]
         for key, value in self.loop.items():
             self.loop[key] = type(value)(loop[key])

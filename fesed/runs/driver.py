@@ -94,6 +94,7 @@ def drive(stepper, case, comm, folder, max_steps=None, log=print, restart=False,
             "checkpoints_written": checkpoints.written, "restarted_from_step": restarted,
             "setup_s": stepper.setup_s, "wall_time": time.perf_counter() - start}
     diag.update(recorder.terminal(log, window=stepper.plateau_window()))
+    diag.update(stepper.report(log))
     if stepper.compares_to_seed:
         report_seed_error(case, diag, rank, log)
     stepper.close()

@@ -61,6 +61,10 @@ class Stepper:
         """The method's part of summary.json's diagnostics."""
         return {}
 
+    def report(self, log=print):
+        """The scene's own verdict at the end of the run (rank 0 logs), for summary.json."""
+        return {}
+
     def plateau_window(self):
         """Seconds the terminal velocity averages over at least (a swing's period) or None."""
         return None

@@ -18,7 +18,8 @@ def settling_reference(case):
     Reynolds and Archimedes numbers. None also when the particles do not settle (not heavier
     than the fluid) or the law has no force balance.
     """
-    if not (case.has("gravity") and case.has("drag")):
+    if not (case.has("gravity") and case.has("drag")) or case.particles.arrangement.fixed \
+            or case.domain.bottom == "inlet":
         return None
     p, f = case.particles, case.fluid
     g = case.effect("gravity").g

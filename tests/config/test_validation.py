@@ -43,6 +43,11 @@ RANDOM = BASE.replace(
     "region_max = [4.0e-3, 4.0e-3, 5.0e-3] }")
 
 
+#: a two-way DEM-CFD scene, and an inlet at the bottom with an outlet at the top
+TWO_WAY = ("effects.buoyancy=false", "effects.two_way={}")
+OPEN = ("domain.bottom='inlet'", "domain.top='outlet'", "domain.inlet_velocity=0.01")
+
+
 def refuse(text, sets=(), file="case.toml"):
     with pytest.raises(CaseError) as info:
         parse_case(text, file=file, overrides=parse_overrides(sets))
@@ -136,6 +141,26 @@ RULES = [
     ("kernel width beyond half the box", BASE, ["numerics.kernel_width=2.5e-3"], "numerics.kernel_width", "0.0025", "half the smallest box side"),
     ("negative progress interval", BASE, ["output.progress_interval=-1.0"], "output.progress_interval", "-1.0", "must be >= 0 s"),
     ("PETSc option not a string", BASE, ["numerics.petsc={ksp_type = 3}"], "numerics.petsc.ksp_type", "3", "must be a string"),
+    ("inlet on a periodic axis", BASE, [*TWO_WAY, *OPEN, "domain.periodic=[true,true,true]", "effects.fluid_inertia={}"],
+     "domain.bottom", "'inlet'", "z not periodic"),
+    ("outlet without an inlet", BASE, [*TWO_WAY, "domain.top='outlet'"], "domain.top", "'outlet'",
+     "needs domain.bottom = 'inlet'"),
+    ("inlet without an outlet", BASE, [*TWO_WAY, "domain.bottom='inlet'", "domain.inlet_velocity=0.01"],
+     "domain.top", "'no-slip'", "must be 'outlet'"),
+    ("negative inlet velocity", BASE, [*TWO_WAY, *OPEN[:2], "domain.inlet_velocity=-0.01"],
+     "domain.inlet_velocity", "-0.01", ">= 0"),
+    ("missing inlet velocity", BASE, [*TWO_WAY, *OPEN[:2]], "domain.inlet_velocity", "None",
+     "exactly one of domain.inlet_velocity and domain.inlet_schedule"),
+    ("inlet schedule out of order", BASE, [*TWO_WAY, *OPEN[:2], "domain.inlet_schedule=[[1.0, 0.0], [0.5, 0.01]]"],
+     "domain.inlet_schedule[1][0]", "0.5", "non-decreasing"),
+    ("inlet schedule negative velocity", BASE, [*TWO_WAY, *OPEN[:2], "domain.inlet_schedule=[[0.0, -1.0]]"],
+     "domain.inlet_schedule[0][1]", "-1.0", ">= 0 m/s"),
+    ("inlet schedule not pairs", BASE, [*TWO_WAY, *OPEN[:2], "domain.inlet_schedule=[0.0, 1.0]"],
+     "domain.inlet_schedule", "[0.0, 1.0]", "[time (s), superficial velocity (m/s)] pairs"),
+    ("inlet velocity without an inlet", BASE, ["domain.inlet_velocity=0.01"], "domain.inlet_velocity", "0.01",
+     "needs domain.bottom = 'inlet'"),
+    ("inlet without the solved fluid", BASE, OPEN, "domain.bottom", "'inlet'", "needs the solved fluid"),
+    ("inlet at the top", BASE, ["domain.top='inlet'"], "domain.top", "'inlet'", "'outlet'"),
 ]
 
 
@@ -197,6 +222,9 @@ def test_override_into_a_value_is_refused():
     ["fluid.name='custom'", "fluid.density=900", "fluid.viscosity=1e-3"],
     ["output.progress_interval=0"],
     ["effects.drag.law='beetstra'"],
+    [*TWO_WAY, *OPEN[:2], "domain.inlet_velocity=0.0"],
+    [*TWO_WAY, *OPEN[:2], "domain.inlet_schedule=[[0.0, 0.0], [0.1, 0.01], [0.1, 0.02]]"],   # a step
+    [*TWO_WAY, *OPEN, "domain.inlet_ramp=0.01", "particles.arrangement.fixed=true"],
 ])
 def test_boundary_values_are_accepted(sets):
     accept(BASE, sets)

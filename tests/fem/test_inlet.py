@@ -15,9 +15,9 @@ RHO, MU, U = 1000.0, 1.0e-3, 2.0e-3
 
 @pytest.fixture(scope="module")
 def column(comm, shared_tmp):
-    path = column_mesh_file(BOX, 2.5e-4, (True, True, False), comm, directory=str(shared_tmp("inlet_meshes")),
+    path = column_mesh_file(BOX, 5e-4, (True, True, False), comm, directory=str(shared_tmp("inlet_meshes")),
                             planes_z=(0.8e-3, 1.4e-3), kind="structured")
-    return column_mesh(comm, BOX, 2.5e-4, path=path)
+    return column_mesh(comm, BOX, 5e-4, path=path)
 
 
 def solver(column, porosity=False, space="P1", model="A", gravity=None):

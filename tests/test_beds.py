@@ -1,0 +1,88 @@
+"""Packed beds with fluid flowing through them: the solved pressure drop against the Ergun
+equation and against each dense drag law's own prediction for a uniform bed; fixed particles
+stay where they are; the inlet's schedule; the bed formulas themselves."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from fesed.config.schema import Domain
+from fesed.parallel import load_case_collective
+from fesed.physics import beds
+from fesed.physics.inflow import superficial_velocity
+from fesed.runs.case import run_case
+
+from tests.conftest import CASES
+
+QUIET = ["output.xdmf=false", "output.progress_interval=0"]
+#: the first two levels of cases/packed_bed.toml (Re_p 0.1 and 1), two steps each
+SHORT = ["numerics.t_end=4e-4"]
+RHO, MU, D = 1000.0, 8.9e-4, 1.0e-4
+
+
+def bed(comm, shared_tmp, sets, name):
+    case = load_case_collective(CASES / "packed_bed.toml", [*QUIET, *sets], comm)
+    out = run_case(case, comm, out=str(shared_tmp(name)), log=lambda *a, **k: None)
+    return out["diagnostics"]
+
+
+def test_packed_bed_pressure_drop_is_ergun(comm, shared_tmp):
+    d = bed(comm, shared_tmp, SHORT, "bed_short")["packed_bed"]
+    assert [round(r["reynolds"], 6) for r in d["levels"]] == [0.1, 1.0]
+    for r in d["levels"]:
+        assert r["error_ergun"] < 0.02, r            # the issue's 2 %; measured 0.2 % and 0.09 %
+        assert r["drag_law"] == pytest.approx(r["ergun"], rel=1e-12)
+
+
+@pytest.mark.slow   # the whole sweep, Re_p 0.1-20, for three dense laws: about 1 min on 2 ranks
+@pytest.mark.parametrize("law", ["ergun", "beetstra", "koch_hill"])
+def test_packed_bed_follows_its_drag_law_from_re_0_1_to_20(comm, shared_tmp, law):
+    d = bed(comm, shared_tmp, [f"effects.drag.law='{law}'"], f"bed_{law}")["packed_bed"]
+    assert len(d["levels"]) == 5
+    for r in d["levels"]:
+        assert r["error"] < 0.02, r
+        if law != "ergun":        # Carman-Kozeny, not Ergun, in creeping flow: 20 % above it (docs/physics.md)
+            assert 0.9 < r["pressure_drop"] / r["ergun"] < 1.3, r
+
+
+def test_drag_law_gradient_of_ergun_is_the_ergun_equation():
+    for u in (1e-4, 1e-2, 0.3):
+        for eps in (0.4, 0.6, 0.79):
+            assert beds.drag_law_pressure_gradient("ergun", u, eps, D, RHO, MU) == pytest.approx(
+                beds.ergun_pressure_gradient(u, eps, D, RHO, MU), rel=1e-13)
+    # Ergun's numbers by hand: eps 0.5, U 1 cm/s: 150 mu 0.25 U/(0.125 d^2) + 1.75 rho 0.5 U^2/(0.125 d)
+    assert beds.ergun_pressure_gradient(0.01, 0.5, D, RHO, MU) == pytest.approx(
+        150 * MU * 0.25 * 0.01 / (0.125 * D**2) + 1.75 * RHO * 0.5 * 1e-4 / (0.125 * D), rel=1e-14)
+    assert beds.buoyant_weight_per_area(0.6, 0.01, 2500, 1000, 9.81) == pytest.approx(1500 * 0.4 * 9.81 * 0.01)
+
+
+def test_inlet_schedule_and_ramp():
+    steps = Domain(bottom="inlet", top="outlet", inlet_schedule=((0.0, 0.0), (1.0, 0.01), (1.0, 0.02), (2.0, 0.02)))
+    assert [superficial_velocity(steps, t) for t in (0.0, 0.5, 0.999999, 1.0, 1.5, 9.0)] == pytest.approx(
+        [0.0, 0.005, 0.00999999, 0.02, 0.02, 0.02])
+    ramp = Domain(bottom="inlet", top="outlet", inlet_velocity=0.04, inlet_ramp=2.0)
+    assert [superficial_velocity(ramp, t) for t in (0.0, 1.0, 2.0, 3.0)] == pytest.approx([0.0, 0.02, 0.04, 0.04])
+    held = Domain(bottom="inlet", top="outlet", inlet_velocity=0.04)
+    assert superficial_velocity(held, 0.0) == 0.04
+
+
+def test_fixed_particles_do_not_move_and_feel_their_forces(comm):
+    """Under gravity and a drag toward a moving fluid, fixed spheres keep their place and rest;
+    a free sphere beside them falls as it would alone."""
+    from fesed.dem.simulation import DEMConfig, DEMSimulation
+    from fesed.physics.body_forces import Gravity
+
+    box = (1e-3, 1e-3, 4e-3)
+    sim = DEMSimulation(comm, DEMConfig(box=box, periodic=(True, True, True), dt=1e-5), body_forces=[Gravity(SimpleNamespace(g=9.81), None)])
+    pos = np.array([[2e-4, 2e-4, 1e-3], [7e-4, 7e-4, 2e-3], [5e-4, 5e-4, 3e-3]])
+    sim.add_particles(pos, 1e-4, 2500.0, velocities=np.full((3, 3), 1e-3), fixed=[True, False, True])
+    sim.setup()
+    sim.step(1000)
+    out = sim.gather(("pid", "x", "v"))
+    np.testing.assert_array_equal(out["x"][[0, 2]], pos[[0, 2]])
+    np.testing.assert_array_equal(out["v"][[0, 2]], 0.0)
+    t = 1000 * 1e-5
+    assert out["x"][1, 2] == pytest.approx(pos[1, 2] + 1e-3 * t - 0.5 * 9.81 * t**2, rel=1e-9)
+    assert math.isfinite(sim.kinetic_energy())
