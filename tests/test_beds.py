@@ -86,3 +86,38 @@ def test_fixed_particles_do_not_move_and_feel_their_forces(comm):
     t = 1000 * 1e-5
     assert out["x"][1, 2] == pytest.approx(pos[1, 2] + 1e-3 * t - 0.5 * 9.81 * t**2, rel=1e-9)
     assert math.isfinite(sim.kinetic_energy())
+
+
+def test_fluidised_bed_analysis_reads_umf_off_an_ergun_curve():
+    """Samples made from Ergun's packed branch up to the buoyant weight, then the weight held:
+    the report finds Ergun's U_mf back (to the fit's round-off) and dP / W = 1 above it."""
+    from fesed.config import parse_case
+    from fesed.verification.beds import fluidised_bed_report
+
+    case = parse_case((CASES / "fluidised_bed.toml").read_text(), file="fluidised_bed.toml")
+    p, f, g = case.particles, case.fluid, 9.81
+    eps, height, n = 0.42, 1.0e-3, 1000
+    weight = n * math.pi / 6 * p.diameter**3 * (p.density - f.density) * g / 1e-6
+    umf = beds.minimum_fluidisation_velocity(eps, p.diameter, p.density, f.density, f.viscosity, g)
+    assert beds.ergun_pressure_gradient(umf, eps, p.diameter, f.density, f.viscosity) == pytest.approx(
+        (p.density - f.density) * (1 - eps) * g, rel=1e-12)
+    t = np.linspace(0.0, 0.5, 126)
+    u = np.interp(t, [0.0, 0.1, 0.3, 0.5], [0.0, 0.0, 0.025, 0.0])
+    packed_height = n * math.pi / 6 * p.diameter**3 / (1e-6 * (1 - eps))
+    dp = np.minimum(beds.ergun_pressure_gradient(u, eps, p.diameter, f.density, f.viscosity) * packed_height, weight)
+    rows = np.stack([t, u, dp, np.full_like(t, packed_height), np.full_like(t, eps)], 1)
+    out = fluidised_bed_report(case, rows, n, rank=1)["fluidised_bed"]
+    assert out["minimum_fluidisation_predicted"] == pytest.approx(umf, rel=1e-12)
+    assert out["minimum_fluidisation_measured"] == pytest.approx(umf, rel=1e-6)
+    assert out["pressure_drop_over_weight"] == pytest.approx(1.0, rel=1e-12)
+    assert height > 0
+
+
+@pytest.mark.slow   # 1000 spheres poured and fluidised in air, 0.5 s: a few minutes on 2 ranks
+def test_fluidised_bed_holds_its_weight_above_umf(comm, shared_tmp):
+    d = run_case(load_case_collective(CASES / "fluidised_bed.toml", QUIET, comm), comm,
+                 out=str(shared_tmp("fluidised")), log=lambda *a, **k: None)["diagnostics"]
+    bed = d["fluidised_bed"]
+    assert d["particles"] == 1000                                   # none lost
+    assert abs(bed["pressure_drop_over_weight"] - 1) < 0.02
+    assert abs(bed["minimum_fluidisation_measured"] / bed["minimum_fluidisation_predicted"] - 1) < 0.10

@@ -33,3 +33,34 @@ def drag_law_pressure_gradient(law, superficial, eps, diameter, density, viscosi
 def buoyant_weight_per_area(eps, height, particle_density, fluid_density, g):
     """:math:`(\\rho_p - \\rho)(1-\\varepsilon) g L` [Pa]: the pressure drop a fluidised bed holds."""
     return (particle_density - fluid_density) * (1.0 - eps) * g * height
+
+
+def bed_height_and_porosity(z, radius, area, top_share=0.01):
+    """(height H [m], mean porosity 1 - sum V/(A H)) of a bed resting on z = 0: H is the height
+    below which all but the top ``top_share`` of the particle centres lie, plus a radius (the
+    few particles thrown above a fluidised bed's surface do not count)."""
+    import numpy as np
+
+    z, radius = np.asarray(z, float), np.asarray(radius, float)
+    if len(z) == 0:
+        return 0.0, 1.0
+    height = float(np.quantile(z, 1.0 - top_share)) + float(np.mean(radius))
+    solid = float(np.sum(4.0 / 3.0 * math.pi * radius**3))
+    return height, 1.0 - solid / (area * height)
+
+
+def minimum_fluidisation_velocity(eps, diameter, particle_density, density, viscosity, g):
+    """U_mf [m/s]: the superficial velocity at which the Ergun pressure drop of a bed of porosity
+    ``eps`` equals its buoyant weight, (rho_p - rho)(1 - eps) g per metre of bed."""
+    a = 150.0 * viscosity * (1.0 - eps) ** 2 / (eps**3 * diameter**2)
+    b = 1.75 * density * (1.0 - eps) / (eps**3 * diameter)
+    w = (particle_density - density) * (1.0 - eps) * g
+    return 2.0 * w / (a + math.sqrt(a * a + 4.0 * b * w))
+
+
+def richardson_zaki_exponent(reynolds):
+    """Richardson-Zaki exponent n of U = v_t eps^n from the terminal Reynolds number, by the
+    Garside & Al-Dibouni (1977) correlation, (5.1 + 0.28 Re^0.9)/(1 + 0.1 Re^0.9): 5.1 at
+    Re -> 0, 2.55 at Re -> inf."""
+    r = reynolds**0.9
+    return (5.1 + 0.28 * r) / (1.0 + 0.1 * r)

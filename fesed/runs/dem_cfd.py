@@ -26,6 +26,7 @@ from fesed.dem.arrangements import initial_particles
 from fesed.dem.sampled_fluid import SampledFluid
 from fesed.dem.scene import build_dem
 from fesed.dem.time_step import substeps, time_steps
+from fesed.physics.beds import bed_height_and_porosity
 from fesed.physics.column import mean_pressure_gradient
 from fesed.physics.inflow import superficial_velocity
 from fesed.physics.settling import particle_volume
@@ -104,9 +105,10 @@ class DEMCFD(Stepper):
                      "continuity_residual": 0.0, "solid_volume_error": 0.0}
         self.resid = (0.0, 0.0)                # continuity residual (absolute, relative) of the last sample
         self.inflow = case.domain.bottom == "inlet"
-        self.bed_rows = []                     # (t, U, dP) at the samples of a flow-through column
+        self.bed_rows = []                     # (t, U, dP, H, eps_bed) at the samples of a flow-through column
         if self.inflow:
-            self.columns = self.columns + ("superficial_velocity [m/s]", "pressure_drop [Pa]")
+            self.columns = self.columns + ("superficial_velocity [m/s]", "pressure_drop [Pa]", "bed_height [m]",
+                                           "bed_porosity [-]")
         self.fields = None
         self.setup_s = time.perf_counter() - t0
 
@@ -150,16 +152,20 @@ class DEMCFD(Stepper):
         disturbance = self.fluid.pressure_disturbance(self.case.fluid.density, g, self.case.domain.size[2])
         row = (self.loop["last_its"], self.resid[1], disturbance)
         if self.inflow:
-            row += (self.fluid.inlet_superficial, self.pressure_drop())
-            self.bed_rows.append((self.sim.time, *row[-2:]))
+            g = self.ex.particles()
+            area = self.case.domain.size[0] * self.case.domain.size[1]
+            row += (self.fluid.inlet_superficial, self.pressure_drop(),
+                    *bed_height_and_porosity(g["x"][:, 2], g["radius"], area))
+            self.bed_rows.append((self.sim.time, *row[-4:]))
         return row
 
     def report(self, log=print):
         if not self.inflow:
             return {}
-        from fesed.verification.beds import levels_from_rows, packed_bed_report
+        from fesed.verification.beds import bed_report
 
-        return packed_bed_report(self.case, *levels_from_rows(self.bed_rows), self.comm.Get_rank(), log)
+        return bed_report(self.case, np.asarray(self.bed_rows, float).reshape(-1, 5), self.n_particles,
+                          self.comm.Get_rank(), log)
 
     def pressure_drop(self):
         """[Pa] mean inlet minus mean outlet pressure, less the fluid's hydrostatic rho_f g Lz:
@@ -189,13 +195,13 @@ class DEMCFD(Stepper):
         loop = {**self.loop, "imbalance": self.ex.imbalance, "floored_max": self.ex.floored_max}
         return {"dem": self.sim.checkpoint_state(), "fluid": self.fluid.checkpoint_state(),
                 "sampled": self.sampled.checkpoint_state(), "loop": loop,
-                "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, 3)}}
+                "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, 5)}}
 
     def restore_state(self, parts):
         self.sim.restore_state(parts["dem"])
         self.fluid.restore_state(parts["fluid"])
         self.sampled.restore_state(parts["sampled"])
-        self.bed_rows = [tuple(r) for r in np.asarray(parts["bed"]["rows"]).reshape(-1, 3)] if "bed" in parts else []
+        self.bed_rows = [tuple(r) for r in np.asarray(parts["bed"]["rows"]).reshape(-1, 5)] if "bed" in parts else []
         loop = parts["loop"]
         for key, value in self.loop.items():
             self.loop[key] = type(value)(loop[key])

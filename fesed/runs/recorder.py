@@ -47,7 +47,7 @@ class SettlingRecorder:
         self.v = [] if resume is None else [float(v) for v in resume["v"]]
         done = len(self.t) if resume is not None else None
         self.history = None
-        if self.ref is not None and single:
+        if self.ref is not None and single and not self.ref.get("upflow"):
             times = np.asarray(sample_times, dtype=float)
             values = -settling_history(case, times) if times[-1] > 0 else np.zeros(len(times))
             self.history = iter(values[done or 0:])
@@ -93,8 +93,10 @@ class SettlingRecorder:
         v_end, spread, span = plateau_mean(t, v, window)
         plateau = spread < PLATEAU_TOLERANCE
         vt = self.ref["terminal_velocity"]
+        up = self.ref.get("upflow", 0.0)          # in upflow the error is the slip's, v + U against v_t
+        error = abs(v_end - vt) / (vt + up)
         out = {"terminal_velocity": v_end, "terminal_velocity_reference": vt,
-               "terminal_velocity_error": abs(v_end - vt) / vt, "plateau_spread": spread,
+               "terminal_velocity_error": error, "plateau_spread": spread,
                "on_plateau": bool(plateau), "final_velocity": float(v[-1]), "plateau_window": span,
                "reference": self.ref}
         if self.rank == 0:
@@ -102,5 +104,5 @@ class SettlingRecorder:
             share = 100.0 * span / t[-1] if t[-1] > 0 else 100.0
             log(f"{word}: {v_end:.6e} m/s (mean of the last {share:.0f} % of the run, spread "
                 f"{100 * spread:.2g} %); analytic ({self.ref['kind']}, '{self.ref['drag_law']}'): "
-                f"{vt:.6e} m/s; error {100 * abs(v_end - vt) / vt:.3g} %")
+                f"{vt:.6e} m/s; error {100 * error:.3g} %" + (f" of the slip v + U = {v_end + up:.6e} m/s" if up else ""))
         return out

@@ -58,7 +58,54 @@ def packed_bed_report(case, times, superficial, pressure_drop, rank=0, log=print
     return {"packed_bed": {"porosity": eps, "height": height, "levels": rows, "error_max": worst}}
 
 
-def levels_from_rows(rows):
-    """(times, U, dP) arrays from the stepper's recorded (t, U, dP) rows."""
-    a = np.asarray(rows, float).reshape(-1, 3)
-    return a[:, 0], a[:, 1], a[:, 2]
+def bed_report(case, rows, n_particles, rank=0, log=print):
+    """The verdict of a flow-through column from its samples ``rows`` = [[t, U, dP, H, eps_bed]]:
+    a fixed lattice bed against its drag law and Ergun, a free bed against its buoyant weight."""
+    if packed_bed(case) is not None:
+        return packed_bed_report(case, rows[:, 0], rows[:, 1], rows[:, 2], rank, log)
+    if case.particles.arrangement.fixed or not case.has("gravity"):
+        return {}
+    return fluidised_bed_report(case, rows, n_particles, rank, log)
+
+
+def fluidised_bed_report(case, rows, n, rank=0, log=print):
+    """A free bed fluidised by a rising inlet velocity: its buoyant weight per area W, the
+    minimum fluidisation velocity of Ergun at the packed bed's porosity (the last sample before
+    the inlet first moves) against the one read off the rising branch (a fit dP = aU + bU^2
+    below 0.9 W, solved for dP = W), and dP / W above 1.5 U_mf."""
+    p, f = case.particles, case.fluid
+    g = case.effect("gravity").g
+    area = case.domain.size[0] * case.domain.size[1]
+    volume = np.pi / 6.0 * p.diameter**3
+    weight = n * volume * (p.density - f.density) * g / area
+    t, u, dp, height, eps = rows.T
+    still = np.flatnonzero(u <= 0.0)
+    moving = np.flatnonzero(u > 0.0)
+    if len(moving) == 0 or len(still) == 0 or still[0] > moving[0]:
+        return {}
+    start = still[still < moving[0]][-1]
+    eps_mf, height_mf = float(eps[start]), float(height[start])
+    predicted = beds.minimum_fluidisation_velocity(eps_mf, p.diameter, p.density, f.density, f.viscosity, g)
+    peak = int(np.argmax(u))
+    rising = np.arange(start + 1, peak + 1)
+    packed = rising[dp[rising] < 0.9 * weight]
+    measured = None
+    if len(packed) >= 2:
+        a, b = np.linalg.lstsq(np.stack([u[packed], u[packed] ** 2], 1), dp[packed], rcond=None)[0]
+        roots = np.roots([b, a, -weight]) if b != 0 else np.array([weight / a])
+        real = [float(r.real) for r in roots if abs(r.imag) < 1e-12 and r.real > 0]
+        measured = min(real) if real else None
+    above = rising[u[rising] > 1.5 * predicted]
+    ratio = float(np.mean(dp[above] / weight)) if len(above) else None
+    out = {"buoyant_weight_per_area": weight, "porosity_packed": eps_mf, "height_packed": height_mf,
+           "minimum_fluidisation_predicted": predicted, "minimum_fluidisation_measured": measured,
+           "pressure_drop_over_weight": ratio, "samples_above_1_5_umf": int(len(above)),
+           "bed_porosity_max": float(eps.max())}
+    if rank == 0:
+        log(f"fluidised bed: {n} particles, buoyant weight per area {weight:.5g} Pa; packed bed eps = {eps_mf:.4f}, "
+            f"height {height_mf:.4g} m")
+        log(f"  U_mf: Ergun at the packed porosity {predicted:.4g} m/s; from the rising dP-U curve "
+            + (f"{measured:.4g} m/s ({100 * (measured / predicted - 1):+.1f} %)" if measured else "not reached"))
+        if ratio is not None:
+            log(f"  dP / weight above 1.5 U_mf: {ratio:.4f} (mean of {len(above)} samples)")
+    return {"fluidised_bed": out}

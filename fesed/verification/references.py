@@ -7,6 +7,7 @@ Only named effects enter: without ``buoyancy`` the net weight is the full weight
 import numpy as np
 
 from fesed.physics import settling
+from fesed.physics.inflow import superficial_velocity
 from fesed.config.schema import Block, Single
 
 
@@ -18,8 +19,9 @@ def settling_reference(case):
     Reynolds and Archimedes numbers. None also when the particles do not settle (not heavier
     than the fluid) or the law has no force balance.
     """
+    inlet = case.domain.bottom == "inlet"
     if not (case.has("gravity") and case.has("drag")) or case.particles.arrangement.fixed \
-            or case.domain.bottom == "inlet":
+            or (inlet and case.particles.arrangement.type != "single"):
         return None
     p, f = case.particles, case.fluid
     g = case.effect("gravity").g
@@ -39,10 +41,16 @@ def settling_reference(case):
             return None
     except ValueError:
         return None
+    upflow = 0.0
+    if inlet:                         # the fluid far from the particle moves up at U (eps = 1 there)
+        upflow = superficial_velocity(case.domain, case.numerics.t_end)
+        kind = f"single sphere in an upflow of {upflow:g} m/s: v_t - U"
     return {
+        "upflow": upflow,
+        "slip_terminal_velocity": vt,
         "kind": kind,
         "drag_law": law,
-        "terminal_velocity": vt,
+        "terminal_velocity": vt - upflow,
         "relaxation_time": settling.relaxation_time(p.diameter, p.density, f.viscosity),
         "reynolds": settling.reynolds_number(vt, p.diameter, f.density, f.viscosity),
         "archimedes": settling.archimedes_number(p.diameter, p.density, f.density, f.viscosity, g),
@@ -59,6 +67,8 @@ SEED_REPORTED_ERROR_SPH = {("block", "water"): 0.05}
 def seed_reported_error(case):
     """The seed's reported terminal-velocity error for this scene, fluid and method, or None."""
     key = (case.particles.arrangement.type, case.fluid.name)
+    if case.domain.bottom == "inlet":                  # the seed has no flow-through scene
+        return None
     if case.numerics.method == "sph-dem" and key in SEED_REPORTED_ERROR_SPH:
         return SEED_REPORTED_ERROR_SPH[key]
     return SEED_REPORTED_ERROR.get(key)

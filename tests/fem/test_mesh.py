@@ -88,3 +88,28 @@ def test_cache_remakes_a_file_that_does_not_match_its_key(comm, mesh_dir):
     again = column_mesh_file(SIZE, 1e-3, (True, True, False), comm, directory=mesh_dir)
     if comm.Get_rank() == 0:
         assert again.read_bytes() == good
+
+
+def test_structured_mesh_is_the_tensor_grid_split_into_equal_tetrahedra(comm, mesh_dir):
+    """round(L/h) layers per edge (two stacked boxes here, cut at an interior plane): the nodes
+    are the tensor grid and nothing else, every box holds six tetrahedra of equal volume. A mesh
+    fixed by the geometry alone is the same from every gmsh version (4.8 and 4.13 here)."""
+    import ufl
+    from dolfinx import fem
+
+    from fesed.fem.compat import scalar_space
+
+    h, cut = 1e-3, 2.5e-3
+    path = column_mesh_file(SIZE, h, (True, True, False), comm, directory=mesh_dir, planes_z=(cut,), kind="structured")
+    mesh, _, facets = column_mesh(comm, SIZE, h, path=path)
+    zs = np.concatenate([np.linspace(0, cut, 4)[:-1], np.linspace(cut, SIZE[2], 5)])   # 3 + 4 layers
+    grid = np.stack(np.meshgrid(np.linspace(0, SIZE[0], 5), np.linspace(0, SIZE[1], 5), zs, indexing="ij"), -1)
+    x = np.concatenate(comm.allgather(mesh.geometry.x))
+    key = lambda p: np.unique(np.round(np.asarray(p).reshape(-1, 3) / 1e-9).astype(np.int64), axis=0)  # noqa: E731
+    np.testing.assert_array_equal(key(x), key(grid))
+    cells = mesh.topology.index_map(3).size_global
+    assert cells == 6 * 4 * 4 * (3 + 4)
+    w = ufl.TestFunction(scalar_space(mesh, 0, "DG"))
+    vol = fem.assemble_vector(fem.form(w * ufl.dx)).array[: mesh.topology.index_map(3).size_local]
+    layer_volumes = {round(v / (SIZE[0] / 4 * SIZE[1] / 4 / 6), 12) for v in vol}
+    assert layer_volumes <= {round(cut / 3, 12), round((SIZE[2] - cut) / 4, 12)}
