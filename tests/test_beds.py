@@ -17,8 +17,10 @@ from fesed.runs.case import run_case
 from tests.conftest import CASES
 
 QUIET = ["output.xdmf=false", "output.progress_interval=0"]
-#: the first two levels of cases/packed_bed.toml (Re_p 0.1 and 1), two steps each
-SHORT = ["numerics.t_end=4e-4"]
+#: the first two levels of cases/packed_bed.toml (Re_p 0.1 and 1), two steps each, in a column of
+#: half the width (the bed spans the periodic cross-section: the flow is one-dimensional either way)
+SHORT = ["numerics.t_end=4e-4", "domain.size=[5e-4, 5e-4, 3e-3]", "particles.arrangement.center=[2.5e-4, 2.5e-4, 1.5e-3]",
+         "particles.arrangement.extent=[5e-4, 5e-4, 1.5e-3]"]
 RHO, MU, D = 1000.0, 8.9e-4, 1.0e-4
 
 
@@ -34,6 +36,10 @@ def test_packed_bed_pressure_drop_is_ergun(comm, shared_tmp):
     for r in d["levels"]:
         assert r["error_ergun"] < 0.02, r            # the 2 %; measured 0.2 % and 0.09 %
         assert r["drag_law"] == pytest.approx(r["ergun"], rel=1e-12)
+    # dP A = the fluid's force on the bed (drag + pressure force; no walls in the periodic column);
+    # not an identity of the discrete equations (mean inlet pressure, not the inlet's reaction):
+    # measured 1.2e-6 over the five levels
+    assert d["momentum_balance_max"] < 1e-5
 
 
 @pytest.mark.slow   # the whole sweep, Re_p 0.1-20, for three dense laws: about 1 min on 2 ranks
@@ -101,11 +107,11 @@ def test_fluidised_bed_analysis_reads_umf_off_an_ergun_curve():
     umf = beds.minimum_fluidisation_velocity(eps, p.diameter, p.density, f.density, f.viscosity, g)
     assert beds.ergun_pressure_gradient(umf, eps, p.diameter, f.density, f.viscosity) == pytest.approx(
         (p.density - f.density) * (1 - eps) * g, rel=1e-12)
-    t = np.linspace(0.0, 0.5, 126)
-    u = np.interp(t, [0.0, 0.1, 0.3, 0.5], [0.0, 0.0, 0.025, 0.0])
+    t = np.linspace(0.0, 0.6, 151)
+    u = np.interp(t, [0.0, 0.1, 0.3, 0.4, 0.6], [0.0, 0.0, 0.025, 0.025, 0.0])
     packed_height = n * math.pi / 6 * p.diameter**3 / (1e-6 * (1 - eps))
     dp = np.minimum(beds.ergun_pressure_gradient(u, eps, p.diameter, f.density, f.viscosity) * packed_height, weight)
-    rows = np.stack([t, u, dp, np.full_like(t, packed_height), np.full_like(t, eps)], 1)
+    rows = np.stack([t, u, dp, np.full_like(t, packed_height), np.full_like(t, eps), np.zeros_like(t)], 1)
     out = fluidised_bed_report(case, rows, n, rank=1)["fluidised_bed"]
     assert out["minimum_fluidisation_predicted"] == pytest.approx(umf, rel=1e-12)
     assert out["minimum_fluidisation_measured"] == pytest.approx(umf, rel=1e-6)
@@ -113,7 +119,7 @@ def test_fluidised_bed_analysis_reads_umf_off_an_ergun_curve():
     assert height > 0
 
 
-@pytest.mark.slow   # 1000 spheres poured and fluidised in air, 0.5 s: a few minutes on 2 ranks
+@pytest.mark.slow   # 1000 spheres poured and fluidised in air, 0.6 s: about 10 minutes on 2 ranks
 def test_fluidised_bed_holds_its_weight_above_umf(comm, shared_tmp):
     d = run_case(load_case_collective(CASES / "fluidised_bed.toml", QUIET, comm), comm,
                  out=str(shared_tmp("fluidised")), log=lambda *a, **k: None)["diagnostics"]

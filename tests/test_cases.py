@@ -1,6 +1,6 @@
 """Every case file in cases/ loads and runs a few steps (smoke test with a step limit).
 
-Two-way cases run 2 fluid steps on the coarsest column (h = 1 mm, R = 2 mm, or half a narrow column's width): their own resolution is
+Two-way cases run 2 fluid steps on the coarsest column (h = 1 mm, R = 2 mm; a narrow column at its own): their own resolution is
 measured by scripts/bench_coupling.py and tests/test_two_way.py, tests/test_block.py.
 """
 
@@ -19,10 +19,8 @@ def test_case_runs_with_a_step_limit(comm, shared_tmp, path):
     out = str(shared_tmp(path.stem))
     case = load_case_collective(path, (), comm)
     two_way = case.has("two_way")
-    if two_way and case.numerics.method == "dem-cfd":   # SPH cases are small already
-        half = 0.5 * min(case.domain.size)             # a narrow column: its half width
-        case = load_case_collective(path, (f"numerics.cell_size={min(1e-3, half)}",
-                                           f"numerics.kernel_width={min(2e-3, half)}"), comm)
+    if two_way and case.numerics.method == "dem-cfd" and min(case.domain.size) >= 2e-3:   # narrow: as it is
+        case = load_case_collective(path, ("numerics.cell_size=1e-3", "numerics.kernel_width=2e-3"), comm)
     steps = 2 if two_way else 20
     summary = run_case(case, comm, out=out, max_steps=steps, log=lambda *a, **k: None)
     dem_steps = steps * summary["diagnostics"]["dem_substeps"] if two_way else steps

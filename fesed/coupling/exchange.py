@@ -65,6 +65,14 @@ class Exchange:
             self.fluid.start_porosity()
         return volume
 
+    def fluid_particle_force(self):
+        """[N] the fluid's whole force on all particles after the last read-back: the drag
+        sum gamma (u - v) and the pressure force sum -V grad p (whether or not the particles
+        are moved by it). In a steady flow-through column it is the pressure drop times the
+        area, less the fluid's own friction."""
+        (g, gamma), (u, gradp) = self._last, self._read
+        return np.sum(gamma[:, None] * (u - g["v"]) - g["volume"][:, None] * gradp, axis=0)
+
     def read_back(self, check=False):
         """Mesh -> particles. ``check``: record the drag balance (costs 3 assemblies)."""
         u, eps, gradp = self.coupling.sample()
@@ -73,6 +81,7 @@ class Exchange:
             gradp = gradp + self.fluid.mean_pressure_gradient
         force = -g["volume"][:, None] * gradp if self.pressure else None
         self.sampled.update(u, eps, force)
+        self._read = (u, gradp)
         if check:
             on_particles = np.sum(gamma[:, None] * (u - g["v"]), axis=0)
             on_fluid = self.coupling.fluid_exchange()

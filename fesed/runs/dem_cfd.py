@@ -105,10 +105,10 @@ class DEMCFD(Stepper):
                      "continuity_residual": 0.0, "solid_volume_error": 0.0}
         self.resid = (0.0, 0.0)                # continuity residual (absolute, relative) of the last sample
         self.inflow = case.domain.bottom == "inlet"
-        self.bed_rows = []                     # (t, U, dP, H, eps_bed) at the samples of a flow-through column
+        self.bed_rows = []                     # (t, U, dP, H, eps_bed, F_z) at the samples of a flow-through column
         if self.inflow:
             self.columns = self.columns + ("superficial_velocity [m/s]", "pressure_drop [Pa]", "bed_height [m]",
-                                           "bed_porosity [-]")
+                                           "bed_porosity [-]", "fluid_particle_force_z [N]")
         self.fields = None
         self.setup_s = time.perf_counter() - t0
 
@@ -155,8 +155,8 @@ class DEMCFD(Stepper):
             g = self.ex.particles()
             area = self.case.domain.size[0] * self.case.domain.size[1]
             row += (self.fluid.inlet_superficial, self.pressure_drop(),
-                    *bed_height_and_porosity(g["x"][:, 2], g["radius"], area))
-            self.bed_rows.append((self.sim.time, *row[-4:]))
+                    *bed_height_and_porosity(g["x"][:, 2], g["radius"], area), self.ex.fluid_particle_force()[2])
+            self.bed_rows.append((self.sim.time, *row[-5:]))
         return row
 
     def report(self, log=print):
@@ -164,7 +164,7 @@ class DEMCFD(Stepper):
             return {}
         from fesed.verification.beds import bed_report
 
-        return bed_report(self.case, np.asarray(self.bed_rows, float).reshape(-1, 5), self.n_particles,
+        return bed_report(self.case, np.asarray(self.bed_rows, float).reshape(-1, 6), self.n_particles,
                           self.comm.Get_rank(), log)
 
     def pressure_drop(self):
@@ -195,13 +195,13 @@ class DEMCFD(Stepper):
         loop = {**self.loop, "imbalance": self.ex.imbalance, "floored_max": self.ex.floored_max}
         return {"dem": self.sim.checkpoint_state(), "fluid": self.fluid.checkpoint_state(),
                 "sampled": self.sampled.checkpoint_state(), "loop": loop,
-                "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, 5)}}
+                "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, 6)}}
 
     def restore_state(self, parts):
         self.sim.restore_state(parts["dem"])
         self.fluid.restore_state(parts["fluid"])
         self.sampled.restore_state(parts["sampled"])
-        self.bed_rows = [tuple(r) for r in np.asarray(parts["bed"]["rows"]).reshape(-1, 5)] if "bed" in parts else []
+        self.bed_rows = [tuple(r) for r in np.asarray(parts["bed"]["rows"]).reshape(-1, 6)] if "bed" in parts else []
         loop = parts["loop"]
         for key, value in self.loop.items():
             self.loop[key] = type(value)(loop[key])

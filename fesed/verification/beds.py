@@ -33,8 +33,9 @@ def held_levels(times, superficial, pressure_drop):
     return out
 
 
-def packed_bed_report(case, times, superficial, pressure_drop, rank=0, log=print):
-    """Each held level's pressure drop against the drag law's and Ergun's; the summary's part."""
+def packed_bed_report(case, times, superficial, pressure_drop, rank=0, log=print, force=None):
+    """Each held level's pressure drop against the drag law's and Ergun's, and against the
+    fluid's force on the particles over the area (``force`` [N] per sample); the summary's part."""
     bed = packed_bed(case)
     if bed is None:
         return {}
@@ -42,12 +43,15 @@ def packed_bed_report(case, times, superficial, pressure_drop, rank=0, log=print
     p, f = case.particles, case.fluid
     law = case.effect("drag").law
     rows = []
+    area = case.domain.size[0] * case.domain.size[1]
+    forces = dict(zip(np.asarray(times, float).tolist(), [None] * len(times) if force is None else force))
     for t, u, dp in held_levels(times, superficial, pressure_drop):
         own = beds.drag_law_pressure_gradient(law, u, eps, p.diameter, f.density, f.viscosity) * height
         ergun = beds.ergun_pressure_gradient(u, eps, p.diameter, f.density, f.viscosity) * height
         rows.append({"t": t, "superficial_velocity": u, "reynolds": f.density * u * p.diameter / f.viscosity,
                      "pressure_drop": dp, "drag_law": own, "ergun": ergun,
-                     "error": abs(dp - own) / own, "error_ergun": abs(dp - ergun) / ergun})
+                     "error": abs(dp - own) / own, "error_ergun": abs(dp - ergun) / ergun,
+                     "momentum_balance": None if forces[t] is None else abs(forces[t] / area - dp) / dp})
     if rank == 0 and rows:
         log(f"packed bed: eps = {eps:g}, height {height:.6g} m, drag law '{law}'")
         log("      U [m/s]    Re_p    dP [Pa]   law [Pa]  error   Ergun [Pa]  vs Ergun")
@@ -55,14 +59,18 @@ def packed_bed_report(case, times, superficial, pressure_drop, rank=0, log=print
             log(f"  {r['superficial_velocity']:11.4e} {r['reynolds']:7.3g} {r['pressure_drop']:10.5g} "
                 f"{r['drag_law']:10.5g} {100 * r['error']:5.2f} % {r['ergun']:10.5g}  {100 * r['error_ergun']:5.2f} %")
     worst = max((r["error"] for r in rows), default=None)
-    return {"packed_bed": {"porosity": eps, "height": height, "levels": rows, "error_max": worst}}
+    balance = [r["momentum_balance"] for r in rows if r["momentum_balance"] is not None]
+    if rank == 0 and balance:
+        log(f"  momentum: |F_particles / A - dP| / dP at most {max(balance):.2e}")
+    return {"packed_bed": {"porosity": eps, "height": height, "levels": rows, "error_max": worst,
+                           "momentum_balance_max": max(balance, default=None)}}
 
 
 def bed_report(case, rows, n_particles, rank=0, log=print):
-    """The verdict of a flow-through column from its samples ``rows`` = [[t, U, dP, H, eps_bed]]:
+    """The verdict of a flow-through column from its samples ``rows`` = [[t, U, dP, H, eps_bed, F_z]]:
     a fixed lattice bed against its drag law and Ergun, a free bed against its buoyant weight."""
     if packed_bed(case) is not None:
-        return packed_bed_report(case, rows[:, 0], rows[:, 1], rows[:, 2], rank, log)
+        return packed_bed_report(case, rows[:, 0], rows[:, 1], rows[:, 2], rank, log, force=rows[:, 5])
     if case.particles.arrangement.fixed or not case.has("gravity"):
         return {}
     return fluidised_bed_report(case, rows, n_particles, rank, log)
@@ -72,13 +80,14 @@ def fluidised_bed_report(case, rows, n, rank=0, log=print):
     """A free bed fluidised by a rising inlet velocity: its buoyant weight per area W, the
     minimum fluidisation velocity of Ergun at the packed bed's porosity (the last sample before
     the inlet first moves) against the one read off the rising branch (a fit dP = aU + bU^2
-    below 0.9 W, solved for dP = W), and dP / W above 1.5 U_mf."""
+    below 0.9 W, solved for dP = W), and the mean dP / W of every sample above 1.5 U_mf, rising
+    and falling (a fluidised bed's pressure drop fluctuates with its bubbles)."""
     p, f = case.particles, case.fluid
     g = case.effect("gravity").g
     area = case.domain.size[0] * case.domain.size[1]
     volume = np.pi / 6.0 * p.diameter**3
     weight = n * volume * (p.density - f.density) * g / area
-    t, u, dp, height, eps = rows.T
+    t, u, dp, height, eps = rows.T[:5]
     still = np.flatnonzero(u <= 0.0)
     moving = np.flatnonzero(u > 0.0)
     if len(moving) == 0 or len(still) == 0 or still[0] > moving[0]:
@@ -95,11 +104,12 @@ def fluidised_bed_report(case, rows, n, rank=0, log=print):
         roots = np.roots([b, a, -weight]) if b != 0 else np.array([weight / a])
         real = [float(r.real) for r in roots if abs(r.imag) < 1e-12 and r.real > 0]
         measured = min(real) if real else None
-    above = rising[u[rising] > 1.5 * predicted]
+    above = np.flatnonzero(u > 1.5 * predicted)
     ratio = float(np.mean(dp[above] / weight)) if len(above) else None
     out = {"buoyant_weight_per_area": weight, "porosity_packed": eps_mf, "height_packed": height_mf,
            "minimum_fluidisation_predicted": predicted, "minimum_fluidisation_measured": measured,
            "pressure_drop_over_weight": ratio, "samples_above_1_5_umf": int(len(above)),
+           "pressure_drop_over_weight_spread": float(np.std(dp[above] / weight)) if len(above) else None,
            "bed_porosity_max": float(eps.max())}
     if rank == 0:
         log(f"fluidised bed: {n} particles, buoyant weight per area {weight:.5g} Pa; packed bed eps = {eps_mf:.4f}, "
