@@ -1,7 +1,11 @@
-"""Plots of a flow-through run: pressure drop against superficial velocity (rising and falling
-flow, the bed's buoyant weight and U_mf marked) and bed height against time.
+"""Plots of flow-through and settling runs.
 
     .venv/bin/python scripts/plot_beds.py results/fluidised_bed docs/beds_fluidised.png
+    .venv/bin/python scripts/plot_beds.py --hindered results/hs_0.1 results/hs_0.2 ... docs/beds_hindered.png
+
+The first: pressure drop against superficial velocity (rising and falling flow, the bed's
+buoyant weight and U_mf marked) and bed height against time. The second: the hindered
+settling velocity of suspensions against solid fraction, with Richardson-Zaki's curves.
 """
 
 import csv
@@ -52,5 +56,27 @@ def plot(folder, out):
     fig.savefig(out, dpi=120)
 
 
+def plot_hindered(folders, out):
+    points = [json.loads((pathlib.Path(f) / "summary.json").read_text())["diagnostics"]["hindered_settling"]
+              for f in folders]
+    vt, n, n_g = points[0]["terminal_velocity_single"], points[0]["richardson_zaki_exponent"], points[0]["garside_exponent"]
+    phi = np.linspace(0.0, 0.35, 100)
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    ax.plot(phi, (1 - phi) ** n, "k-", lw=1, label=f"Richardson-Zaki, n = {n:.2f}")
+    ax.plot(phi, (1 - phi) ** n_g, "k--", lw=1, label=f"Garside & Al-Dibouni, n = {n_g:.2f}")
+    ax.plot([1 - p["porosity"] for p in points], [p["drag_law_mean_field"] / vt for p in points], "x",
+            color="tab:gray", label="Di Felice mean field (seed eq 20)")
+    ax.plot([1 - p["porosity"] for p in points], [p["hindered_velocity"] / vt for p in points], "o",
+            color="tab:blue", mfc="none", label="DEM-CFD, random suspension")
+    ax.set_xlabel("solid fraction")
+    ax.set_ylabel("U_s / v_t")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+
+
 if __name__ == "__main__":
-    plot(sys.argv[1], sys.argv[2])
+    if sys.argv[1] == "--hindered":
+        plot_hindered(sys.argv[2:-1], sys.argv[-1])
+    else:
+        plot(sys.argv[1], sys.argv[2])

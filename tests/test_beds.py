@@ -127,3 +127,37 @@ def test_fluidised_bed_holds_its_weight_above_umf(comm, shared_tmp):
     assert d["particles"] == 1000                                   # none lost
     assert abs(bed["pressure_drop_over_weight"] - 1) < 0.02
     assert abs(bed["minimum_fluidisation_measured"] / bed["minimum_fluidisation_predicted"] - 1) < 0.10
+
+
+def settle(comm, shared_tmp, count, sets=()):
+    case = load_case_collective(CASES / "hindered_settling.toml",
+                                [*QUIET, f"particles.arrangement.count={count}", *sets], comm)
+    return run_case(case, comm, out=str(shared_tmp(f"settle_{count}")), log=lambda *a, **k: None)["diagnostics"]
+
+
+def test_suspension_settles_at_its_drag_laws_mean_field(comm, shared_tmp):
+    """Solid fraction 0.2 over 5 relaxation times (the velocity is within 0.1 % of its plateau
+    after 4), on a mesh of 0.5 mm: the suspension's hindered velocity is the Di Felice mean
+    field (seed eq 20 at its porosity) within 1 % (measured 0.2 %), and Richardson-Zaki's within
+    10 % (4.0 %)."""
+    d = settle(comm, shared_tmp, 765, ["numerics.t_end=7.8e-3", "numerics.cell_size=5e-4"])["hindered_settling"]
+    assert d["porosity"] == pytest.approx(1 - 765 * math.pi / 6 * 1e-12 / 2e-9, rel=1e-12)
+    assert d["error_mean_field"] < 0.01
+    assert d["error_richardson_zaki"] < 0.10
+
+
+@pytest.mark.slow   # three suspensions over 10 relaxation times: about 2 min on 2 ranks
+@pytest.mark.parametrize("count", [382, 765, 1146])
+def test_hindered_settling_follows_richardson_zaki(comm, shared_tmp, count):
+    d = settle(comm, shared_tmp, count)["hindered_settling"]
+    assert d["error_richardson_zaki"] < 0.10                      # measured 3.2 / 4.1 / 4.0 %
+    assert d["error_mean_field"] < 0.01                           # measured 0.35 / 0.06 / 0.02 %
+    assert d["hindered_velocity_spread"] < 0.01 * d["hindered_velocity"]
+
+
+def test_richardson_zaki_exponents():
+    assert beds.richardson_zaki_exponent(0.1) == 4.65
+    assert beds.richardson_zaki_exponent(0.5) == pytest.approx(4.4 * 0.5**-0.03)
+    assert beds.richardson_zaki_exponent(1e3) == 2.4
+    assert beds.richardson_zaki_exponent(1e-9, "garside") == pytest.approx(5.1, rel=1e-6)
+    assert beds.richardson_zaki_exponent(1e9, "garside") == pytest.approx(2.8, rel=1e-6)

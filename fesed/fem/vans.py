@@ -442,6 +442,19 @@ class VANSSolver:
         self.inlet_superficial = float(superficial)
         return eps_in
 
+    def mean_velocity(self):
+        """[m/s] the fluid's mean interstitial velocity, int eps u dx / int eps dx (3 numbers):
+        the fluid's volume flux over its volume. Collective."""
+        import ufl
+        from dolfinx import fem
+
+        if getattr(self, "_mean_forms", None) is None:
+            eps = self.eps if self.terms.porosity else fem.Constant(self.mesh, 1.0)
+            self._mean_forms = ([fem.form(eps * self.u[k] * ufl.dx) for k in range(3)], fem.form(eps * ufl.dx))
+        flux, volume = self._mean_forms
+        total = self.comm.allreduce(fem.assemble_scalar(volume))
+        return np.array([self.comm.allreduce(fem.assemble_scalar(f)) for f in flux]) / total
+
     def end_pressures(self):
         """(mean p over the inlet, mean p over the outlet) [Pa] of the current solution. Collective."""
         from dolfinx import fem

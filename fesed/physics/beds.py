@@ -58,9 +58,24 @@ def minimum_fluidisation_velocity(eps, diameter, particle_density, density, visc
     return 2.0 * w / (a + math.sqrt(a * a + 4.0 * b * w))
 
 
-def richardson_zaki_exponent(reynolds):
-    """Richardson-Zaki exponent n of U = v_t eps^n from the terminal Reynolds number, by the
-    Garside & Al-Dibouni (1977) correlation, (5.1 + 0.28 Re^0.9)/(1 + 0.1 Re^0.9): 5.1 at
-    Re -> 0, 2.55 at Re -> inf."""
-    r = reynolds**0.9
-    return (5.1 + 0.28 * r) / (1.0 + 0.1 * r)
+def richardson_zaki_exponent(reynolds, correlation="richardson_zaki"):
+    """Exponent n of U = v_t eps^n at the terminal Reynolds number Re_t (d/D -> 0).
+
+    ``"richardson_zaki"`` (1954): 4.65 (Re < 0.2), 4.4 Re^-0.03 (0.2-1), 4.4 Re^-0.1 (1-200),
+    4.45 Re^-0.1 (200-500), 2.4 (> 500); it jumps by up to 6 % between the ranges.
+    ``"garside"``: Garside & Al-Dibouni (1977), (5.1 + 0.28 Re^0.9)/(1 + 0.1 Re^0.9), 5.1 at
+    Re -> 0 and 2.8 at Re -> inf."""
+    if correlation == "garside":
+        r = reynolds**0.9
+        return (5.1 + 0.28 * r) / (1.0 + 0.1 * r)
+    if correlation != "richardson_zaki":
+        raise ValueError(f"correlation = {correlation!r}; allowed: 'richardson_zaki', 'garside'")
+    if reynolds < 0.2:
+        return 4.65
+    if reynolds < 1.0:
+        return 4.4 * reynolds**-0.03
+    if reynolds < 200.0:
+        return 4.4 * reynolds**-0.1
+    if reynolds < 500.0:
+        return 4.45 * reynolds**-0.1
+    return 2.4

@@ -1,0 +1,53 @@
+"""The reference a settling suspension is measured against: Richardson-Zaki and the drag law's
+own mean-field answer.
+
+A suspension of solid fraction phi = 1 - eps filling a column periodic in z settles, relative
+to zero volume flux, at U_s = eps (u_f - v_p) (downward; u_f, v_p the mean fluid and particle
+velocities). Richardson & Zaki (1954): U_s = v_t eps^n with their own n at the terminal Reynolds
+number (Garside & Al-Dibouni's 1977 n beside it; fesed/physics/beds.py). The drag law's mean field, a uniform
+suspension with the mixture's pressure gradient, is seed eq 20 generalised to the law
+(fesed/physics/settling.py, ``block_terminal_velocity``): what DEM-CFD computes for a lattice.
+"""
+
+import numpy as np
+
+from fesed.config.schema import RandomPacking
+from fesed.physics import settling
+from fesed.physics.beds import richardson_zaki_exponent
+
+#: the plateau: the last share of the run the hindered velocity is averaged over
+PLATEAU_SHARE = 0.3
+
+
+def hindered_settling_report(case, rows, solid_volume, rank=0, log=print):
+    """``rows`` = [[t, mean v_p,z, mean u_f,z]] of a run periodic in z; the summary's part."""
+    if not (case.domain.periodic[2] and isinstance(case.particles.arrangement, RandomPacking)
+            and case.has("gravity") and case.has("drag")):
+        return {}
+    p, f = case.particles, case.fluid
+    g = case.effect("gravity").g
+    eps = 1.0 - solid_volume / float(np.prod(case.domain.size))
+    t, vp, uf = rows.T
+    hindered = eps * (uf - vp)
+    late = t >= (1.0 - PLATEAU_SHARE) * t[-1]
+    measured, spread = float(np.mean(hindered[late])), float(np.std(hindered[late]))
+    law = case.effect("drag").law
+    vt = settling.terminal_velocity(law, p.diameter, p.density, f.density, f.viscosity, g)
+    re_t = settling.reynolds_number(vt, p.diameter, f.density, f.viscosity)
+    n, n_garside = richardson_zaki_exponent(re_t), richardson_zaki_exponent(re_t, "garside")
+    rz, garside = vt * eps**n, vt * eps**n_garside
+    mean_field = settling.block_terminal_velocity(eps, p.diameter, p.density, f.density, f.viscosity, g, law)
+    out = {"porosity": eps, "hindered_velocity": measured, "hindered_velocity_spread": spread,
+           "terminal_velocity_single": vt, "richardson_zaki_exponent": n, "richardson_zaki": rz,
+           "garside_exponent": n_garside, "garside": garside, "error_garside": abs(measured - garside) / garside,
+           "drag_law_mean_field": mean_field, "error_richardson_zaki": abs(measured - rz) / rz,
+           "error_mean_field": abs(measured - mean_field) / mean_field}
+    if rank == 0:
+        log(f"hindered settling: solid fraction {1 - eps:.4f}, U_s = eps (u_f - v_p) = {measured:.5e} m/s "
+            f"(mean of the last {100 * PLATEAU_SHARE:.0f} % of the run, spread {spread:.2e})")
+        log(f"  Richardson-Zaki v_t eps^n at Re_t = {re_t:.3g}: n = {n:.3f} (their own) {rz:.5e} m/s, error "
+            f"{100 * out['error_richardson_zaki']:.2f} %; n = {n_garside:.3f} (Garside & Al-Dibouni) {garside:.5e} m/s, "
+            f"error {100 * out['error_garside']:.2f} %")
+        log(f"  the '{law}' law's mean field (seed eq 20 at this porosity): {mean_field:.5e} m/s, "
+            f"error {100 * out['error_mean_field']:.2f} %")
+    return {"hindered_settling": out}
