@@ -5,6 +5,7 @@ Hypothesis is derandomized so that both ranks draw the same mutants; each rank w
 copy of the file, as two processes reading one case would."""
 
 import pathlib
+import re
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -52,7 +53,8 @@ def test_mutants_end_alike_on_every_rank(data, shared_tmp):
     path.write_text(text)
     out = base / "out"
     outcome = verdict(path, out, comm)
-    outcomes = comm.allgather(outcome)
+    # each rank read its own copy: the file's name in a message is the one thing allowed to differ
+    outcomes = comm.allgather((outcome[0], re.sub(r"rank\d+_", "rank*_", outcome[1])))
     assert all(o == outcomes[0] for o in outcomes), outcomes
     if outcome[0] in ("refused", "advisor"):
         assert "Traceback" not in outcome[1] and outcome[1].strip()
