@@ -119,7 +119,7 @@ def test_fluidised_bed_analysis_reads_umf_off_an_ergun_curve():
     assert height > 0
 
 
-@pytest.mark.slow   # 1000 spheres poured and fluidised in air, 0.6 s: about 10 minutes on 2 ranks
+@pytest.mark.slow   # 1000 spheres poured and fluidised in air, 0.6 s: about 15 minutes on 2 ranks
 def test_fluidised_bed_holds_its_weight_above_umf(comm, shared_tmp):
     d = run_case(load_case_collective(CASES / "fluidised_bed.toml", QUIET, comm), comm,
                  out=str(shared_tmp("fluidised")), log=lambda *a, **k: None)["diagnostics"]
