@@ -23,6 +23,12 @@ LATTICE_MIN_POROSITY = 1.0 - math.pi / 6.0
 SPH_BLOCK_EDGE_RATIO = 0.1
 
 
+def fixed_param():
+    """The ``fixed`` key every arrangement has."""
+    return param(False, doc="hold the particles still where they are placed (a packed bed): they feel every "
+                            "force and never move")
+
+
 def _schedule(raw, key, file):
     """[[t, U], ...] -> ((t, U), ...), times non-decreasing from 0, velocities >= 0."""
     def number(v):
@@ -80,8 +86,7 @@ class Single:
     type: str = param("single", rule=OneOf(("single",)))
     position: tuple[float, float, float] = param(unit="m", doc="particle centre")
     velocity: tuple[float, float, float] = param((0.0, 0.0, 0.0), unit="m/s", doc="initial velocity")
-    fixed: bool = param(False, doc="hold the particles still where they are placed (a packed bed): they feel "
-                                  "every force and never move")
+    fixed: bool = fixed_param()
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -99,8 +104,7 @@ class Block:
     extent: tuple[float, float, float] = param(unit="m", rule=POSITIVE, doc="size of the block box")
     rigid: bool = param(True, doc="move as one rigid body under the block-average force")
     velocity: tuple[float, float, float] = param((0.0, 0.0, 0.0), unit="m/s", doc="initial velocity of the block")
-    fixed: bool = param(False, doc="hold the particles still where they are placed (a packed bed): they feel "
-                                  "every force and never move")
+    fixed: bool = fixed_param()
 
 
 def block_edge_spacing(block, smoothing_factor):
@@ -122,8 +126,7 @@ class RandomPacking:
     velocity_spread: float = param(0.0, unit="m/s", rule=NON_NEGATIVE,
                                    doc="standard deviation of each initial velocity component about the mean "
                                        "(Gaussian, from the same seed)")
-    fixed: bool = param(False, doc="hold the particles still where they are placed (a packed bed): they feel "
-                                  "every force and never move")
+    fixed: bool = fixed_param()
 
 
 ARRANGEMENTS = {"single": Single, "block": Block, "random": RandomPacking}

@@ -65,6 +65,12 @@ class Exchange:
             self.fluid.start_porosity()
         return volume
 
+    @property
+    def gathered(self):
+        """Every particle (pid, x, v, volume, radius) as the last deposit gathered them: the
+        current state between a fluid step and the next DEM step."""
+        return self._last[0]
+
     def fluid_particle_force(self):
         """[N] the fluid's whole force on all particles after the last read-back: the drag
         sum gamma (u - v) and the pressure force sum -V grad p (whether or not the particles

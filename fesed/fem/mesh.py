@@ -120,8 +120,8 @@ def _transfinite(cell_size):
     import gmsh
 
     for _, tag in gmsh.model.getEntities(1):
-        lo = np.array(gmsh.model.getBoundingBox(1, tag))
-        gmsh.model.mesh.setTransfiniteCurve(tag, layers(np.max(lo[3:] - lo[:3]), cell_size) + 1)
+        bbox = np.array(gmsh.model.getBoundingBox(1, tag))       # (x0, y0, z0, x1, y1, z1)
+        gmsh.model.mesh.setTransfiniteCurve(tag, layers(np.max(bbox[3:] - bbox[:3]), cell_size) + 1)
     for _, tag in gmsh.model.getEntities(2):
         gmsh.model.mesh.setTransfiniteSurface(tag)
     for _, tag in gmsh.model.getEntities(3):

@@ -10,12 +10,17 @@ import math
 from fesed.physics import drag
 
 
-def ergun_pressure_gradient(superficial, eps, diameter, density, viscosity):
-    """Ergun (1952): :math:`\\Delta P/L = 150\\mu(1-\\varepsilon)^2U/(\\varepsilon^3d^2)
-    + 1.75\\rho(1-\\varepsilon)U^2/(\\varepsilon^3 d)` [Pa/m]."""
+def ergun_coefficients(eps, diameter, density, viscosity):
+    """(a, b) of Ergun (1952), :math:`\\Delta P/L = aU + bU^2`: :math:`a = 150\\mu(1-\\varepsilon)^2
+    /(\\varepsilon^3d^2)` [Pa s/m^2], :math:`b = 1.75\\rho(1-\\varepsilon)/(\\varepsilon^3 d)` [Pa s^2/m^3]."""
     phi = 1.0 - eps
-    return (150.0 * viscosity * phi**2 * superficial / (eps**3 * diameter**2)
-            + 1.75 * density * phi * superficial**2 / (eps**3 * diameter))
+    return 150.0 * viscosity * phi**2 / (eps**3 * diameter**2), 1.75 * density * phi / (eps**3 * diameter)
+
+
+def ergun_pressure_gradient(superficial, eps, diameter, density, viscosity):
+    """Ergun's :math:`\\Delta P/L = aU + bU^2` [Pa/m] (:func:`ergun_coefficients`)."""
+    a, b = ergun_coefficients(eps, diameter, density, viscosity)
+    return a * superficial + b * superficial**2
 
 
 def drag_law_pressure_gradient(law, superficial, eps, diameter, density, viscosity):
@@ -52,8 +57,7 @@ def bed_height_and_porosity(z, radius, area, top_share=0.01):
 def minimum_fluidisation_velocity(eps, diameter, particle_density, density, viscosity, g):
     """U_mf [m/s]: the superficial velocity at which the Ergun pressure drop of a bed of porosity
     ``eps`` equals its buoyant weight, (rho_p - rho)(1 - eps) g per metre of bed."""
-    a = 150.0 * viscosity * (1.0 - eps) ** 2 / (eps**3 * diameter**2)
-    b = 1.75 * density * (1.0 - eps) / (eps**3 * diameter)
+    a, b = ergun_coefficients(eps, diameter, density, viscosity)
     w = (particle_density - density) * (1.0 - eps) * g
     return 2.0 * w / (a + math.sqrt(a * a + 4.0 * b * w))
 

@@ -93,8 +93,7 @@ def di_felice(re, eps):
     :math:`\\hat F = (0.63\\sqrt{Re} + 4.8)^2/24\\;\\varepsilon^{-\\xi}`, which tends to 0.96
     (not 1) as Re -> 0. Fitted for 1e-2 < Re < 1e4, 0.4 < eps <= 1.
     """
-    s = 0.63 * math.sqrt(re) + 4.8
-    return s * s / 24.0 * eps ** (-_di_felice_exponent(re))
+    return dallavalle(re, eps) * eps ** (-_di_felice_exponent(re))
 
 
 @_jit

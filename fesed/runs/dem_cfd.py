@@ -96,8 +96,6 @@ class DEMCFD(Stepper):
             rho, g, top = case.fluid.density, case.effect("gravity").g, case.domain.size[2]
             self.fluid.p.interpolate(lambda X: rho * g * (top - X[2]))
         self.volume = self.ex.deposit(first=True)
-        if case.domain.bottom == "inlet":
-            self.fluid.set_inlet(superficial_velocity(case.domain, 0.0))
         self.ex.read_back()
         self.sim.setup()       # once, with the sampled fluid: each force call advances contact springs
         self.solid = float(np.sum(self.ex.particles()["volume"]))
@@ -105,6 +103,8 @@ class DEMCFD(Stepper):
                      "continuity_residual": 0.0, "solid_volume_error": 0.0}
         self.resid = (0.0, 0.0)                # continuity residual (absolute, relative) of the last sample
         self.inflow = case.domain.bottom == "inlet"
+        if self.inflow:
+            self.fluid.set_inlet(superficial_velocity(case.domain, 0.0))
         self.bed_rows = []                     # (t, U, dP, H, eps_bed, F_z) at the samples of a flow-through column
         self.suspension_rows = []              # (t, mean v_p,z, mean u_f,z) at the samples of a periodic column
         if self.periodic_z:
@@ -154,14 +154,13 @@ class DEMCFD(Stepper):
         g = self.case.effect("gravity").g if self.case.has("gravity") and not self.periodic_z else 0.0
         disturbance = self.fluid.pressure_disturbance(self.case.fluid.density, g, self.case.domain.size[2])
         row = (self.loop["last_its"], self.resid[1], disturbance)
+        g = self.ex.gathered
         if self.inflow:
-            g = self.ex.particles()
             area = self.case.domain.size[0] * self.case.domain.size[1]
             row += (self.fluid.inlet_superficial, self.pressure_drop(),
                     *bed_height_and_porosity(g["x"][:, 2], g["radius"], area), self.ex.fluid_particle_force()[2])
             self.bed_rows.append((self.sim.time, *row[-5:]))
         if self.periodic_z:
-            g = self.ex.particles()
             vp, uf = float(np.mean(g["v"][:, 2])) if len(g["v"]) else 0.0, float(self.fluid.mean_velocity()[2])
             eps = 1.0 - self.solid / float(np.prod(self.case.domain.size))
             row += (uf, eps * (uf - vp))              # downward, relative to zero volume flux

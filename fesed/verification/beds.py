@@ -18,9 +18,8 @@ def packed_bed(case):
     arr = case.particles.arrangement
     if case.domain.bottom != "inlet" or not isinstance(arr, Block) or not arr.fixed:
         return None
-    _, spacing = lattice_block(arr, case.particles.diameter, case.domain.size, case.domain.periodic)
-    layers = max(1, int(round(arr.extent[2] / spacing[2])))
-    return arr.porosity, layers * spacing[2]
+    positions, spacing = lattice_block(arr, case.particles.diameter, case.domain.size, case.domain.periodic)
+    return arr.porosity, len(np.unique(positions[:, 2])) * spacing[2]
 
 
 def held_levels(times, superficial, pressure_drop):
