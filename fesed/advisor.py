@@ -155,6 +155,11 @@ def particle_count(case):
     return arr.count
 
 
+def _cube(ratio):
+    """ratio**3, inf where that overflows (a mistyped 5.0e-114 m cell is refused, not a crash)."""
+    return math.inf if ratio > 1e100 else ratio**3
+
+
 def _sizes(case):
     num = case.numerics
     vol = math.prod(case.domain.size)
@@ -164,7 +169,7 @@ def _sizes(case):
         out.append(_refuse("particles", n, "more DEM particles than one node's memory holds", MAX_PARTICLES,
                            "a larger particle diameter, a smaller block or fewer particles", "particles.arrangement"))
     if case.has("two_way") and num.method == "dem-cfd":
-        cells = 6.0 * vol / num.cell_size**3
+        cells = 6.0 * _cube(vol ** (1 / 3) / num.cell_size)
         if cells > MAX_CELLS:
             out.append(_refuse("mesh_cells", cells, "estimated tetrahedra (6 V / h^3): more than one node's memory "
                                "holds", MAX_CELLS, f"numerics.cell_size >= {(6.0 * vol / MAX_CELLS) ** (1 / 3):.3g} m",
@@ -172,7 +177,7 @@ def _sizes(case):
         else:
             out.append(_info("mesh_cells", cells, "estimated tetrahedra of the fluid mesh (6 V / h^3)"))
     if case.has("two_way") and num.method == "sph-dem":
-        m = vol / case.sph_spacing**3
+        m = _cube(vol ** (1 / 3) / case.sph_spacing)
         if m > MAX_SPH_PARTICLES:
             out.append(_refuse("sph_particles", m, "SPH fluid particles (V / dx^3): more than one node's memory holds",
                                MAX_SPH_PARTICLES, f"numerics.sph.spacing >= {(vol / MAX_SPH_PARTICLES) ** (1 / 3):.3g} m",
@@ -242,7 +247,7 @@ def _cell_scheme(case, floor):
         return [_info("cell_solid_fraction", 1.0 - p.arrangement.porosity, "cell-volume porosity on the block's "
                       "lattice cells: one particle per cell, the block's solid fraction exactly, up to its faces")]
     size = num.pic_cell_size or num.cell_size
-    phi = settling.particle_volume(p.diameter) / size**3
+    phi = math.pi / 6.0 * _cube(p.diameter / size)
     msg = f"solid fraction of one particle in one grid cell of {size:g} m (cell-volume porosity)"
     if phi >= 1.0 - floor:
         return [_refuse("cell_solid_fraction", phi, msg + f": the porosity would fall below the floor {floor:g}",
@@ -255,7 +260,7 @@ def _kernel_scheme(case, floor):
     num, p = case.numerics, case.particles
     out = []
     h, radius = num.cell_size, case.kernel_radius
-    phi0 = settling.particle_volume(p.diameter) * 21.0 / (2.0 * math.pi * radius**3)
+    phi0 = 21.0 / 12.0 * _cube(p.diameter / radius)        # V W(0), Wendland C2
     msg = (f"solid fraction an isolated particle deposits at its centre, V W(0) with kernel radius R = {radius:g} m "
            f"(R/d = {radius / p.diameter:.3g}, R/h = {radius / h:.3g})")
     if phi0 >= 1.0 - floor:
@@ -352,7 +357,7 @@ def _sph(case, v):
     if h < 2.0 * p.diameter * (1.0 - 1e-6):           # (1e-6: a spacing typed to 6 digits)
         out.append(_warn("smoothing_over_diameter", h / p.diameter, "h below 2 d (Robinson et al. 2014): the "
                          "porosity at SPH particles becomes grainy", 2.0, "coarsen numerics.sph.spacing"))
-    phi0 = settling.particle_volume(p.diameter) * 21.0 / (16.0 * math.pi * h**3)
+    phi0 = 21.0 / 96.0 * _cube(p.diameter / h)             # V W(0), eq 4
     out.append(_info("kernel_solid_fraction", phi0, f"solid fraction an isolated particle deposits at an SPH "
                      f"particle on top of it (eq 4, h = {h:.3g} m)"))
     need = block_sound_speed(case)

@@ -64,13 +64,13 @@ def test_drag_law_gradient_of_ergun_is_the_ergun_equation():
     assert beds.buoyant_weight_per_area(0.6, 0.01, 2500, 1000, 9.81) == pytest.approx(1500 * 0.4 * 9.81 * 0.01)
 
 
-def test_inlet_schedule_and_ramp():
-    steps = Domain(bottom="inlet", top="outlet", inlet_schedule=((0.0, 0.0), (1.0, 0.01), (1.0, 0.02), (2.0, 0.02)))
+def test_flow_schedule_and_ramp():
+    steps = Domain(bottom="inlet", top="outlet", flow_schedule=((0.0, 0.0), (1.0, 0.01), (1.0, 0.02), (2.0, 0.02)))
     assert [superficial_velocity(steps, t) for t in (0.0, 0.5, 0.999999, 1.0, 1.5, 9.0)] == pytest.approx(
         [0.0, 0.005, 0.00999999, 0.02, 0.02, 0.02])
-    ramp = Domain(bottom="inlet", top="outlet", inlet_velocity=0.04, inlet_ramp=2.0)
+    ramp = Domain(bottom="inlet", top="outlet", flow_velocity=0.04, flow_ramp=2.0)
     assert [superficial_velocity(ramp, t) for t in (0.0, 1.0, 2.0, 3.0)] == pytest.approx([0.0, 0.02, 0.04, 0.04])
-    held = Domain(bottom="inlet", top="outlet", inlet_velocity=0.04)
+    held = Domain(bottom="inlet", top="outlet", flow_velocity=0.04)
     assert superficial_velocity(held, 0.0) == 0.04
 
 

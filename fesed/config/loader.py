@@ -234,19 +234,19 @@ def _validate_ends(case, file):
     if inlet and dom.top != "outlet":
         raise CaseError(file, "domain.top", dom.top, "must be 'outlet' with domain.bottom = 'inlet' (what flows in "
                         "must flow out)", reason="inlet without an outlet")
-    keys = {"inlet_velocity": dom.inlet_velocity, "inlet_ramp": dom.inlet_ramp, "inlet_schedule": dom.inlet_schedule}
+    keys = {"flow_velocity": dom.flow_velocity, "flow_ramp": dom.flow_ramp, "flow_schedule": dom.flow_schedule}
     if not inlet:
         for name, value in keys.items():
             if value is not None:
                 raise CaseError(file, f"domain.{name}", value, "needs domain.bottom = 'inlet'")
         return
-    if (dom.inlet_velocity is None) == (dom.inlet_schedule is None):
-        raise CaseError(file, "domain.inlet_velocity", dom.inlet_velocity,
-                        "an inlet needs exactly one of domain.inlet_velocity and domain.inlet_schedule",
-                        reason="missing inlet velocity" if dom.inlet_velocity is None else "two inlet velocities")
-    if dom.inlet_ramp is not None and dom.inlet_schedule is not None:
-        raise CaseError(file, "domain.inlet_ramp", dom.inlet_ramp, "ramps domain.inlet_velocity only; write the "
-                        "ramp into domain.inlet_schedule instead")
+    if (dom.flow_velocity is None) == (dom.flow_schedule is None):
+        raise CaseError(file, "domain.flow_velocity", dom.flow_velocity,
+                        "an inlet needs exactly one of domain.flow_velocity and domain.flow_schedule",
+                        reason="missing inlet velocity" if dom.flow_velocity is None else "two inlet velocities")
+    if dom.flow_ramp is not None and dom.flow_schedule is not None:
+        raise CaseError(file, "domain.flow_ramp", dom.flow_ramp, "ramps domain.flow_velocity only; write the "
+                        "ramp into domain.flow_schedule instead")
     if case.numerics.method != "dem-cfd" or not case.has("two_way"):
         raise CaseError(file, "domain.bottom", dom.bottom, "an inlet needs the solved fluid: numerics.method = "
                         "'dem-cfd' with the two_way effect")

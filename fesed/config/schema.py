@@ -56,17 +56,17 @@ class Domain:
                                              doc="box size (Lx, Ly, Lz)")
     periodic: tuple[bool, bool, bool] = param((True, True, False), doc="periodic axes (x, y, z)")
     bottom: str = param("no-slip", rule=OneOf(WALLS + ("inlet",)),
-                        doc="z = 0: a wall, or 'inlet' (DEM-CFD: fluid enters at inlet_velocity; a distributor "
+                        doc="z = 0: a wall, or 'inlet' (DEM-CFD: fluid enters at flow_velocity; a distributor "
                             "plate for particles)")
     top: str = param("no-slip", rule=OneOf(WALLS + ("outlet",)),
                      doc="z = Lz: a wall, or 'outlet' (with an inlet: zero traction, p = 0 there; a screen "
                          "for particles)")
-    inlet_velocity: float | None = param(None, unit="m/s", rule=NON_NEGATIVE,
+    flow_velocity: float | None = param(None, unit="m/s", rule=NON_NEGATIVE,
                                          doc="superficial velocity through the inlet, along +z")
-    inlet_ramp: float | None = param(None, unit="s", rule=POSITIVE,
-                                     doc="reach inlet_velocity linearly from 0 over this time")
-    inlet_schedule: tuple | None = param(None, unit="s, m/s", convert=_schedule,
-                                         doc="[[t0, U0], [t1, U1], ...] instead of inlet_velocity: U linear "
+    flow_ramp: float | None = param(None, unit="s", rule=POSITIVE,
+                                     doc="reach flow_velocity linearly from 0 over this time")
+    flow_schedule: tuple | None = param(None, unit="s, m/s", convert=_schedule,
+                                         doc="[[t0, U0], [t1, U1], ...] instead of flow_velocity: U linear "
                                              "between the points (equal times make a step), held after the last")
 
 

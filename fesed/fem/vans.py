@@ -164,8 +164,9 @@ class FluidTerms:
                 "an inlet at the bottom comes with an outlet at the top, and only so")
         if self.open and self.periodic[2]:
             bad("periodic", self.periodic, "z not periodic with an inlet and an outlet")
-        if self.periodic[2] and not self.inertia:
-            bad("periodic", self.periodic, "periodic z only with inertia = True (the mass term fixes the velocity)")
+        if self.periodic[2] and not (self.inertia or self.exchange):
+            bad("periodic", self.periodic, "periodic z only with inertia = True (the mass term fixes the velocity) "
+                "or exchange = True (a bed's drag does)")
         if not self.picard_iterations >= 1:
             bad("picard_iterations", self.picard_iterations, ">= 1")
 
@@ -293,8 +294,9 @@ class VANSSolver:
             g = fem.Constant(mesh, np.asarray(gravity, dtype=PETSc.ScalarType))
             rhs.append(eps * rho * ufl.inner(g, v) * ufl.dx)
         self.mean_pressure_gradient = None if mean_pressure_gradient is None else np.asarray(mean_pressure_gradient, float)
+        self._G, self._flux_target, self._flux_forms = None, None, None
         if mean_pressure_gradient is not None:
-            G = fem.Constant(mesh, np.asarray(mean_pressure_gradient, dtype=PETSc.ScalarType))
+            G = self._G = fem.Constant(mesh, np.asarray(mean_pressure_gradient, dtype=PETSc.ScalarType))
             rhs.append(-(eps if terms.model == "A" else 1.0) * ufl.inner(G, v) * ufl.dx)
         dxs = ufl.dx if source_degree is None else ufl.dx(degree=source_degree)
         if source is not None:
@@ -442,9 +444,61 @@ class VANSSolver:
         self.inlet_superficial = float(superficial)
         return eps_in
 
-    def mean_velocity(self):
+    def hold_flux(self, superficial):
+        r"""Hold the mean superficial velocity :math:`\frac{1}{V}\int \varepsilon u_z\,dx` at
+        ``superficial`` [m/s] from the next solve on, by the z component of the mean pressure
+        gradient G: a column periodic in z driven through a bed. Each solve is linear in G, so
+        a second solve with the same operator (the response to a unit G_z) makes the flux exact
+        at every step; :attr:`mean_pressure_gradient` follows. Collective."""
+        if self._G is None or not self.terms.periodic[2]:
+            raise RuntimeError("hold_flux: needs a column periodic in z with a mean_pressure_gradient")
+        if self._flux_forms is None:
+            import ufl
+            from dolfinx import fem
+
+            v, _ = ufl.TestFunctions(self.W)
+            eps = self.eps if self.terms.porosity else 1.0
+            unit = -(eps if self.terms.model == "A" else 1.0) * v[2] * ufl.dx       # the rhs of G = e_z
+            flux = eps * v[2] / float(np.prod(self.box)) * ufl.dx                 # x -> mean eps u_z
+            self._flux_forms = (fem.form(unit), fem.form(flux))
+            self._b1, self._c1, self._x1 = self.b.duplicate(), self.b.duplicate(), self.b.duplicate()
+            self._x1.set(0.0)
+        self._flux_target = float(superficial)
+
+    def _hold_flux(self, x):
+        """Add the multiple of the unit-G_z response to the solution ``x`` (condensed, before
+        back-substitution) that gives the held flux; returns the extra Krylov iterations."""
+        import dolfinx_mpc
+        from dolfinx import fem
+        from petsc4py import PETSc
+
+        for vec, form in zip((self._b1, self._c1), self._flux_forms):
+            with vec.localForm() as local:
+                local.set(0.0)
+            dolfinx_mpc.assemble_vector(form, self.mpc, b=vec)
+            vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fem.petsc.set_bc(self._b1, self.bcs, None, 0.0)
+        if self.nullspace is not None:
+            self.nullspace.remove(self._b1)
+        self.ksp.solve(self._b1, self._x1)
+        self._check_converged()
+        response = self._c1.dot(self._x1)
+        change = (self._flux_target - self._c1.dot(x)) / response
+        x.axpy(change, self._x1)
+        gradient = np.array(self._G.value, dtype=float)
+        gradient[2] += change
+        self._G.value = gradient
+        self.mean_pressure_gradient = gradient
+        return self.ksp.getIterationNumber()
+
+    def superficial_velocity(self):
+        """[m/s] the mean superficial velocity (1/V) int eps u dx (3 numbers). Collective."""
+        return self.mean_velocity(superficial=True)
+
+    def mean_velocity(self, superficial=False):
         """[m/s] the fluid's mean interstitial velocity, int eps u dx / int eps dx (3 numbers):
-        the fluid's volume flux over its volume. Collective."""
+        the fluid's volume flux over its volume; ``superficial``: over the box's volume,
+        int eps u dx / V. Collective."""
         import ufl
         from dolfinx import fem
 
@@ -452,7 +506,7 @@ class VANSSolver:
             eps = self.eps if self.terms.porosity else fem.Constant(self.mesh, 1.0)
             self._mean_forms = ([fem.form(eps * self.u[k] * ufl.dx) for k in range(3)], fem.form(eps * ufl.dx))
         flux, volume = self._mean_forms
-        total = self.comm.allreduce(fem.assemble_scalar(volume))
+        total = float(np.prod(self.box)) if superficial else self.comm.allreduce(fem.assemble_scalar(volume))
         return np.array([self.comm.allreduce(fem.assemble_scalar(f)) for f in flux]) / total
 
     def end_pressures(self):
@@ -604,6 +658,23 @@ class VANSSolver:
             for key in self._set_options:
                 opts.delValue(key)
             self._set_options = []
+        self._check_converged()
+        its = self.ksp.getIterationNumber()
+        if self._flux_target is not None:
+            its += self._hold_flux(x)
+        self._w.x.scatter_forward()
+        self.mpc.backsubstitution(x)
+        self._w.x.scatter_forward()
+        # the constrained space numbers like W (plus ghosts): copy out through W's collapse maps
+        self.u.x.array[:] = self._w.x.array[self._v_map]
+        self.p.x.array[:] = self._w.x.array[self._q_map]
+        self.u.x.scatter_forward()
+        self.p.x.scatter_forward()
+        return its, t1 - t0, time.perf_counter() - t1
+
+    def _check_converged(self):
+        from petsc4py import PETSc
+
         reason = self.ksp.getConvergedReason()
         if reason < 0:                                   # the same on every rank
             from fesed.errors import SolverDiverged
@@ -613,15 +684,6 @@ class VANSSolver:
                                  f"iterations (PETSc {names.get(reason, reason)}); a smaller numerics.dt, "
                                  f"or numerics.petsc options (prefix '{self.prefix}', e.g. ksp_max_it), "
                                  f"or numerics.fluid_solver = 'mumps' may help")
-        self._w.x.scatter_forward()
-        self.mpc.backsubstitution(x)
-        self._w.x.scatter_forward()
-        # the constrained space numbers like W (plus ghosts): copy out through W's collapse maps
-        self.u.x.array[:] = self._w.x.array[self._v_map]
-        self.p.x.array[:] = self._w.x.array[self._q_map]
-        self.u.x.scatter_forward()
-        self.p.x.scatter_forward()
-        return self.ksp.getIterationNumber(), t1 - t0, time.perf_counter() - t1
 
     #: The fields a step carries to the next (time levels, exchange, the Krylov initial guess).
     STATE = ("u", "u_n", "u_nn", "_u_adv", "p", "eps", "eps_n", "eps_nn", "beta", "particle_momentum", "_w")
@@ -631,6 +693,8 @@ class VANSSolver:
         and the rank's dof coordinates, so a restart can check it has the same partition."""
         out = {name: getattr(self, name).x.array.copy() for name in self.STATE}
         out.update(t=self.t, steps=self.steps, dof_coordinates=self._dof_fingerprint())
+        if self._G is not None:
+            out["mean_pressure_gradient"] = np.array(self._G.value, dtype=float)
         return out
 
     def restore_state(self, data):
@@ -640,6 +704,9 @@ class VANSSolver:
         for name in self.STATE:
             getattr(self, name).x.array[:] = data[name]
         self.t, self.steps = float(data["t"]), int(data["steps"])
+        if self._G is not None and "mean_pressure_gradient" in data:
+            self._G.value = np.asarray(data["mean_pressure_gradient"], dtype=float)
+            self.mean_pressure_gradient = np.array(self._G.value, dtype=float)
 
     def _dof_fingerprint(self):
         return self.p.function_space.tabulate_dof_coordinates()

@@ -1,7 +1,7 @@
 """The superficial velocity an inlet feeds, as a function of time (``[domain]`` inlet keys).
 
-``inlet_velocity`` U [m/s], reached linearly over ``inlet_ramp`` [s] from 0 when a ramp is
-given; or ``inlet_schedule`` [[t0, U0], [t1, U1], ...]: linear between the points, U0 before
+``flow_velocity`` U [m/s], reached linearly over ``flow_ramp`` [s] from 0 when a ramp is
+given; or ``flow_schedule`` [[t0, U0], [t1, U1], ...]: linear between the points, U0 before
 t0 and the last value after the last point (two points at one time make a step; a staircase
 of held values is a ΔP–U sweep).
 """
@@ -11,12 +11,12 @@ import numpy as np
 
 def superficial_velocity(domain, t):
     """U(t) [m/s, along +z] of ``domain`` (a :class:`fesed.config.schema.Domain` with an inlet)."""
-    if domain.inlet_schedule is not None:
-        times, values = np.asarray(domain.inlet_schedule, float).T
+    if domain.flow_schedule is not None:
+        times, values = np.asarray(domain.flow_schedule, float).T
         return float(_staircase_interp(t, times, values))
-    ramp = domain.inlet_ramp
+    ramp = domain.flow_ramp
     scale = 1.0 if not ramp else min(1.0, t / ramp)
-    return domain.inlet_velocity * scale
+    return domain.flow_velocity * scale
 
 
 def _staircase_interp(t, times, values):

@@ -31,6 +31,7 @@ from fesed.physics.column import mean_pressure_gradient
 from fesed.physics.inflow import superficial_velocity
 from fesed.physics.settling import particle_volume
 from fesed.runs.stepper import Stepper
+from fesed.verification.suspensions import SuspensionSamples
 
 #: The pressure block of a coupled run takes PETSc's GAMG instead of hypre's BoomerAMG, which
 #: failed at random on one rank in two-way runs ("Error in HYPRE solver, error code 1"; the
@@ -106,9 +107,9 @@ class DEMCFD(Stepper):
         if self.inflow:
             self.fluid.set_inlet(superficial_velocity(case.domain, 0.0))
         self.bed_rows = []                     # (t, U, dP, H, eps_bed, F_z) at the samples of a flow-through column
-        self.suspension_rows = []              # (t, mean v_p,z, mean u_f,z) at the samples of a periodic column
+        self.suspension = SuspensionSamples(case, self.solid) if self.periodic_z else None
         if self.periodic_z:
-            self.columns = self.columns + ("fluid_mean_velocity_z [m/s]", "hindered_settling_velocity [m/s]")
+            self.columns = self.columns + self.suspension.columns
         if self.inflow:
             self.columns = self.columns + ("superficial_velocity [m/s]", "pressure_drop [Pa]", "bed_height [m]",
                                            "bed_porosity [-]", "fluid_particle_force_z [N]")
@@ -161,18 +162,13 @@ class DEMCFD(Stepper):
                     *bed_height_and_porosity(g["x"][:, 2], g["radius"], area), self.ex.fluid_particle_force()[2])
             self.bed_rows.append((self.sim.time, *row[-5:]))
         if self.periodic_z:
-            vp, uf = float(np.mean(g["v"][:, 2])) if len(g["v"]) else 0.0, float(self.fluid.mean_velocity()[2])
-            eps = 1.0 - self.solid / float(np.prod(self.case.domain.size))
-            row += (uf, eps * (uf - vp))              # downward, relative to zero volume flux
-            self.suspension_rows.append((self.sim.time, vp, uf))
+            vp = float(np.mean(g["v"][:, 2])) if len(g["v"]) else 0.0
+            row += self.suspension.sample(self.sim.time, vp, float(self.fluid.mean_velocity()[2]))
         return row
 
     def report(self, log=print):
-        if self.periodic_z and self.suspension_rows:
-            from fesed.verification.suspensions import hindered_settling_report
-
-            return hindered_settling_report(self.case, np.asarray(self.suspension_rows, float), self.solid,
-                                            self.comm.Get_rank(), log)
+        if self.periodic_z and self.suspension.rows:
+            return self.suspension.report(self.comm.Get_rank(), log)
         if not self.inflow:
             return {}
         from fesed.verification.beds import bed_report
@@ -209,15 +205,15 @@ class DEMCFD(Stepper):
         return {"dem": self.sim.checkpoint_state(), "fluid": self.fluid.checkpoint_state(),
                 "sampled": self.sampled.checkpoint_state(), "loop": loop,
                 "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, 6),
-                        "suspension": np.asarray(self.suspension_rows, float).reshape(-1, 3)}}
+                        "suspension": self.suspension.state() if self.suspension else np.zeros((0, 3))}}
 
     def restore_state(self, parts):
         self.sim.restore_state(parts["dem"])
         self.fluid.restore_state(parts["fluid"])
         self.sampled.restore_state(parts["sampled"])
         self.bed_rows = [tuple(r) for r in np.asarray(parts["bed"]["rows"]).reshape(-1, 6)] if "bed" in parts else []
-        self.suspension_rows = [tuple(r) for r in np.asarray(parts["bed"]["suspension"]).reshape(-1, 3)] \
-            if "bed" in parts else []
+        if self.suspension is not None and "bed" in parts:
+            self.suspension.restore(parts["bed"]["suspension"])
         loop = parts["loop"]
         for key, value in self.loop.items():
             self.loop[key] = type(value)(loop[key])

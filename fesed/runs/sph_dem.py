@@ -40,6 +40,7 @@ from fesed.runs.stepper import Stepper
 from fesed.sph.acoustics import background_pressure, block_acoustic_period, sound_speed
 from fesed.sph.coupling import DEMExchange
 from fesed.sph.fluid import SPHConfig, SPHFluid, eos_density
+from fesed.verification.suspensions import SuspensionSamples
 
 
 class SPHDEM(Stepper):
@@ -115,6 +116,9 @@ class SPHDEM(Stepper):
         self._check_balance()
         self.loop = {"sph_s": 0.0, "dem_s": 0.0, "coupling_s": 0.0, "deviation": 0.0, "floored": 0}
         self.cloud = None
+        self.suspension = SuspensionSamples(case, float(np.sum(vol))) if d.periodic[2] else None
+        if self.suspension is not None:
+            self.columns = self.columns + self.suspension.columns
         self.setup_s = time.perf_counter() - t0
 
     def exchange(self, velocities):
@@ -138,7 +142,9 @@ class SPHDEM(Stepper):
             sampled["pressure"] = np.array(pressure)
         return {"sph": self.fluid.checkpoint_state(), "exchange": self.ex.checkpoint_state(),
                 "dem": self.sim.checkpoint_state(), "sampled": sampled,
-                "coupled": {"imbalance": self.imbalance}, "loop": dict(self.loop)}
+                "coupled": {"imbalance": self.imbalance,
+                            "suspension": self.suspension.state() if self.suspension is not None else np.zeros((0, 3))},
+                "loop": dict(self.loop)}
 
     def restore_state(self, parts):
         self.fluid.restore_state(parts["sph"])
@@ -147,6 +153,8 @@ class SPHDEM(Stepper):
         s = parts["sampled"]
         self._sampled = (s["u"], s["eps"], s.get("pressure"))
         self.imbalance = float(parts["coupled"]["imbalance"])
+        if self.suspension is not None and "suspension" in parts["coupled"]:
+            self.suspension.restore(parts["coupled"]["suspension"])
         if "loop" in parts:
             for key, value in self.loop.items():
                 self.loop[key] = type(value)(parts["loop"][key])
@@ -198,7 +206,14 @@ class SPHDEM(Stepper):
         dev = float(np.abs(fl.rho[:own] / (fl.eps[:own] * fl.rho0) - 1.0).max()) if own else 0.0
         dev = self.comm.allreduce(dev, op=MPI.MAX)
         self.loop["deviation"] = max(self.loop["deviation"], dev)
-        return (dev,)
+        if self.suspension is None:
+            return (dev,)
+        mom, mass = (self.comm.allreduce(float(v)) for v in ((fl.m[:own] * fl.u[:own, 2]).sum(), fl.m[:own].sum()))
+        vp = float(np.mean(self.sim.gather(("v",))["v"][:, 2])) if self.n_particles else 0.0
+        return (dev, *self.suspension.sample(self.sim.time, vp, mom / mass))   # u_f: mass-weighted, int eps u / int eps
+
+    def report(self, log=print):
+        return self.suspension.report(self.comm.Get_rank(), log) if self.suspension is not None else {}
 
     def open_output(self, folder, kept_rows, kept_time):
         if self.case.output.xdmf:

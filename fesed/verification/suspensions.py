@@ -19,6 +19,34 @@ from fesed.physics.beds import richardson_zaki_exponent
 PLATEAU_SHARE = 0.3
 
 
+class SuspensionSamples:
+    """The samples (t, mean v_p,z, mean u_f,z) of a suspension in a column periodic in z, the two
+    ``timeseries.csv`` columns they give, and the report at the end; the same for both methods."""
+
+    columns = ("fluid_mean_velocity_z [m/s]", "hindered_settling_velocity [m/s]")
+
+    def __init__(self, case, solid_volume):
+        self.case, self.solid = case, float(solid_volume)
+        self.eps = 1.0 - self.solid / float(np.prod(case.domain.size))
+        self.rows = []
+
+    def sample(self, t, particle_velocity, fluid_velocity):
+        """Record one sample (mean velocities along z [m/s]); the columns' values."""
+        self.rows.append((float(t), float(particle_velocity), float(fluid_velocity)))
+        return fluid_velocity, self.eps * (fluid_velocity - particle_velocity)   # downward, zero volume flux
+
+    def state(self):
+        return np.asarray(self.rows, float).reshape(-1, 3)
+
+    def restore(self, rows):
+        self.rows = [tuple(r) for r in np.asarray(rows, float).reshape(-1, 3)]
+
+    def report(self, rank=0, log=print):
+        if not self.rows:
+            return {}
+        return hindered_settling_report(self.case, self.state(), self.solid, rank, log)
+
+
 def hindered_settling_report(case, rows, solid_volume, rank=0, log=print):
     """``rows`` = [[t, mean v_p,z, mean u_f,z]] of a run periodic in z; the summary's part."""
     if not (case.domain.periodic[2] and isinstance(case.particles.arrangement, RandomPacking)

@@ -45,7 +45,7 @@ RANDOM = BASE.replace(
 
 #: a two-way DEM-CFD scene, and an inlet at the bottom with an outlet at the top
 TWO_WAY = ("effects.buoyancy=false", "effects.two_way={}")
-OPEN = ("domain.bottom='inlet'", "domain.top='outlet'", "domain.inlet_velocity=0.01")
+OPEN = ("domain.bottom='inlet'", "domain.top='outlet'", "domain.flow_velocity=0.01")
 
 
 def refuse(text, sets=(), file="case.toml"):
@@ -145,19 +145,19 @@ RULES = [
      "domain.bottom", "'inlet'", "z not periodic"),
     ("outlet without an inlet", BASE, [*TWO_WAY, "domain.top='outlet'"], "domain.top", "'outlet'",
      "needs domain.bottom = 'inlet'"),
-    ("inlet without an outlet", BASE, [*TWO_WAY, "domain.bottom='inlet'", "domain.inlet_velocity=0.01"],
+    ("inlet without an outlet", BASE, [*TWO_WAY, "domain.bottom='inlet'", "domain.flow_velocity=0.01"],
      "domain.top", "'no-slip'", "must be 'outlet'"),
-    ("negative inlet velocity", BASE, [*TWO_WAY, *OPEN[:2], "domain.inlet_velocity=-0.01"],
-     "domain.inlet_velocity", "-0.01", ">= 0"),
-    ("missing inlet velocity", BASE, [*TWO_WAY, *OPEN[:2]], "domain.inlet_velocity", "None",
-     "exactly one of domain.inlet_velocity and domain.inlet_schedule"),
-    ("inlet schedule out of order", BASE, [*TWO_WAY, *OPEN[:2], "domain.inlet_schedule=[[1.0, 0.0], [0.5, 0.01]]"],
-     "domain.inlet_schedule[1][0]", "0.5", "non-decreasing"),
-    ("inlet schedule negative velocity", BASE, [*TWO_WAY, *OPEN[:2], "domain.inlet_schedule=[[0.0, -1.0]]"],
-     "domain.inlet_schedule[0][1]", "-1.0", ">= 0 m/s"),
-    ("inlet schedule not pairs", BASE, [*TWO_WAY, *OPEN[:2], "domain.inlet_schedule=[0.0, 1.0]"],
-     "domain.inlet_schedule", "[0.0, 1.0]", "[time (s), superficial velocity (m/s)] pairs"),
-    ("inlet velocity without an inlet", BASE, ["domain.inlet_velocity=0.01"], "domain.inlet_velocity", "0.01",
+    ("negative inlet velocity", BASE, [*TWO_WAY, *OPEN[:2], "domain.flow_velocity=-0.01"],
+     "domain.flow_velocity", "-0.01", ">= 0"),
+    ("missing inlet velocity", BASE, [*TWO_WAY, *OPEN[:2]], "domain.flow_velocity", "None",
+     "exactly one of domain.flow_velocity and domain.flow_schedule"),
+    ("inlet schedule out of order", BASE, [*TWO_WAY, *OPEN[:2], "domain.flow_schedule=[[1.0, 0.0], [0.5, 0.01]]"],
+     "domain.flow_schedule[1][0]", "0.5", "non-decreasing"),
+    ("inlet schedule negative velocity", BASE, [*TWO_WAY, *OPEN[:2], "domain.flow_schedule=[[0.0, -1.0]]"],
+     "domain.flow_schedule[0][1]", "-1.0", ">= 0 m/s"),
+    ("inlet schedule not pairs", BASE, [*TWO_WAY, *OPEN[:2], "domain.flow_schedule=[0.0, 1.0]"],
+     "domain.flow_schedule", "[0.0, 1.0]", "[time (s), superficial velocity (m/s)] pairs"),
+    ("inlet velocity without an inlet", BASE, ["domain.flow_velocity=0.01"], "domain.flow_velocity", "0.01",
      "needs domain.bottom = 'inlet'"),
     ("inlet without the solved fluid", BASE, OPEN, "domain.bottom", "'inlet'", "needs the solved fluid"),
     ("inlet at the top", BASE, ["domain.top='inlet'"], "domain.top", "'inlet'", "'outlet'"),
@@ -222,9 +222,9 @@ def test_override_into_a_value_is_refused():
     ["fluid.name='custom'", "fluid.density=900", "fluid.viscosity=1e-3"],
     ["output.progress_interval=0"],
     ["effects.drag.law='beetstra'"],
-    [*TWO_WAY, *OPEN[:2], "domain.inlet_velocity=0.0"],
-    [*TWO_WAY, *OPEN[:2], "domain.inlet_schedule=[[0.0, 0.0], [0.1, 0.01], [0.1, 0.02]]"],   # a step
-    [*TWO_WAY, *OPEN, "domain.inlet_ramp=0.01", "particles.arrangement.fixed=true"],
+    [*TWO_WAY, *OPEN[:2], "domain.flow_velocity=0.0"],
+    [*TWO_WAY, *OPEN[:2], "domain.flow_schedule=[[0.0, 0.0], [0.1, 0.01], [0.1, 0.02]]"],   # a step
+    [*TWO_WAY, *OPEN, "domain.flow_ramp=0.01", "particles.arrangement.fixed=true"],
 ])
 def test_boundary_values_are_accepted(sets):
     accept(BASE, sets)
