@@ -155,6 +155,40 @@ def test_hindered_settling_follows_richardson_zaki(comm, shared_tmp, count):
     assert d["hindered_velocity_spread"] < 0.01 * d["hindered_velocity"]
 
 
+@pytest.mark.parametrize("count", [382, pytest.param(765, marks=pytest.mark.slow)])
+def test_sph_suspension_settles_within_15_percent_of_richardson_zaki(comm, shared_tmp, count):
+    """SPH-DEM, the same periodic suspension: within 15 % of Richardson-Zaki at solid fraction
+    0.1 and 0.2 (measured 5.7 / 5.4 % over 10 relaxation times), and of the Di Felice mean field
+    within 5 % (2.8 / 1.1 %): the kernel porosity of eq 4 at h = 1.9 d is the suspension's to a
+    few per cent. The default run stops at 5 relaxation times (within 0.1 % of the plateau)."""
+    sets = ["numerics.method='sph-dem'"] + (["numerics.t_end=7.8e-3"] if count == 382 else [])
+    d = settle(comm, shared_tmp, count, sets)["hindered_settling"]
+    assert d["error_richardson_zaki"] < 0.15
+    assert d["error_mean_field"] < 0.05
+
+
+def driven(comm, shared_tmp, sets, name):
+    case = load_case_collective(CASES / "packed_bed_driven.toml", [*QUIET, *sets], comm)
+    return run_case(case, comm, out=str(shared_tmp(name)), log=lambda *a, **k: None)["diagnostics"]["packed_bed"]
+
+
+@pytest.mark.parametrize("levels", [pytest.param(1, id="Re_0.1"), pytest.param(3, id="Re_0.1-5", marks=pytest.mark.slow)])
+def test_driven_column_packed_bed_by_both_methods(comm, shared_tmp, levels):
+    """The column periodic in z, held at the flow of cases/packed_bed_driven.toml by its mean
+    pressure gradient, the bed uniform: DEM-CFD's pressure drop is the Ergun equation to the
+    solver's tolerance (its cell porosity is the lattice's, its velocity U/eps everywhere) with
+    dP A = the force on the bed; SPH-DEM's within 5 % of DEM-CFD's (measured 0.003 % at h = 1.9 d;
+    22 % low at h = 0.75 d, where the kernel porosity is grainy)."""
+    sets = [] if levels == 3 else ["numerics.t_end=1.2e-3"]
+    fem = driven(comm, shared_tmp, sets, f"driven_fem_{levels}")
+    sph = driven(comm, shared_tmp, [*sets, "numerics.method='sph-dem'"], f"driven_sph_{levels}")
+    assert len(fem["levels"]) == len(sph["levels"]) == levels
+    for a, b in zip(fem["levels"], sph["levels"]):
+        assert a["error_ergun"] < 1e-6 and a["momentum_balance"] < 1e-6
+        assert abs(b["pressure_drop"] / a["pressure_drop"] - 1) < 0.05
+        assert b["momentum_balance"] < 1e-3
+
+
 def test_richardson_zaki_exponents():
     assert beds.richardson_zaki_exponent(0.1) == 4.65
     assert beds.richardson_zaki_exponent(0.5) == pytest.approx(4.4 * 0.5**-0.03)

@@ -222,7 +222,8 @@ def validate(case):
 
 def _validate_ends(case, file):
     """An inlet at the bottom and an outlet at the top come together, on a wall-bounded z, in a
-    DEM-CFD scene that solves its fluid; the inlet keys only with an inlet."""
+    DEM-CFD scene that solves its fluid; the flow keys only with an inlet or in a column periodic
+    in z (driven by its mean pressure gradient, either method)."""
     dom = case.domain
     inlet = dom.bottom == "inlet"
     if inlet and dom.periodic[2]:
@@ -235,21 +236,29 @@ def _validate_ends(case, file):
         raise CaseError(file, "domain.top", dom.top, "must be 'outlet' with domain.bottom = 'inlet' (what flows in "
                         "must flow out)", reason="inlet without an outlet")
     keys = {"flow_velocity": dom.flow_velocity, "flow_ramp": dom.flow_ramp, "flow_schedule": dom.flow_schedule}
-    if not inlet:
+    if not (inlet or dom.periodic[2]):
         for name, value in keys.items():
             if value is not None:
-                raise CaseError(file, f"domain.{name}", value, "needs domain.bottom = 'inlet'")
+                raise CaseError(file, f"domain.{name}", value, "needs domain.bottom = 'inlet' or a column "
+                                "periodic in z (domain.periodic = [.., .., true], driven by its mean pressure gradient)")
         return
+    if not inlet and all(value is None for value in keys.values()):
+        return                                    # a periodic column, not driven
+    what = "an inlet" if inlet else "a driven column"
     if (dom.flow_velocity is None) == (dom.flow_schedule is None):
         raise CaseError(file, "domain.flow_velocity", dom.flow_velocity,
-                        "an inlet needs exactly one of domain.flow_velocity and domain.flow_schedule",
-                        reason="missing inlet velocity" if dom.flow_velocity is None else "two inlet velocities")
+                        f"{what} needs exactly one of domain.flow_velocity and domain.flow_schedule",
+                        reason="missing flow velocity" if dom.flow_velocity is None else "two flow velocities")
     if dom.flow_ramp is not None and dom.flow_schedule is not None:
         raise CaseError(file, "domain.flow_ramp", dom.flow_ramp, "ramps domain.flow_velocity only; write the "
                         "ramp into domain.flow_schedule instead")
-    if case.numerics.method != "dem-cfd" or not case.has("two_way"):
+    if inlet and (case.numerics.method != "dem-cfd" or not case.has("two_way")):
         raise CaseError(file, "domain.bottom", dom.bottom, "an inlet needs the solved fluid: numerics.method = "
                         "'dem-cfd' with the two_way effect")
+    if not inlet and not case.has("two_way"):
+        raise CaseError(file, "domain.flow_velocity" if dom.flow_velocity is not None else "domain.flow_schedule",
+                        dom.flow_velocity if dom.flow_velocity is not None else list(dom.flow_schedule),
+                        "a driven column needs the solved fluid: the two_way effect")
 
 
 def _validate_sph(case, file, size, periodic, axes):

@@ -44,7 +44,7 @@ def _schedule(raw, key, file):
             raise CaseError(file, f"{key}[{i}][0]", t, "times must be >= 0 and in order (non-decreasing)",
                             reason="schedule out of order")
         if u < 0.0:
-            raise CaseError(file, f"{key}[{i}][1]", u, "must be >= 0 m/s (the inlet feeds upward flow)")
+            raise CaseError(file, f"{key}[{i}][1]", u, "must be >= 0 m/s (the flow is upward)")
     return points
 
 
@@ -62,12 +62,24 @@ class Domain:
                      doc="z = Lz: a wall, or 'outlet' (with an inlet: zero traction, p = 0 there; a screen "
                          "for particles)")
     flow_velocity: float | None = param(None, unit="m/s", rule=NON_NEGATIVE,
-                                         doc="superficial velocity through the inlet, along +z")
+                                        doc="superficial velocity along +z: fed by the inlet, or, in a column "
+                                            "periodic in z, held by the mean pressure gradient (a driven column)")
     flow_ramp: float | None = param(None, unit="s", rule=POSITIVE,
-                                     doc="reach flow_velocity linearly from 0 over this time")
+                                    doc="reach flow_velocity linearly from 0 over this time")
     flow_schedule: tuple | None = param(None, unit="s, m/s", convert=_schedule,
-                                         doc="[[t0, U0], [t1, U1], ...] instead of flow_velocity: U linear "
-                                             "between the points (equal times make a step), held after the last")
+                                        doc="[[t0, U0], [t1, U1], ...] instead of flow_velocity: U linear "
+                                            "between the points (equal times make a step), held after the last")
+
+    @property
+    def driven(self):
+        """A column periodic in z whose flow the mean pressure gradient holds (a flow key set)."""
+        return bool(self.periodic[2]) and (self.flow_velocity is not None or self.flow_schedule is not None)
+
+    @property
+    def particle_periodic(self):
+        """The particles' periodic axes: a driven column has walls for them at z = 0 and Lz
+        (a distributor and a screen), the fluid passes."""
+        return (self.periodic[0], self.periodic[1], self.periodic[2] and not self.driven)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -23,7 +23,10 @@ def lattice_block(block, diameter, box, periodic):
     Along a periodic axis the block spans (extent = period) the lattice must tile the
     period, so its spacing there is :math:`L/\\mathrm{round}(L/\\Delta r)` and the spacing
     along z is adjusted so that the cell volume, and hence the porosity, stays exact:
-    :math:`s_x s_y s_z = V/(1-\\varepsilon)`. Returns (positions (n, 3), spacings (3,)).
+    :math:`s_x s_y s_z = V/(1-\\varepsilon)`. A block spanning a periodic z as well tiles it
+    with :math:`L_z/\\mathrm{round}(L_z/s_z)`: its porosity is then that of the tiling
+    (:func:`lattice_porosity`), exact where L_z is a whole number of layers. Returns
+    (positions (n, 3), spacings (3,)).
     """
     dr = lattice_spacing(diameter, block.porosity)
     cell_volume = math.pi / 6.0 * diameter**3 / (1.0 - block.porosity)
@@ -37,6 +40,8 @@ def lattice_block(block, diameter, box, periodic):
             counts[k] = max(1, int(block.extent[k] / dr + 1e-9))
     spacing[2] = cell_volume / (spacing[0] * spacing[1])
     counts[2] = max(1, int(round(block.extent[2] / spacing[2])))
+    if periodic[2] and abs(block.extent[2] - box[2]) <= 1e-9 * box[2]:
+        spacing[2] = box[2] / counts[2]
     axes = []
     for k in range(3):
         first = block.center[k] - 0.5 * (counts[k] - 1) * spacing[k]
@@ -47,6 +52,11 @@ def lattice_block(block, diameter, box, periodic):
         if periodic[k]:
             pos[:, k] = np.mod(pos[:, k], box[k])
     return pos, np.array(spacing)
+
+
+def lattice_porosity(diameter, spacing):
+    """The porosity of a lattice of spheres with cell ``spacing`` (3,) [m]."""
+    return 1.0 - math.pi / 6.0 * diameter**3 / float(np.prod(spacing))
 
 
 @numba.njit(cache=True)

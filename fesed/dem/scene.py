@@ -11,7 +11,7 @@ def build_dem(case, comm, effects, dt_dem, fluid=None, drag=None, particles=None
     samples a solved fluid (:class:`fesed.dem.sampled_fluid.SampledFluid`); ``particles``: the
     case's :func:`initial_particles`, if already made."""
     contact = effects.get("contacts")
-    box, periodic = case.domain.size, case.domain.periodic
+    box, periodic = case.domain.size, case.domain.particle_periodic
     config = DEMConfig(box=box, periodic=periodic, dt=dt_dem, contact=contact,
                        walls=walls_of_box(box, periodic) if contact is not None else ())
     body = [effects[name] for name in ("gravity", "buoyancy") if name in effects]

@@ -31,6 +31,7 @@ from fesed.physics.column import mean_pressure_gradient
 from fesed.physics.inflow import superficial_velocity
 from fesed.physics.settling import particle_volume
 from fesed.runs.stepper import Stepper
+from fesed.verification.beds import BED_COLUMNS
 from fesed.verification.suspensions import SuspensionSamples
 
 #: The pressure block of a coupled run takes PETSc's GAMG instead of hypre's BoomerAMG, which
@@ -103,16 +104,15 @@ class DEMCFD(Stepper):
         self.loop = {"iterations": 0, "last_its": 0, "dem_s": 0.0, "coupling_s": 0.0, "fluid_s": 0.0,
                      "continuity_residual": 0.0, "solid_volume_error": 0.0}
         self.resid = (0.0, 0.0)                # continuity residual (absolute, relative) of the last sample
-        self.inflow = case.domain.bottom == "inlet"
-        if self.inflow:
-            self.fluid.set_inlet(superficial_velocity(case.domain, 0.0))
+        self.inflow, self.driven = case.domain.bottom == "inlet", case.domain.driven
+        self.flow = self.inflow or self.driven   # a flow-through column: an inlet, or driven by G
+        self._set_flow(0.0)
         self.bed_rows = []                     # (t, U, dP, H, eps_bed, F_z) at the samples of a flow-through column
-        self.suspension = SuspensionSamples(case, self.solid) if self.periodic_z else None
-        if self.periodic_z:
+        self.suspension = SuspensionSamples(case, self.solid) if self.periodic_z and not self.driven else None
+        if self.suspension is not None:
             self.columns = self.columns + self.suspension.columns
-        if self.inflow:
-            self.columns = self.columns + ("superficial_velocity [m/s]", "pressure_drop [Pa]", "bed_height [m]",
-                                           "bed_porosity [-]", "fluid_particle_force_z [N]")
+        if self.flow:
+            self.columns = self.columns + BED_COLUMNS
         self.fields = None
         self.setup_s = time.perf_counter() - t0
 
@@ -133,8 +133,7 @@ class DEMCFD(Stepper):
             self.sim.step(self.substeps)
             b = time.perf_counter()
             deposited = ex.deposit()
-            if self.inflow:
-                fluid.set_inlet(superficial_velocity(self.case.domain, self.sim.time))
+            self._set_flow(self.sim.time)
             c = time.perf_counter()
             info = fluid.step(self.dt, residual=check)
             d = time.perf_counter()
@@ -156,32 +155,44 @@ class DEMCFD(Stepper):
         disturbance = self.fluid.pressure_disturbance(self.case.fluid.density, g, self.case.domain.size[2])
         row = (self.loop["last_its"], self.resid[1], disturbance)
         g = self.ex.gathered
-        if self.inflow:
+        if self.flow:
             area = self.case.domain.size[0] * self.case.domain.size[1]
-            row += (self.fluid.inlet_superficial, self.pressure_drop(),
+            row += (superficial_velocity(self.case.domain, self.sim.time), self.pressure_drop(),
                     *bed_height_and_porosity(g["x"][:, 2], g["radius"], area), self.ex.fluid_particle_force()[2])
             self.bed_rows.append((self.sim.time, *row[-5:]))
-        if self.periodic_z:
+        if self.suspension is not None:
             vp = float(np.mean(g["v"][:, 2])) if len(g["v"]) else 0.0
             row += self.suspension.sample(self.sim.time, vp, float(self.fluid.mean_velocity()[2]))
         return row
 
     def report(self, log=print):
-        if self.periodic_z and self.suspension.rows:
+        if self.suspension is not None and self.suspension.rows:
             return self.suspension.report(self.comm.Get_rank(), log)
-        if not self.inflow:
+        if not self.flow:
             return {}
         from fesed.verification.beds import bed_report
 
         return bed_report(self.case, np.asarray(self.bed_rows, float).reshape(-1, 6), self.n_particles,
                           self.comm.Get_rank(), log)
 
+    def _set_flow(self, t):
+        """The inlet's velocity or the driven column's held flux at time ``t`` (collective)."""
+        if self.inflow:
+            self.fluid.set_inlet(superficial_velocity(self.case.domain, t))
+        elif self.driven:
+            self.fluid.hold_flux(superficial_velocity(self.case.domain, t))
+
     def pressure_drop(self):
-        """[Pa] mean inlet minus mean outlet pressure, less the fluid's hydrostatic rho_f g Lz:
-        what the flow through the bed costs. Collective."""
-        p_in, p_out = self.fluid.end_pressures()
+        """[Pa] the pressure at z = 0 minus that at Lz (mean inlet minus mean outlet pressure, or
+        -G_z Lz in a driven column), less the fluid's hydrostatic rho_f g Lz: what the flow
+        through the bed costs. Collective."""
+        if self.driven:
+            drop = -float(self.fluid.mean_pressure_gradient[2]) * self.case.domain.size[2]
+        else:
+            p_in, p_out = self.fluid.end_pressures()
+            drop = p_in - p_out
         g = self.case.effect("gravity").g if self.case.has("gravity") else 0.0
-        return p_in - p_out - self.case.fluid.density * g * self.case.domain.size[2]
+        return drop - self.case.fluid.density * g * self.case.domain.size[2]
 
     def open_output(self, folder, kept_rows, kept_time):
         if self.case.output.xdmf:

@@ -34,12 +34,15 @@ from fesed.dem.arrangements import initial_particles
 from fesed.dem.sampled_fluid import SampledFluid
 from fesed.dem.scene import build_dem
 from fesed.dem.time_step import collision_limited, substeps
+from fesed.physics.beds import bed_height_and_porosity
 from fesed.physics.column import mean_pressure_gradient
+from fesed.physics.inflow import superficial_velocity
 from fesed.physics.settling import particle_volume
 from fesed.runs.stepper import Stepper
 from fesed.sph.acoustics import background_pressure, block_acoustic_period, sound_speed
 from fesed.sph.coupling import DEMExchange
 from fesed.sph.fluid import SPHConfig, SPHFluid, eos_density
+from fesed.verification.beds import BED_COLUMNS
 from fesed.verification.suspensions import SuspensionSamples
 
 
@@ -116,9 +119,13 @@ class SPHDEM(Stepper):
         self._check_balance()
         self.loop = {"sph_s": 0.0, "dem_s": 0.0, "coupling_s": 0.0, "deviation": 0.0, "floored": 0}
         self.cloud = None
-        self.suspension = SuspensionSamples(case, float(np.sum(vol))) if d.periodic[2] else None
+        self.driven = d.driven
+        self.suspension = SuspensionSamples(case, float(np.sum(vol))) if d.periodic[2] and not d.driven else None
         if self.suspension is not None:
             self.columns = self.columns + self.suspension.columns
+        self.bed_rows = []                     # (t, U, dP, H, eps_bed, F_z) at the samples of a driven column
+        if self.driven:
+            self.columns = self.columns + BED_COLUMNS
         self.setup_s = time.perf_counter() - t0
 
     def exchange(self, velocities):
@@ -143,7 +150,9 @@ class SPHDEM(Stepper):
         return {"sph": self.fluid.checkpoint_state(), "exchange": self.ex.checkpoint_state(),
                 "dem": self.sim.checkpoint_state(), "sampled": sampled,
                 "coupled": {"imbalance": self.imbalance,
-                            "suspension": self.suspension.state() if self.suspension is not None else np.zeros((0, 3))},
+                            "suspension": self.suspension.state() if self.suspension is not None else np.zeros((0, 3)),
+                            "bed": np.asarray(self.bed_rows, float).reshape(-1, 6),
+                            "mean_gradient": np.array(self.mean_gradient), "body": np.asarray(self.fluid.body, float)},
                 "loop": dict(self.loop)}
 
     def restore_state(self, parts):
@@ -153,8 +162,13 @@ class SPHDEM(Stepper):
         s = parts["sampled"]
         self._sampled = (s["u"], s["eps"], s.get("pressure"))
         self.imbalance = float(parts["coupled"]["imbalance"])
-        if self.suspension is not None and "suspension" in parts["coupled"]:
-            self.suspension.restore(parts["coupled"]["suspension"])
+        coupled = parts["coupled"]
+        if self.suspension is not None and "suspension" in coupled:
+            self.suspension.restore(coupled["suspension"])
+        if "bed" in coupled:
+            self.bed_rows = [tuple(r) for r in np.asarray(coupled["bed"]).reshape(-1, 6)]
+            self.mean_gradient[:] = coupled["mean_gradient"]
+            self.fluid.body = np.asarray(coupled["body"], float)
         if "loop" in parts:
             for key, value in self.loop.items():
                 self.loop[key] = type(value)(parts["loop"][key])
@@ -164,6 +178,8 @@ class SPHDEM(Stepper):
         fl, ex = self.fluid, self.ex
         a = time.perf_counter()
         fl.rates()
+        if self.driven:
+            self._drive()
         fl.advance(self.dt)
         b = time.perf_counter()
         self.sampled.update(*self._sampled)
@@ -206,13 +222,51 @@ class SPHDEM(Stepper):
         dev = float(np.abs(fl.rho[:own] / (fl.eps[:own] * fl.rho0) - 1.0).max()) if own else 0.0
         dev = self.comm.allreduce(dev, op=MPI.MAX)
         self.loop["deviation"] = max(self.loop["deviation"], dev)
+        if self.driven:
+            return (dev, *self._bed_row())
         if self.suspension is None:
             return (dev,)
         mom, mass = (self.comm.allreduce(float(v)) for v in ((fl.m[:own] * fl.u[:own, 2]).sum(), fl.m[:own].sum()))
         vp = float(np.mean(self.sim.gather(("v",))["v"][:, 2])) if self.n_particles else 0.0
         return (dev, *self.suspension.sample(self.sim.time, vp, mom / mass))   # u_f: mass-weighted, int eps u / int eps
 
+    def _drive(self):
+        r"""Hold the driven column's superficial velocity (1/V) sum m u_z / rho_f at its value at
+        the end of this step: a uniform acceleration of every fluid particle, added to the rates
+        just computed, makes the fluid's momentum after the kick exactly the target's; it is a
+        change of the mean pressure gradient by :math:`-
+ho_f \Delta a` (model A: the fluid
+        feels :math:`-arepsilon G`, the particles :math:`-V G`), kept for later steps.
+        Collective."""
+        fl, own = self.fluid, self.fluid.n_own
+        rho, volume = self.case.fluid.density, float(np.prod(self.case.domain.size))
+        target = superficial_velocity(self.case.domain, self.sim.time + self.dt) * rho * volume
+        m = fl.m[:own]
+        momentum = self.comm.allreduce(float(np.sum(m * (fl.u[:own, 2] + self.dt * fl.acc[:own, 2]))))
+        mass = self.comm.allreduce(float(np.sum(m)))
+        change = (target - momentum) / (mass * self.dt)
+        fl.acc[:own, 2] += change
+        fl.body = np.asarray(fl.body, float) + np.array([0.0, 0.0, change])
+        self.mean_gradient[2] -= rho * change       # the exchange's mean_gradient is this array
+
+    def _bed_row(self):
+        """(U, dP, bed height, bed porosity, F_z) of a driven column now (collective)."""
+        d, f = self.case.domain, self.case.fluid
+        g = self.case.effect("gravity").g if self.case.has("gravity") else 0.0
+        drop = (-float(self.mean_gradient[2]) - f.density * g) * d.size[2]
+        x = self.sim.gather(("x",))["x"]
+        radius = np.full(len(x), 0.5 * self.case.particles.diameter)
+        row = (superficial_velocity(d, self.sim.time), drop,
+               *bed_height_and_porosity(x[:, 2], radius, d.size[0] * d.size[1]), float(self.ex.fluid_particle_force()[2]))
+        self.bed_rows.append((self.sim.time, *row))
+        return row
+
     def report(self, log=print):
+        if self.driven and self.bed_rows:
+            from fesed.verification.beds import bed_report
+
+            return bed_report(self.case, np.asarray(self.bed_rows, float).reshape(-1, 6), self.n_particles,
+                              self.comm.Get_rank(), log)
         return self.suspension.report(self.comm.Get_rank(), log) if self.suspension is not None else {}
 
     def open_output(self, folder, kept_rows, kept_time):

@@ -1,7 +1,8 @@
 r"""The SPH fluid's artificial sound speed and background pressure for a scene, and the
 acoustics of a porous block riding on the compressible fluid of a closed column.
 
-The sound speed defaults to 10 times the largest of the expected settling velocity,
+The sound speed defaults to 10 times the largest of the expected settling velocity, a driven
+column's largest flow velocity,
 :math:`\sqrt{\Delta p/\rho_f}` for the pressure :math:`\Delta p` the fluid must carry under the
 suspended particles (their net weight over the cross-section, or one particle's over
 :math:`4\pi h^2`), and, when the hydrostatics are solved, :math:`\sqrt{g L_z}` — so the
@@ -111,6 +112,15 @@ def background_pressure(case, n_particles, g):
     return BACKGROUND_FACTOR * carried_pressure(case, n_particles, g)
 
 
+def largest_flow_velocity(domain):
+    """[m/s] the largest superficial velocity a driven column is held at (0 for any other)."""
+    if not domain.driven:
+        return 0.0
+    if domain.flow_schedule is not None:
+        return max(u for _, u in domain.flow_schedule)
+    return domain.flow_velocity
+
+
 def sound_speed(case, n_particles, g):
     """The default artificial sound speed [m/s] of the module docstring."""
     s, f = case.numerics.sph, case.fluid
@@ -118,7 +128,7 @@ def sound_speed(case, n_particles, g):
         return s.sound_speed
     ref = settling_reference(case)
     v = ref["terminal_velocity"] if ref else 0.0
-    speeds = [v, math.sqrt(carried_pressure(case, n_particles, g) / f.density)]
+    speeds = [v, math.sqrt(carried_pressure(case, n_particles, g) / f.density), largest_flow_velocity(case.domain)]
     if s.hydrostatic == "solved":
         speeds.append(math.sqrt(g * case.domain.size[2]))
     c = max(10.0 * max(speeds), block_sound_speed(case) or 0.0)

@@ -333,6 +333,13 @@ class DEMExchange:
         total = np.sum(self.on_particles, axis=0)
         return on_fluid + total, float(np.abs(self.on_particles).sum(axis=0).max())
 
+    def fluid_particle_force(self):
+        """[N] the fluid's whole force on all particles at the last sample: the drag sum
+        gamma (u - v) and the pressure force sum -V (grad P + G) (whether or not the particles
+        are moved by it), as :meth:`fesed.coupling.exchange.Exchange.fluid_particle_force`."""
+        drag = np.sum(self.gamma[:, None] * (self.U - self.V), axis=0)
+        return drag - np.sum(self.vol[:, None] * (self.G + self.mean_gradient), axis=0)
+
     def max_rate(self):
         """The largest drag relaxation rate of a fluid particle [1/s]. Collective."""
         fl = self.fluid

@@ -1,7 +1,8 @@
-"""The reference a flow-through bed is measured against: its pressure drop at each inlet level.
+"""The reference a flow-through bed is measured against: its pressure drop at each flow level.
 
-A scene with an inlet and a fixed lattice block is a packed bed: at every held level of the
-inlet velocity the solved pressure drop is compared with the bed's drag law
+A scene with an inlet (or a driven column periodic in z) and a fixed lattice block is a packed
+bed: at every held level of the superficial velocity the solved pressure drop is compared with
+the bed's drag law
 (:func:`fesed.physics.beds.drag_law_pressure_gradient`, the method's exact answer for a uniform
 bed) and with the Ergun equation (the measurement the laws are fitted to).
 """
@@ -9,21 +10,26 @@ bed) and with the Ergun equation (the measurement the laws are fitted to).
 import numpy as np
 
 from fesed.config.schema import Block
-from fesed.dem.arrangements import lattice_block
+from fesed.dem.arrangements import lattice_block, lattice_porosity
 from fesed.physics import beds
+
+#: the ``timeseries.csv`` columns of a flow-through column (an inlet or a driven column), both methods
+BED_COLUMNS = ("superficial_velocity [m/s]", "pressure_drop [Pa]", "bed_height [m]", "bed_porosity [-]",
+               "fluid_particle_force_z [N]")
 
 
 def packed_bed(case):
     """(porosity, height [m]) of the case's fixed lattice bed in a flow-through column, or None."""
     arr = case.particles.arrangement
-    if case.domain.bottom != "inlet" or not isinstance(arr, Block) or not arr.fixed:
+    flow = case.domain.bottom == "inlet" or case.domain.driven
+    if not flow or not isinstance(arr, Block) or not arr.fixed:
         return None
     positions, spacing = lattice_block(arr, case.particles.diameter, case.domain.size, case.domain.periodic)
-    return arr.porosity, len(np.unique(positions[:, 2])) * spacing[2]
+    return lattice_porosity(case.particles.diameter, spacing), len(np.unique(positions[:, 2])) * spacing[2]
 
 
 def held_levels(times, superficial, pressure_drop):
-    """The last sample of each run of equal inlet velocities: [(t, U, dP), ...] for U > 0."""
+    """The last sample of each run of equal flow velocities: [(t, U, dP), ...] for U > 0."""
     out = []
     for i, u in enumerate(superficial):
         last = i == len(superficial) - 1 or superficial[i + 1] != u

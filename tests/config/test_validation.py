@@ -160,6 +160,11 @@ RULES = [
     ("inlet velocity without an inlet", BASE, ["domain.flow_velocity=0.01"], "domain.flow_velocity", "0.01",
      "needs domain.bottom = 'inlet'"),
     ("inlet without the solved fluid", BASE, OPEN, "domain.bottom", "'inlet'", "needs the solved fluid"),
+    ("driven column without the solved fluid", BASE, ["domain.periodic=[true,true,true]", "domain.flow_velocity=0.01"],
+     "domain.flow_velocity", "0.01", "a driven column needs the solved fluid"),
+    ("driven column with two velocities", BASE, [*TWO_WAY, "effects.fluid_inertia={}", "domain.periodic=[true,true,true]",
+                                                 "domain.flow_velocity=0.01", "domain.flow_schedule=[[0.0, 0.01]]"],
+     "domain.flow_velocity", "0.01", "a driven column needs exactly one of"),
     ("inlet at the top", BASE, ["domain.top='inlet'"], "domain.top", "'inlet'", "'outlet'"),
 ]
 
