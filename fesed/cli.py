@@ -67,10 +67,20 @@ def _list():
     return 0
 
 
+def configure_logging(verbose):
+    """Warnings only, unless ``verbose``: the level goes on the handler too, since the C
+    compiler's driver (distutils, under the form and kernel JIT) sets the root logger to INFO
+    itself and would print its build lines."""
+    level = logging.INFO if verbose else logging.WARNING
+    logging.basicConfig(level=level, format="%(levelname)s:%(name)s:%(message)s")
+    for handler in logging.root.handlers:
+        handler.setLevel(level)
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
     verbose = getattr(args, "verbose", False)
-    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s:%(name)s:%(message)s")
+    configure_logging(verbose)
     if args.command == "list":
         return _list()
     from fesed.parallel import world

@@ -84,3 +84,15 @@ def test_two_ranks_run_and_agree(rank0_only, tmp_path):
 def test_list_names_effects_and_laws(rank0_only):
     p = fesed("list")
     assert p.returncode == 0 and "gravity" in p.stdout and "beetstra" in p.stdout
+
+
+@pytest.mark.parametrize("verbose", [False, True])
+def test_compiler_build_lines_show_only_when_verbose(rank0_only, verbose):
+    """The form JIT's C compiler driver raises the root logger to INFO itself; its build lines
+    must still stay hidden without --verbose."""
+    code = ("import logging; from fesed.cli import configure_logging; configure_logging(%r); "
+            "logging.root.setLevel(logging.INFO); logging.info('running build_ext'); "
+            "logging.warning('a warning')" % verbose)
+    err = subprocess.run([PY, "-c", code], capture_output=True, text=True, cwd=REPO, env=clean_env()).stderr
+    assert ("running build_ext" in err) == verbose
+    assert "a warning" in err
