@@ -44,9 +44,9 @@ def _parser():
     c.add_argument("case", help="path to a case TOML file")
     c.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     c.add_argument("--one-way", action="store_true")
-    st = sub.add_parser("study", help="accuracy-against-cost, mesh-resolution and seed-figure studies",
+    st = sub.add_parser("study", help="accuracy-against-cost, mesh-resolution, seed-figure and bed studies",
                         parents=[common])
-    st.add_argument("name", choices=("accuracy-cost", "mesh-resolution", "figures", "all"))
+    st.add_argument("name", choices=("accuracy-cost", "mesh-resolution", "figures", "beds", "all"))
     st.add_argument("--quick", action="store_true", help="the two-point versions the test suite runs")
     st.add_argument("--out", default="results/study",
                     help="runs and points.jsonl (a sweep resumes from it; default results/study)")

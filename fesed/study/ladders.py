@@ -11,6 +11,10 @@ is the case's default). Knobs:
 - ``porosity`` (block porosity: seed Fig 4).
 
 ``quick`` ladders are the two-point versions the default test suite runs.
+
+The bed study's scenes report their own error (fesed/study/sweep.py ``scene_error``): a packed
+bed's worst level against its drag law (Ergun), a suspension's hindered velocity against its
+drag law's mean field.
 """
 
 from fesed.physics.settling import relaxation_time
@@ -130,3 +134,33 @@ def reynolds_point(method, law, density):
     else:
         sets += [f"numerics.sph.spacing={SPH_SPACINGS[0]!r}"]
     return StudyPoint("sps_water", method, f"density:{law}", density, tuple(sets))
+
+
+#: SPH spacings that tile the bed and suspension columns' 1 mm width (1 mm / n) with 2h below
+#: half of it: h/d from 0.7 to 2.1.
+BED_SPH_SPACINGS = (1e-3 / 20, 1e-3 / 14, 1e-3 / 10, 1e-3 / 7)
+
+
+def beds(quick=False):
+    """Points of the bed study: a packed bed (inlet column: DEM-CFD mesh size and kernel width;
+    driven column: SPH spacing) and the periodic suspension at solid fraction 0.1 (DEM-CFD mesh
+    size, kernel width and fluid step; SPH spacing). ``quick``: the driven bed's first level at
+    two SPH spacings."""
+    if quick:
+        return [StudyPoint("packed_bed_driven", "sph-dem", "spacing", dx, (f"numerics.sph.spacing={dx!r}",
+                                                                             "numerics.t_end=1.2e-3"))
+                for dx in (BED_SPH_SPACINGS[0], BED_SPH_SPACINGS[-1])]
+    pts = [StudyPoint("packed_bed", "dem-cfd", "cell_size", h, (f"numerics.cell_size={h!r}",))
+           for h in (5e-4, 3.5e-4, 2.5e-4)]
+    pts += [StudyPoint("packed_bed", "dem-cfd", "kernel_width", r,
+                       ("numerics.porosity_scheme=kernel", f"numerics.kernel_width={r!r}")) for r in (5e-4, 2.5e-4)]
+    pts += [sph_spacing("packed_bed_driven", dx) for dx in BED_SPH_SPACINGS]
+    pts += [StudyPoint("hindered_settling", "dem-cfd", "cell_size", h,
+                       (f"numerics.cell_size={h!r}", f"numerics.kernel_width={max(h, 5e-4)!r}")) for h in (5e-4, 2.5e-4)]
+    pts += [StudyPoint("hindered_settling", "dem-cfd", "kernel_width", r, (f"numerics.kernel_width={r!r}",))
+            for r in (2.5e-4, 3.5e-4)]
+    tau_p = relaxation_time(PARTICLE_DIAMETER, PARTICLE_DENSITY, FLUIDS["water"][1])
+    pts += [StudyPoint("hindered_settling", "dem-cfd", "fluid_step", k,
+                       (f"numerics.dt={tau_p / k!r}", f"output.sample_interval={tau_p / k!r}")) for k in (2.5, 5.0)]
+    pts += [sph_spacing("hindered_settling", dx) for dx in BED_SPH_SPACINGS[2:]]
+    return pts

@@ -12,7 +12,7 @@ from fesed.study import figures, ladders, report
 from fesed.study.convergence import pairwise_orders, richardson
 from fesed.study.sweep import run_sweep
 
-STUDIES = ("accuracy-cost", "mesh-resolution", "figures")
+STUDIES = ("accuracy-cost", "mesh-resolution", "figures", "beds")
 
 #: Why a target is out of reach on a ladder, from the measurements in docs/dem_cfd.md and
 #: docs/sph_dem.md (shown beside the cheapest-setting table).
@@ -51,6 +51,38 @@ def accuracy_cost(comm, out, docs, quick=False, log=print):
         _write(docs / "accuracy_cost.md", text)
         report.plot_error_cost(records, docs / "accuracy_cost.png", "fesed: terminal-velocity error against cost")
         log(f"[study accuracy-cost] wrote {docs / 'accuracy_cost.md'}, .csv, .png")
+    return records
+
+
+#: What limits each bed ladder (docs/beds.md).
+BED_LIMITS = {
+    ("packed_bed", "dem-cfd"): "cell porosity: the bed's ends on mesh faces, the error is the fluid's at the two "
+                               "porosity jumps; the kernel smooths the ends over R",
+    ("packed_bed_driven", "sph-dem"): "the kernel porosity of eq 4 is grainy below h = 2 d (Robinson et al. 2014)",
+    ("hindered_settling", "dem-cfd"): "the reference is the law's mean field, not the random suspension's exact "
+                                      "answer: a few 0.1 % is the arrangement, not the method",
+    ("hindered_settling", "sph-dem"): "the kernel porosity around each particle runs above the mean in a random "
+                                      "suspension; 2h below half the 1 mm period caps h",
+}
+
+
+def bed_study(comm, out, docs, quick=False, log=print):
+    """Error against cost for the bed scenes, both methods (fesed/study/ladders.py ``beds``)."""
+    records = run_sweep("beds", ladders.beds(quick), comm, out, log=log)
+    if comm.Get_rank() == 0:
+        report.write_csv(records, docs / "beds.csv")
+        text = ("# Accuracy against cost: beds and suspensions\n\n"
+                "Errors: a packed bed's worst flow level against its drag law (Ergun: `cases/packed_bed.toml`, "
+                "inlet column, DEM-CFD; `cases/packed_bed_driven.toml`, driven column, SPH-DEM), the periodic "
+                "suspension's hindered settling velocity (`cases/hindered_settling.toml`, solid fraction 0.1, "
+                "Di Felice) against the drag law's mean field. "
+                f"{_machine(records)}\n\n![beds](beds.png)\n\n## Cheapest setting per error target\n\n"
+                f"{report.cheapest_table(records, BED_LIMITS)}\n\n## Every point (* = on the Pareto front of its "
+                f"scene and method)\n\n{report.points_table(records)}\n")
+        _write(docs / "beds.md", text)
+        report.plot_error_cost(records, docs / "beds.png", "fesed: bed and suspension errors against cost",
+                               ylabel="error against the drag law [%]")
+        log(f"[study beds] wrote {docs / 'beds.md'}, .csv, .png")
     return records
 
 
@@ -192,5 +224,7 @@ def run(name, comm, out="results/study", docs="docs/study", quick=False, log=pri
         mesh_resolution(comm, out, docs, quick, log)
     if name in ("figures", "all"):
         figure_set(comm, out, docs, log)
+    if name in ("beds", "all"):
+        bed_study(comm, out, docs, quick, log)
 
 

@@ -23,7 +23,8 @@ def setting(r):
         return "one-way (fluid at rest, not solved)"
     if r["method"] == "dem-cfd":
         porosity = "cell volumes" if r["kernel_radius"] is None else f"R {_mm(r['kernel_radius'])} mm"
-        return f"h {_mm(r['cell_size'])} mm, {porosity}, dt/dt_DEM {r['dem_substeps']}"
+        step = f", dt {1e3 * r['dt_fluid']:.3g} ms" if r["knob"] == "fluid_step" else ""
+        return f"h {_mm(r['cell_size'])} mm, {porosity}, dt/dt_DEM {r['dem_substeps']}{step}"
     return (f"dx {_mm(r['sph_spacing'])} mm, h/dx {r['smoothing_factor']:g}, c {r['sound_speed']:.3g} m/s")
 
 
@@ -107,7 +108,7 @@ def _label(method):
     return METHOD_STYLE.get(method, (None, None, method))[2]
 
 
-def plot_error_cost(records, path, title):
+def plot_error_cost(records, path, title, ylabel="terminal-velocity error [%]"):
     """Log-log error [%] against core-seconds, one panel per scene, Pareto front per method."""
     import matplotlib
     matplotlib.use("Agg")
@@ -135,7 +136,7 @@ def plot_error_cost(records, path, title):
             ax.axhline(100 * t, color="0.6", lw=0.7, ls=":")
         ax.set_title(scene)
         ax.set_xlabel("cost [core-s]")
-        ax.set_ylabel("terminal-velocity error [%]")
+        ax.set_ylabel(ylabel)
         ax.grid(True, which="major", alpha=0.3)
         lo, hi = ax.get_xlim()
         if math.floor(math.log10(lo)) == math.floor(math.log10(hi)):   # within a decade: show the decade

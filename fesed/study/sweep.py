@@ -91,6 +91,18 @@ def _silent(*args, **kwargs):
     pass
 
 
+def scene_error(diagnostics):
+    """The run's relative error against its scene's reference: a packed bed's worst level
+    against its drag law, a suspension's hindered velocity against its law's mean field, else
+    the terminal velocity's."""
+    d = diagnostics
+    if d.get("packed_bed"):
+        return d["packed_bed"]["error_max"]
+    if d.get("hindered_settling"):
+        return d["hindered_settling"]["error_mean_field"]
+    return d.get("terminal_velocity_error")
+
+
 def run_point(point, comm, out, log=print, max_steps=None):
     """Run one point; returns its record (the same on every rank)."""
     from mpi4py import MPI
@@ -114,7 +126,7 @@ def run_point(point, comm, out, log=print, max_steps=None):
         "ranks": ranks, "wall_s": wall, "core_s": wall * ranks,
         "peak_mb_total": comm.allreduce(mem.mb, op=MPI.SUM), "peak_mb_rank": comm.allreduce(mem.mb, op=MPI.MAX),
         "peak_scoped": bool(comm.allreduce(int(mem.scoped), op=MPI.MIN)), "memory_trimmed": True,
-        "error": d.get("terminal_velocity_error"), "terminal_velocity": d.get("terminal_velocity"),
+        "error": scene_error(d), "terminal_velocity": d.get("terminal_velocity"),
         "reference": d.get("terminal_velocity_reference"), "on_plateau": d.get("on_plateau"),
         "plateau_spread": d.get("plateau_spread"), "reynolds": (d.get("reference") or {}).get("reynolds"),
         "drag_law": case.effect("drag").law if case.has("drag") else None,

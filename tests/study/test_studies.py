@@ -70,3 +70,16 @@ def test_quick_mesh_resolution_study(comm, study_dir):
     assert abs(coupled[0]["terminal_velocity"] - coupled[1]["terminal_velocity"]) <= 0.01 * ref
     if comm.Get_rank() == 0:
         assert "Coupled" in (study_dir / "docs" / "mesh_resolution.md").read_text()
+
+
+def test_quick_bed_study(comm, study_dir):
+    """The driven packed bed's first level by SPH-DEM at h = 0.7 d and 2.1 d: the kernel porosity
+    is grainy below h = 2 d (Robinson et al. 2014), so the error against Ergun falls as h widens,
+    to within the 5 % the two methods must agree to; the bed study's files are written."""
+    out, docs = study_dir / "runs", study_dir / "docs"
+    records = study.bed_study(comm, out, docs, quick=True, log=silent)
+    coarse, fine = sorted(records, key=lambda r: r["sph_spacing"], reverse=True)
+    assert fine["error"] > coarse["error"] and coarse["error"] < 0.05
+    if comm.Get_rank() == 0:
+        for name in ("beds.md", "beds.csv", "beds.png"):
+            assert (docs / name).stat().st_size > 0
