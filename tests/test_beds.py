@@ -189,6 +189,32 @@ def test_driven_column_packed_bed_by_both_methods(comm, shared_tmp, levels):
         assert b["momentum_balance"] < 1e-3
 
 
+def test_one_way_particle_in_upflow_follows_its_exact_motion(comm):
+    """cases/upflow_particle.toml one-way: the sphere in the undisturbed upflow U (Stokes drag,
+    buoyancy) obeys m dv/dt = -(m - m_f) g + 3 pi mu d (U - v), whose exact solution is
+    v = (U - v_t)(1 - e^(-t/tau)), z = z0 + (U - v_t)(t - tau (1 - e^(-t/tau))). The DEM's drag
+    update is exact for a frozen fluid velocity: the velocity matches to round-off (measured
+    1e-14), the position to the first-order drift x += v dt of a step dt = tau/100 (measured
+    2.5e-5; required 0.6 % and 0.2 %)."""
+    from fesed.effects import build_effects
+    from fesed.runs.one_way import OneWay
+
+    case = load_case_collective(CASES / "upflow_particle.toml", QUIET, comm, one_way=True)
+    stepper = OneWay(case, comm, build_effects(case))
+    rho_p, rho_f, mu, g, d = 2500.0, case.fluid.density, case.fluid.viscosity, 9.81, 1e-4
+    tau = rho_p * d**2 / (18 * mu)
+    v_inf = case.domain.flow_velocity - (rho_p - rho_f) * g * d**2 / (18 * mu)
+    z0 = 3.0e-3
+    for _ in range(4):                                   # 0 .. 4 x 32 steps of tau/100 = 1.3 tau
+        stepper.advance(32, sample=True)
+        t = stepper.sim.time
+        got = stepper.sim.gather(("x", "v"))
+        v = v_inf * (1 - np.exp(-t / tau))
+        z = z0 + v_inf * (t - tau * (1 - np.exp(-t / tau)))
+        assert got["v"][0, 2] == pytest.approx(v, rel=1e-9)
+        assert got["x"][0, 2] - z0 == pytest.approx(z - z0, rel=1e-3)
+
+
 def test_richardson_zaki_exponents():
     assert beds.richardson_zaki_exponent(0.1) == 4.65
     assert beds.richardson_zaki_exponent(0.5) == pytest.approx(4.4 * 0.5**-0.03)

@@ -222,8 +222,9 @@ def validate(case):
 
 def _validate_ends(case, file):
     """An inlet at the bottom and an outlet at the top come together, on a wall-bounded z, in a
-    DEM-CFD scene that solves its fluid; the flow keys only with an inlet or in a column periodic
-    in z (driven by its mean pressure gradient, either method)."""
+    DEM-CFD scene when the fluid is solved; the flow keys only with an inlet or in a column
+    periodic in z (driven by its mean pressure gradient, either method). Without two_way the
+    flow is the undisturbed uniform upflow U(t), not solved (fesed/runs/one_way.py)."""
     dom = case.domain
     inlet = dom.bottom == "inlet"
     if inlet and dom.periodic[2]:
@@ -252,13 +253,10 @@ def _validate_ends(case, file):
     if dom.flow_ramp is not None and dom.flow_schedule is not None:
         raise CaseError(file, "domain.flow_ramp", dom.flow_ramp, "ramps domain.flow_velocity only; write the "
                         "ramp into domain.flow_schedule instead")
-    if inlet and (case.numerics.method != "dem-cfd" or not case.has("two_way")):
-        raise CaseError(file, "domain.bottom", dom.bottom, "an inlet needs the solved fluid: numerics.method = "
-                        "'dem-cfd' with the two_way effect")
-    if not inlet and not case.has("two_way"):
-        raise CaseError(file, "domain.flow_velocity" if dom.flow_velocity is not None else "domain.flow_schedule",
-                        dom.flow_velocity if dom.flow_velocity is not None else list(dom.flow_schedule),
-                        "a driven column needs the solved fluid: the two_way effect")
+    if inlet and case.has("two_way") and case.numerics.method != "dem-cfd":
+        raise CaseError(file, "domain.bottom", dom.bottom, "an inlet needs the FEM fluid: numerics.method = "
+                        "'dem-cfd' (SPH-DEM runs a flow in a column periodic in z, driven by its mean pressure "
+                        "gradient)")
 
 
 def _validate_sph(case, file, size, periodic, axes):

@@ -1,9 +1,12 @@
-"""A scene whose fluid is at rest and is not solved (one-way): the DEM alone.
+"""A scene whose fluid is not solved (one-way): the DEM alone, in a fluid at rest or, when the
+case names a flow (``domain.flow_velocity``, ``flow_ramp``, ``flow_schedule``), in the
+undisturbed uniform upflow u = (0, 0, U(t)) (U held over each sample interval).
 
-Gravity, buoyancy of the quiescent fluid, drag against it and contacts, each only when the
-case names it. The DEM step is ``numerics.dt_dem``, else ``numerics.dt /
-numerics.dem_substeps`` with ``dt`` defaulting to tau_p/10 (seed section 3), and never above
-t_c / steps_per_collision when contacts are on (fesed/dem/time_step.py).
+Gravity, buoyancy of the fluid's hydrostatic pressure (a uniform flow adds no gradient in a
+column without side walls), drag against the fluid and contacts, each only when the case
+names it. The DEM step is ``numerics.dt_dem``, else ``numerics.dt / numerics.dem_substeps``
+with ``dt`` defaulting to tau_p/10 (seed section 3), and never above t_c /
+steps_per_collision when contacts are on (fesed/dem/time_step.py).
 """
 
 import time
@@ -23,15 +26,38 @@ class OneWay(Stepper):
         t0 = time.perf_counter()
         self.dt_fluid, self.dt = time_steps(case, effects.get("contacts"))
         self.sample_interval = self.dt_fluid or self.dt
-        self.sim = build_dem(case, comm, effects, self.dt)
+        d = case.domain
+        self.flow = d.flow_velocity is not None or d.flow_schedule is not None
+        self.domain = d
+        if self.flow:
+            self.method = "dem (one-way: uniform upflow, not solved)"
+        fluid = None
+        if self.flow:
+            from fesed.dem.arrangements import initial_particles
+            from fesed.dem.sampled_fluid import SampledFluid
+
+            particles = initial_particles(case)
+            fluid = SampledFluid(len(particles[0]), False)
+        self.sim = build_dem(case, comm, effects, self.dt, fluid=fluid, particles=particles if self.flow else None,
+                             setup=not self.flow)
+        if self.flow:
+            self._set_flow()
+            self.sim.setup()
         self.count = self.sim.count()              # collective: on every rank, before the rank-0 log
         self.setup_s = time.perf_counter() - t0
 
+    def _set_flow(self):
+        from fesed.physics.inflow import superficial_velocity
+
+        self.sim.fluid.u[:, 2] = superficial_velocity(self.domain, self.sim.time)
+
     def describe(self, n_steps):
-        return (f"DEM: {self.count} particle(s), dt_dem = {self.dt:.4e} s, {n_steps} steps, "
-                f"one-way (quiescent fluid, not solved)")
+        fluid = "uniform upflow U(t), not solved" if self.flow else "quiescent fluid, not solved"
+        return f"DEM: {self.count} particle(s), dt_dem = {self.dt:.4e} s, {n_steps} steps, one-way ({fluid})"
 
     def advance(self, n, sample):
+        if self.flow:
+            self._set_flow()
         self.sim.step(n)
 
     def checkpoint_state(self):
