@@ -42,7 +42,7 @@ import dataclasses
 import math
 
 from fesed.physics import settling
-from fesed.config.schema import SPH_BLOCK_EDGE_RATIO, Block, Single, block_edge_spacing
+from fesed.config.schema import SPH_BLOCK_EDGE_RATIO, Block, Single, block_edge_spacing, block_spans_z
 from fesed.dem.time_step import time_steps
 
 LEVELS = ("info", "warning", "refuse")
@@ -368,7 +368,7 @@ def _sph(case, v):
         out.append(_sph_block_rebound(c, rebound, need))
         dt = min([*limits.values()] + ([case.numerics.dt] if case.numerics.dt else []))
         out.append(_sph_block_steps(case.numerics.t_end, dt))
-    if isinstance(p.arrangement, Block):
+    if isinstance(p.arrangement, Block) and not block_spans_z(p.arrangement, case.domain):
         out.append(_sph_block_edges(p.arrangement, h, s.smoothing_factor))
     if isinstance(p.arrangement, Block) and s.density_diffusion == 0.0:
         out.append(_refuse("density_diffusion", 0.0, "a porous block without density diffusion grew a layered "
@@ -391,7 +391,7 @@ def _sph_block_acoustics(case, c, need, limit):
     crossing = case.domain.size[2] / c
     ratio = crossing / tau
     msg = (f"acoustic crossing L_z / c = {crossing:.3g} s over tau_p = {tau:.3g} s with c = {c:.3g} m/s: a block "
-           "spanning the closed column rides on the compressible SPH fluid below it")
+           "(or suspension) in the closed column rides on the compressible SPH fluid below it")
     if ratio > limit:
         return _warn("block_acoustic_crossing", ratio, msg + " (at 3.6 tau_p it swung between 0.55 and 2.35 "
                      "times eq 20, at 0.49 tau_p between 0.86 and 1.12 after 3 ms, measured)",

@@ -158,12 +158,36 @@ def test_hindered_settling_follows_richardson_zaki(comm, shared_tmp, count):
 @pytest.mark.parametrize("count", [382, pytest.param(765, marks=pytest.mark.slow)])
 def test_sph_suspension_settles_within_15_percent_of_richardson_zaki(comm, shared_tmp, count):
     """SPH-DEM, the same periodic suspension: within 15 % of Richardson-Zaki at solid fraction
-    0.1 and 0.2 (measured 5.7 / 5.4 % over 10 relaxation times), and of the Di Felice mean field
-    within 5 % (2.8 / 1.1 %): the kernel porosity of eq 4 at h = 1.9 d is the suspension's to a
+    0.1 and 0.2 (measured 5.2 / 4.7 % over 10 relaxation times), and of the Di Felice mean field
+    within 5 % (2.3 / 0.45 %): the kernel porosity of eq 4 at h = 2.1 d is the suspension's to a
     few per cent. The default run stops at 5 relaxation times (within 0.1 % of the plateau)."""
     sets = ["numerics.method='sph-dem'"] + (["numerics.t_end=7.8e-3"] if count == 382 else [])
     d = settle(comm, shared_tmp, count, sets)["hindered_settling"]
     assert d["error_richardson_zaki"] < 0.15
+    assert d["error_mean_field"] < 0.05
+
+
+def settle_closed(comm, shared_tmp, sets, name):
+    case = load_case_collective(CASES / "hindered_settling_closed.toml", [*QUIET, *sets], comm)
+    return run_case(case, comm, out=str(shared_tmp(name)), log=lambda *a, **k: None)["diagnostics"]["hindered_settling"]
+
+
+#: half the closed column (1.5 mm, 286 spheres: solid fraction 0.1) over 5 relaxation times
+CLOSED_SHORT = ["domain.size=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.count=286",
+                "particles.arrangement.region_max=[1e-3, 1e-3, 1.45e-3]", "numerics.t_end=7.8e-3"]
+
+
+@pytest.mark.parametrize("method, sets", [pytest.param("dem-cfd", CLOSED_SHORT, id="dem-cfd-1.5mm"),
+                                          pytest.param("dem-cfd", [], id="dem-cfd", marks=pytest.mark.slow),
+                                          pytest.param("sph-dem", [], id="sph-dem", marks=pytest.mark.slow)])
+def test_closed_column_suspension_settles_at_richardson_zaki(comm, shared_tmp, method, sets):
+    """The closed column: no volume flux through any height, so U_s is minus the particles' mean
+    velocity in the middle of the column. Within 10 % (DEM-CFD) and 15 % (SPH-DEM) of
+    Richardson-Zaki at solid fraction 0.1 (measured 1.1 % and 1.4 % in the 3 mm column over
+    10 tau_p), and within 5 % of the Di Felice mean field (1.8 % and 4.2 %): the walls slow it."""
+    d = settle_closed(comm, shared_tmp, [f"numerics.method='{method}'", *sets], f"closed_{method}_{len(sets)}")
+    assert d["porosity"] == pytest.approx(0.9, abs=2e-3)
+    assert d["error_richardson_zaki"] < (0.10 if method == "dem-cfd" else 0.15)
     assert d["error_mean_field"] < 0.05
 
 
@@ -177,8 +201,8 @@ def test_driven_column_packed_bed_by_both_methods(comm, shared_tmp, levels):
     """The column periodic in z, held at the flow of cases/packed_bed_driven.toml by its mean
     pressure gradient, the bed uniform: DEM-CFD's pressure drop is the Ergun equation to the
     solver's tolerance (its cell porosity is the lattice's, its velocity U/eps everywhere) with
-    dP A = the force on the bed; SPH-DEM's within 5 % of DEM-CFD's (measured 0.003 % at h = 1.9 d;
-    22 % low at h = 0.75 d, where the kernel porosity is grainy)."""
+    dP A = the force on the bed; SPH-DEM's within 5 % of DEM-CFD's (measured 6e-8 at h = 2.2 d;
+    23 % low at h = 0.7 d, where the kernel porosity is grainy)."""
     sets = [] if levels == 3 else ["numerics.t_end=1.2e-3"]
     fem = driven(comm, shared_tmp, sets, f"driven_fem_{levels}")
     sph = driven(comm, shared_tmp, [*sets, "numerics.method='sph-dem'"], f"driven_sph_{levels}")

@@ -119,6 +119,11 @@ class Block:
     fixed: bool = fixed_param()
 
 
+def block_spans_z(block, domain):
+    """The block fills a column periodic in z: a uniform bed, with no top or bottom edge."""
+    return bool(domain.periodic[2]) and abs(block.extent[2] - domain.size[2]) <= 1e-9 * domain.size[2]
+
+
 def block_edge_spacing(block, smoothing_factor):
     """The SPH spacing [m] at which the kernel support 2h is SPH_BLOCK_EDGE_RATIO of the block's
     height (h = smoothing_factor x spacing)."""
@@ -305,7 +310,7 @@ class Case:
         if s.spacing:
             return s.spacing
         arr = self.particles.arrangement
-        if isinstance(arr, Block):
+        if isinstance(arr, Block) and not block_spans_z(arr, self.domain):
             return min(self.numerics.cell_size, block_edge_spacing(arr, s.smoothing_factor))
         return self.numerics.cell_size
 

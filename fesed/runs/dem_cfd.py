@@ -108,7 +108,7 @@ class DEMCFD(Stepper):
         self.flow = self.inflow or self.driven   # a flow-through column: an inlet, or driven by G
         self._set_flow(0.0)
         self.bed_rows = []                     # (t, U, dP, H, eps_bed, F_z) at the samples of a flow-through column
-        self.suspension = SuspensionSamples(case, self.solid) if self.periodic_z and not self.driven else None
+        self.suspension = SuspensionSamples(case, self.solid) if SuspensionSamples.applies(case) else None
         if self.suspension is not None:
             self.columns = self.columns + self.suspension.columns
         if self.flow:
@@ -161,8 +161,8 @@ class DEMCFD(Stepper):
                     *bed_height_and_porosity(g["x"][:, 2], g["radius"], area), self.ex.fluid_particle_force()[2])
             self.bed_rows.append((self.sim.time, *row[-5:]))
         if self.suspension is not None:
-            vp = float(np.mean(g["v"][:, 2])) if len(g["v"]) else 0.0
-            row += self.suspension.sample(self.sim.time, vp, float(self.fluid.mean_velocity()[2]))
+            uf = None if self.suspension.closed else float(self.fluid.mean_velocity()[2])
+            row += self.suspension.sample_particles(self.sim.time, g["x"][:, 2], g["v"][:, 2], uf)
         return row
 
     def report(self, log=print):

@@ -120,7 +120,7 @@ class SPHDEM(Stepper):
         self.loop = {"sph_s": 0.0, "dem_s": 0.0, "coupling_s": 0.0, "deviation": 0.0, "floored": 0}
         self.cloud = None
         self.driven = d.driven
-        self.suspension = SuspensionSamples(case, float(np.sum(vol))) if d.periodic[2] and not d.driven else None
+        self.suspension = SuspensionSamples(case, float(np.sum(vol))) if SuspensionSamples.applies(case) else None
         if self.suspension is not None:
             self.columns = self.columns + self.suspension.columns
         self.bed_rows = []                     # (t, U, dP, H, eps_bed, F_z) at the samples of a driven column
@@ -226,9 +226,12 @@ class SPHDEM(Stepper):
             return (dev, *self._bed_row())
         if self.suspension is None:
             return (dev,)
-        mom, mass = (self.comm.allreduce(float(v)) for v in ((fl.m[:own] * fl.u[:own, 2]).sum(), fl.m[:own].sum()))
-        vp = float(np.mean(self.sim.gather(("v",))["v"][:, 2])) if self.n_particles else 0.0
-        return (dev, *self.suspension.sample(self.sim.time, vp, mom / mass))   # u_f: mass-weighted, int eps u / int eps
+        uf = None
+        if not self.suspension.closed:           # u_f: mass-weighted, int eps u / int eps
+            mom, mass = (self.comm.allreduce(float(v)) for v in ((fl.m[:own] * fl.u[:own, 2]).sum(), fl.m[:own].sum()))
+            uf = mom / mass
+        g = self.sim.gather(("x", "v"))
+        return (dev, *self.suspension.sample_particles(self.sim.time, g["x"][:, 2], g["v"][:, 2], uf))
 
     def _drive(self):
         r"""Hold the driven column's superficial velocity (1/V) sum m u_z / rho_f at its value at

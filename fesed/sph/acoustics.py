@@ -15,7 +15,7 @@ Measurements behind the constants: docs/sph_dem.md.
 
 import math
 
-from fesed.config.schema import Block
+from fesed.config.schema import Block, RandomPacking
 from fesed.physics.settling import particle_volume, relaxation_time
 from fesed.verification.references import settling_reference
 
@@ -76,15 +76,21 @@ def block_acoustic_period(case, sound_speed):
 
 
 def block_sound_speed(case):
-    """The least sound speed [m/s] of a block spanning a closed column: the larger of
+    """The least sound speed [m/s] of a block, or a free random suspension, in a closed column:
     L_z / (BLOCK_ACOUSTIC_RATIO tau_p), so that sound crosses the column within that fraction of
-    a relaxation time, and the speed at which the block's rebound (:func:`block_rebound`) has
-    the damping ratio BLOCK_DAMPING; None for any other scene."""
+    a relaxation time (a suspension rides on the compressible fluid below it as a block does: at
+    the default speed of 10 x its settling scale, 0.66 m/s, the 3 mm column of
+    cases/hindered_settling_closed.toml swung by +-40 %, at 6.4 m/s it is steady to 0.2 %), and
+    for a block the speed at which its rebound (:func:`block_rebound`) has the damping ratio
+    BLOCK_DAMPING; None for any other scene."""
     p = case.particles
-    if not isinstance(p.arrangement, Block) or case.domain.periodic[2]:
+    suspension = isinstance(p.arrangement, RandomPacking) and not p.arrangement.fixed and case.has("gravity")
+    if not (isinstance(p.arrangement, Block) or suspension) or case.domain.periodic[2]:
         return None
     tau = relaxation_time(p.diameter, p.density, case.fluid.viscosity)
     crossing = case.domain.size[2] / (BLOCK_ACOUSTIC_RATIO * tau)
+    if suspension:
+        return crossing
     rebound = block_rebound(case, 1.0)               # zeta grows as c
     damped = BLOCK_DAMPING / rebound[0] if rebound else 0.0
     return max(crossing, damped)

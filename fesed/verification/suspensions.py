@@ -1,8 +1,8 @@
 """The reference a settling suspension is measured against: Richardson-Zaki and the drag law's
 own mean-field answer.
 
-A suspension of solid fraction phi = 1 - eps filling a column periodic in z settles, relative
-to zero volume flux, at U_s = eps (u_f - v_p) (downward; u_f, v_p the mean fluid and particle
+A suspension of solid fraction phi = 1 - eps filling a column (periodic in z, or closed) settles,
+relative to zero volume flux, at U_s = eps (u_f - v_p) (downward; u_f, v_p the mean fluid and particle
 velocities). Richardson & Zaki (1954): U_s = v_t eps^n with their own n at the terminal Reynolds
 number (Garside & Al-Dibouni's 1977 n beside it; fesed/physics/beds.py). The drag law's mean field, a uniform
 suspension with the mixture's pressure gradient, is seed eq 20 generalised to the law
@@ -20,18 +20,47 @@ PLATEAU_SHARE = 0.3
 
 
 class SuspensionSamples:
-    """The samples (t, mean v_p,z, mean u_f,z) of a suspension in a column periodic in z, the two
-    ``timeseries.csv`` columns they give, and the report at the end; the same for both methods."""
+    """The samples (t, mean v_p,z, mean u_f,z) of a settling suspension, the two
+    ``timeseries.csv`` columns they give, and the report at the end; the same for both methods.
 
-    columns = ("fluid_mean_velocity_z [m/s]", "hindered_settling_velocity [m/s]")
+    In a column periodic in z the means are over the whole column. In a closed column (walls
+    in z) the volume flux through every height is zero, eps u_f + (1 - eps) v_p = 0, so
+    U_s = eps (u_f - v_p) = -v_p: the particles' mean velocity within :attr:`BAND` of the
+    height, away from the sediment forming on the bottom and the clear fluid under the top,
+    is the suspension's settling velocity (the speed of its top interface)."""
+
+    #: the band of a closed column's height whose particles are averaged (fractions of L_z)
+    BAND = (0.3, 0.7)
 
     def __init__(self, case, solid_volume):
         self.case, self.solid = case, float(solid_volume)
         self.eps = 1.0 - self.solid / float(np.prod(case.domain.size))
+        self.closed = not case.domain.periodic[2]
+        self.columns = (("suspension_band_velocity_z [m/s]" if self.closed else "fluid_mean_velocity_z [m/s]"),
+                        "hindered_settling_velocity [m/s]")
         self.rows = []
 
+    @staticmethod
+    def applies(case):
+        """A free random suspension under gravity and drag in a closed or periodic column (no flow)."""
+        d = case.domain
+        return (isinstance(case.particles.arrangement, RandomPacking) and not case.particles.arrangement.fixed
+                and case.has("gravity") and case.has("drag") and d.bottom != "inlet" and not d.driven)
+
+    def sample_particles(self, t, z, vz, fluid_velocity=None):
+        """One sample from the particles' heights and vertical velocities [m, m/s] (all
+        particles) and, periodic in z, the fluid's mean interstitial velocity; the columns' values."""
+        if self.closed:
+            lo, hi = (f * self.case.domain.size[2] for f in self.BAND)
+            band = (z > lo) & (z < hi)
+            vp = float(np.mean(vz[band])) if np.any(band) else 0.0
+            self.sample(t, vp, -(1.0 - self.eps) / self.eps * vp)
+            return vp, -vp
+        vp = float(np.mean(vz)) if len(vz) else 0.0
+        return self.sample(t, vp, fluid_velocity)
+
     def sample(self, t, particle_velocity, fluid_velocity):
-        """Record one sample (mean velocities along z [m/s]); the columns' values."""
+        """Record one sample (mean velocities along z [m/s]); (u_f, U_s)."""
         self.rows.append((float(t), float(particle_velocity), float(fluid_velocity)))
         return fluid_velocity, self.eps * (fluid_velocity - particle_velocity)   # downward, zero volume flux
 
@@ -48,9 +77,9 @@ class SuspensionSamples:
 
 
 def hindered_settling_report(case, rows, solid_volume, rank=0, log=print):
-    """``rows`` = [[t, mean v_p,z, mean u_f,z]] of a run periodic in z; the summary's part."""
-    if not (case.domain.periodic[2] and isinstance(case.particles.arrangement, RandomPacking)
-            and case.has("gravity") and case.has("drag")):
+    """``rows`` = [[t, mean v_p,z, mean u_f,z]] of a settling suspension (:class:`SuspensionSamples`);
+    the summary's part."""
+    if not SuspensionSamples.applies(case):
         return {}
     p, f = case.particles, case.fluid
     g = case.effect("gravity").g
