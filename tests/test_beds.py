@@ -191,6 +191,30 @@ def test_closed_column_suspension_settles_at_richardson_zaki(comm, shared_tmp, m
     assert d["error_mean_field"] < 0.05
 
 
+#: half the fluidised column (1 mm, 383 spheres: the same porosity) over 3 relaxation times
+FLUIDISED_SHORT = ["domain.size=[1e-3, 1e-3, 1e-3]", "particles.arrangement.count=383",
+                   "particles.arrangement.region_max=[1e-3, 1e-3, 9.5e-4]", "numerics.t_end=4.7e-3"]
+
+
+@pytest.mark.parametrize("sets", [pytest.param(FLUIDISED_SHORT, id="1mm"), pytest.param([], id="2mm", marks=pytest.mark.slow)])
+def test_driven_fluidised_bed_carries_its_weight_by_both_methods(comm, shared_tmp, sets):
+    """cases/fluidised_bed_driven.toml: the bed fills the driven column at the porosity whose
+    mean-field velocity is the held U. The pressure drop is its buoyant weight per area within
+    2 % (measured 0.9997 DEM-CFD, 0.9982 SPH-DEM over the last 30 % of 10 tau_p), SPH-DEM's
+    within 5 % of DEM-CFD's (0.15 %), and the bed keeps its porosity within 5 %."""
+    def run(method):
+        case = load_case_collective(CASES / "fluidised_bed_driven.toml", [*QUIET, f"numerics.method='{method}'", *sets],
+                                    comm)
+        out = run_case(case, comm, out=str(shared_tmp(f"fluidised_{method}_{len(sets)}")), log=lambda *a, **k: None)
+        return out["diagnostics"]["fluidised_bed"]
+
+    fem, sph = run("dem-cfd"), run("sph-dem")
+    for d in (fem, sph):
+        assert abs(d["pressure_drop_over_weight"] - 1) < 0.02
+        assert abs(d["bed_porosity"] / d["porosity_mean_field"] - 1) < 0.05
+    assert abs(sph["pressure_drop_over_weight"] / fem["pressure_drop_over_weight"] - 1) < 0.05
+
+
 def driven(comm, shared_tmp, sets, name):
     case = load_case_collective(CASES / "packed_bed_driven.toml", [*QUIET, *sets], comm)
     return run_case(case, comm, out=str(shared_tmp(name)), log=lambda *a, **k: None)["diagnostics"]["packed_bed"]

@@ -78,7 +78,51 @@ def bed_report(case, rows, n_particles, rank=0, log=print):
         return packed_bed_report(case, rows[:, 0], rows[:, 1], rows[:, 2], rank, log, force=rows[:, 5])
     if case.particles.arrangement.fixed or not case.has("gravity"):
         return {}
+    d = case.domain
+    if d.flow_schedule is None and d.flow_ramp is None:
+        return held_fluidised_report(case, rows, n_particles, rank, log)
     return fluidised_bed_report(case, rows, n_particles, rank, log)
+
+
+def held_fluidised_report(case, rows, n, rank=0, log=print, share=0.3):
+    """A free bed at one held superficial velocity U: over the last ``share`` of the run, the
+    pressure drop against the bed's buoyant weight per area W; the bed's porosity beside the one
+    at which the drag law's mean field (seed eq 20 read as U(eps)) carries the bed at U, and
+    Richardson-Zaki's, (U/v_t)^(1/n)."""
+    from fesed.physics import settling
+
+    p, f = case.particles, case.fluid
+    g = case.effect("gravity").g
+    area = case.domain.size[0] * case.domain.size[1]
+    weight = n * np.pi / 6.0 * p.diameter**3 * (p.density - f.density) * g / area
+    t, u, dp, height, eps = rows.T[:5]
+    late = t >= (1.0 - share) * t[-1]
+    U = float(u[-1])
+    law = case.effect("drag").law
+    args = (p.diameter, p.density, f.density, f.viscosity, g)
+    mean_field = _invert(lambda e: settling.block_terminal_velocity(e, *args, law), U)
+    vt = settling.terminal_velocity(law, *args)
+    n_rz = beds.richardson_zaki_exponent(settling.reynolds_number(vt, p.diameter, f.density, f.viscosity))
+    out = {"superficial_velocity": U, "buoyant_weight_per_area": weight,
+           "pressure_drop_over_weight": float(np.mean(dp[late])) / weight,
+           "pressure_drop_over_weight_spread": float(np.std(dp[late])) / weight,
+           "bed_porosity": float(np.mean(eps[late])), "porosity_mean_field": mean_field,
+           "porosity_richardson_zaki": (U / vt) ** (1.0 / n_rz), "richardson_zaki_exponent": n_rz}
+    if rank == 0:
+        log(f"fluidised bed at U = {U:.5g} m/s: {n} particles, buoyant weight per area {weight:.5g} Pa; "
+            f"dP / weight {out['pressure_drop_over_weight']:.4f} (last {100 * share:.0f} % of the run, spread "
+            f"{out['pressure_drop_over_weight_spread']:.1e})")
+        log(f"  bed porosity {out['bed_porosity']:.4f}; the '{law}' law's mean field carries the bed at U at eps = "
+            f"{mean_field:.4f}, Richardson-Zaki (n = {n_rz:.3f}) at {out['porosity_richardson_zaki']:.4f}")
+    return {"fluidised_bed": out}
+
+
+def _invert(speed, target, lo=0.3, hi=0.999):
+    """eps in (lo, hi) with speed(eps) = target (speed rises with eps), by bisection."""
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if speed(mid) < target else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 def fluidised_bed_report(case, rows, n, rank=0, log=print):
