@@ -42,7 +42,7 @@ import dataclasses
 import math
 
 from fesed.physics import settling
-from fesed.config.schema import SPH_BLOCK_EDGE_RATIO, Block, Single, block_edge_spacing, block_spans_z
+from fesed.config.schema import SPH_BLOCK_EDGE_RATIO, Block, FromFile, Single, block_edge_spacing, block_spans_z
 from fesed.dem.time_step import time_steps
 
 LEVELS = ("info", "warning", "refuse")
@@ -152,6 +152,10 @@ def particle_count(case):
         return 1
     if isinstance(arr, Block):
         return (1.0 - arr.porosity) * math.prod(arr.extent) / settling.particle_volume(case.particles.diameter)
+    if isinstance(arr, FromFile):
+        from fesed.output.results import read_particles
+
+        return len(read_particles(arr.path)[0])
     return arr.count
 
 

@@ -124,3 +124,34 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "two_ranks" in item.keywords:
             item.add_marker(skip)
+
+
+def particle_file_case(path):
+    """True for a case that starts from another run's particles file (arrangement type "file")."""
+    import tomllib
+
+    arr = tomllib.loads(pathlib.Path(path).read_text()).get("particles", {}).get("arrangement", {})
+    return isinstance(arr, dict) and arr.get("type") == "file"
+
+
+@pytest.fixture(scope="session")
+def stand_in_bed(shared_tmp, comm):
+    """A particles file for the cases that start from another run's end state (the frozen
+    poured bed): a lattice of porosity 0.45 on the bottom of a 1 x 1 mm column, written on rank
+    0 with the columns a run's particles_final.csv has."""
+    import csv
+
+    from fesed.config.schema import Block
+    from fesed.dem.arrangements import lattice_block
+
+    path = shared_tmp("stand_in_bed") / "particles_final.csv"
+    if comm.Get_rank() == 0:
+        block = Block(porosity=0.45, center=(5e-4, 5e-4, 6.5e-4), extent=(1e-3, 1e-3, 1.2e-3), fixed=True)
+        pos, _ = lattice_block(block, 1e-4, (1e-3, 1e-3, 3e-3), (True, True, False))
+        with open(path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["id", "x [m]", "y [m]", "z [m]", "vx [m/s]", "vy [m/s]", "vz [m/s]", "diameter [m]"])
+            for i, x in enumerate(pos):
+                w.writerow([i, *map(repr, map(float, x)), 0.0, 0.0, 0.0, 1e-4])
+    comm.Barrier()
+    return path

@@ -263,6 +263,64 @@ def test_one_way_particle_in_upflow_follows_its_exact_motion(comm):
         assert got["x"][0, 2] - z0 == pytest.approx(z - z0, rel=1e-3)
 
 
+def test_a_run_ends_in_a_particles_file_a_case_can_start_from(comm, shared_tmp):
+    """particles_final.csv round-trips: a case whose arrangement is that file starts with those
+    positions bit for bit (repr floats), fixed particles at rest."""
+    from fesed.dem.arrangements import initial_particles
+    from fesed.output.results import FINAL_PARTICLES, read_particles
+
+    out = shared_tmp("pour_short")
+    case = load_case_collective(CASES / "pour_column.toml", [*QUIET, "particles.arrangement.count=50"], comm)
+    run_case(case, comm, out=str(out), max_steps=2000, log=lambda *a, **k: None)
+    path = out / FINAL_PARTICLES
+    pos, vel, diam = read_particles(path)
+    assert len(pos) == 50 and np.all(diam == 1e-4) and np.any(vel != 0)
+    frozen = load_case_collective(CASES / "packed_bed_poured.toml",
+                                  [*QUIET, f"particles.arrangement.path='{path}'"], comm)
+    x, v, _ = initial_particles(frozen)
+    assert np.array_equal(x, pos) and not np.any(v)
+
+
+def test_bad_particle_files_are_refused_by_name(tmp_path):
+    from fesed.config import CaseError, load_case, parse_overrides
+
+    good = "id,x [m],y [m],z [m]\n0,5e-4,5e-4,1e-3\n"
+    files = {"missing": None, "no_z": "id,x,y\n0,1e-4,1e-4\n", "outside": "x,y,z\n5e-4,5e-4,-1e-3\n",
+             "diameter": "x,y,z,diameter\n5e-4,5e-4,1e-3,2e-4\n", "good": good}
+    for name, text in files.items():
+        path = tmp_path / f"{name}.csv"
+        if text is not None:
+            path.write_text(text)
+        sets = parse_overrides([f"particles.arrangement.path='{path}'"])
+        if name == "good":
+            assert load_case(CASES / "packed_bed_poured.toml", sets).particles.arrangement.fixed
+            continue
+        with pytest.raises(CaseError) as err:
+            load_case(CASES / "packed_bed_poured.toml", sets)
+        assert "particles.arrangement.path" in str(err.value), (name, err.value)
+
+
+@pytest.mark.slow   # the pour (40 s on 2 ranks), then the frozen bed's three levels
+def test_poured_bed_frozen_follows_ergun_at_its_porosity(comm, shared_tmp):
+    """cases/pour_column.toml, then cases/packed_bed_poured.toml on its end state: the random
+    bed's pressure drop within 10 % of Ergun at its mean porosity (measured 4.0-4.2 % below, at
+    eps = 0.452: an error of 0.005 in the porosity of its ragged top moves Ergun by 4 %), the
+    particles held where the pour left them."""
+    from fesed.output.results import FINAL_PARTICLES, read_particles
+
+    out = shared_tmp("pour_full")
+    run_case(load_case_collective(CASES / "pour_column.toml", QUIET, comm), comm, out=str(out),
+             log=lambda *a, **k: None)
+    path = out / FINAL_PARTICLES
+    case = load_case_collective(CASES / "packed_bed_poured.toml", [*QUIET, f"particles.arrangement.path='{path}'"], comm)
+    bed_out = shared_tmp("poured_bed")
+    d = run_case(case, comm, out=str(bed_out), log=lambda *a, **k: None)["diagnostics"]["packed_bed"]
+    assert len(d["levels"]) == 3 and 0.36 < d["porosity"] < 0.48
+    for r in d["levels"]:
+        assert r["error_ergun"] < 0.10
+    assert np.array_equal(read_particles(bed_out / FINAL_PARTICLES)[0], read_particles(path)[0])
+
+
 def test_richardson_zaki_exponents():
     assert beds.richardson_zaki_exponent(0.1) == 4.65
     assert beds.richardson_zaki_exponent(0.5) == pytest.approx(4.4 * 0.5**-0.03)

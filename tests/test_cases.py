@@ -11,16 +11,17 @@ import pytest
 from fesed.parallel import load_case_collective
 from fesed.runs.case import run_case
 
-from tests.conftest import CASES
+from tests.conftest import CASES, particle_file_case
 
 
 @pytest.mark.parametrize("path", sorted(CASES.glob("*.toml")), ids=lambda p: p.stem)
-def test_case_runs_with_a_step_limit(comm, shared_tmp, path):
+def test_case_runs_with_a_step_limit(comm, shared_tmp, stand_in_bed, path):
     out = str(shared_tmp(path.stem))
-    case = load_case_collective(path, (), comm)
+    base = (f"particles.arrangement.path='{stand_in_bed}'",) if particle_file_case(path) else ()   # another run's bed
+    case = load_case_collective(path, base, comm)
     two_way = case.has("two_way")
     if two_way and case.numerics.method == "dem-cfd" and min(case.domain.size) >= 2e-3:   # narrow: as it is
-        case = load_case_collective(path, ("numerics.cell_size=1e-3", "numerics.kernel_width=2e-3"), comm)
+        case = load_case_collective(path, (*base, "numerics.cell_size=1e-3", "numerics.kernel_width=2e-3"), comm)
     steps = 2 if two_way else 20
     summary = run_case(case, comm, out=out, max_steps=steps, log=lambda *a, **k: None)
     dem_steps = steps * summary["diagnostics"]["dem_substeps"] if two_way else steps

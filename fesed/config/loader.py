@@ -9,10 +9,12 @@ import math
 import pathlib
 import tomllib
 
+import numpy as np
+
 from fesed import materials
 from fesed.config.convert import build_dataclass
 from fesed.config.errors import MISSING, CaseError
-from fesed.config.schema import Block, Case, RandomPacking, Single
+from fesed.config.schema import Block, Case, FromFile, RandomPacking, Single
 
 
 def parse_overrides(pairs):
@@ -168,6 +170,8 @@ def validate(case):
                                 reason="block outside the domain")
             if e < d:
                 raise CaseError(file, f"{key}.extent[{i}]", e, f"must be at least one diameter ({d:g} m)")
+    elif isinstance(arr, FromFile):
+        _validate_particle_file(arr, file, key, size, periodic, d, axes)
     elif isinstance(arr, RandomPacking):
         vol = 1.0
         for i in range(3):
@@ -218,6 +222,35 @@ def validate(case):
         raise CaseError(file, "numerics.cell_size", num.cell_size,
                         f"gives the default kernel radius 2 max(d, cell_size) = {case.kernel_radius:g} m, more "
                         f"than half the smallest box side ({0.5 * min(size):g} m); refine or set numerics.kernel_width")
+
+
+#: The overlap with a wall (over d) a particle of a particles file may have: a bed at rest
+#: presses into its bottom wall by its weight over the contact stiffness.
+PARTICLE_FILE_OVERLAP = 0.01
+
+
+def _validate_particle_file(arr, file, key, size, periodic, d, axes):
+    """The file reads, its particles have the case's diameter and lie inside the walls."""
+    from fesed.output.results import read_particles
+
+    try:
+        pos, _, diam = read_particles(arr.path)
+    except (OSError, ValueError) as err:
+        raise CaseError(file, f"{key}.path", arr.path, f"must be a readable particles CSV: {err}",
+                        reason="unreadable particles file") from None
+    if len(pos) == 0:
+        raise CaseError(file, f"{key}.path", arr.path, "holds no particles")
+    if diam is not None and not np.allclose(diam, d, rtol=1e-9):
+        raise CaseError(file, f"{key}.path", arr.path, f"holds diameters {diam.min():g}-{diam.max():g} m; "
+                        f"particles.diameter is {d:g} m (fesed's particles are monodisperse)")
+    for i in range(3):
+        touch = 0.5 * d - PARTICLE_FILE_OVERLAP * d       # a bed at rest presses into its wall a little
+        lo, hi = (0.0, size[i]) if periodic[i] else (touch, size[i] - touch)
+        bad = (pos[:, i] < lo) | (pos[:, i] > hi)
+        if np.any(bad):
+            raise CaseError(file, f"{key}.path", arr.path, f"{int(bad.sum())} particle(s) with {axes[i]} outside "
+                            f"[{lo:g}, {hi:g}] m (the box, a radius less {PARTICLE_FILE_OVERLAP:g} d inside its walls)",
+                            reason="particles outside the domain")
 
 
 def _validate_ends(case, file):

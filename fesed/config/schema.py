@@ -146,7 +146,18 @@ class RandomPacking:
     fixed: bool = fixed_param()
 
 
-ARRANGEMENTS = {"single": Single, "block": Block, "random": RandomPacking}
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class FromFile:
+    """The particles of a file, e.g. the ``particles_final.csv`` of an earlier run: a poured bed
+    taken up where it came to rest (with ``fixed``, frozen there)."""
+
+    type: str = param("file", rule=OneOf(("file",)))
+    path: str = param(doc="CSV with a header naming x, y, z [m] (and vx, vy, vz, diameter); relative to the "
+                          "working directory")
+    fixed: bool = fixed_param()
+
+
+ARRANGEMENTS = {"single": Single, "block": Block, "random": RandomPacking, "file": FromFile}
 
 
 def _arrangement(raw, key, file):
@@ -165,8 +176,8 @@ class Particles:
 
     diameter: float = param(materials.PARTICLE_DIAMETER, unit="m", rule=POSITIVE, doc="diameter")
     density: float = param(materials.PARTICLE_DENSITY, unit="kg/m^3", rule=POSITIVE, doc="density")
-    arrangement: Single | Block | RandomPacking = param(convert=_arrangement,
-                                                        doc="single | block | random")
+    arrangement: Single | Block | RandomPacking | FromFile = param(convert=_arrangement,
+                                                                   doc="single | block | random | file")
 
 
 def _effects(raw, key, file):

@@ -9,7 +9,7 @@ import math
 import numba
 import numpy as np
 
-from fesed.config.schema import Block, RandomPacking, Single
+from fesed.config.schema import Block, FromFile, RandomPacking, Single
 
 
 def lattice_spacing(diameter, porosity):
@@ -156,4 +156,9 @@ def initial_particles(case):
     if isinstance(arr, RandomPacking):
         pos = random_positions(arr, d, box, periodic)
         return pos, random_velocities(arr, len(pos)), None
+    if isinstance(arr, FromFile):
+        from fesed.output.results import read_particles
+
+        pos, vel, _ = read_particles(arr.path)
+        return pos, (np.zeros_like(vel) if arr.fixed else vel), None
     raise TypeError(arr)

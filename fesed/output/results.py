@@ -47,6 +47,50 @@ class ResultsFolder:
         return TimeSeries(self.path / name, columns, active=self.rank == 0, keep_rows=keep_rows)
 
 
+#: The particles at the end of a run (``particles.arrangement = { type = "file" }`` reads it back).
+FINAL_PARTICLES = "particles_final.csv"
+PARTICLE_COLUMNS = ("id", "x [m]", "y [m]", "z [m]", "vx [m/s]", "vy [m/s]", "vz [m/s]", "diameter [m]")
+
+
+def write_particles(folder, sim):
+    """Every particle's id, position, velocity and diameter into ``FINAL_PARTICLES`` (collective:
+    rank 0 writes, and every rank returns once the file is complete)."""
+    g = sim.gather(("pid", "x", "v", "radius"))
+    if folder.rank == 0:
+        tmp = folder.path / (FINAL_PARTICLES + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(PARTICLE_COLUMNS)
+            for i, x, v, r in zip(g["pid"], g["x"], g["v"], g["radius"]):
+                w.writerow([int(i), *(repr(float(a)) for a in (*x, *v, 2.0 * r))])
+        tmp.replace(folder.path / FINAL_PARTICLES)
+    sim.comm.Barrier()
+
+
+def read_particles(path):
+    """(positions (n, 3) [m], velocities (n, 3) [m/s], diameters (n,) [m]) of a particles file:
+    a CSV whose header names x, y, z (units in brackets allowed) and, optionally, vx, vy, vz and
+    diameter. Raises ValueError naming what is missing."""
+    import numpy as np
+
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        raise ValueError("the file is empty")
+    names = [c.split("[")[0].strip() for c in rows[0]]
+    missing = [c for c in ("x", "y", "z") if c not in names]
+    if missing:
+        raise ValueError(f"its header has no column {', '.join(missing)} (found: {', '.join(names)})")
+    try:
+        data = np.array([[float(v) for v in r] for r in rows[1:] if r], dtype=float).reshape(-1, len(names))
+    except ValueError as err:
+        raise ValueError(f"a row is not numbers ({err})") from None
+    col = {n: data[:, i] for i, n in enumerate(names)}
+    pos = np.stack([col["x"], col["y"], col["z"]], axis=1)
+    vel = np.stack([col.get(k, np.zeros(len(pos))) for k in ("vx", "vy", "vz")], axis=1)
+    return pos, vel, col.get("diameter")
+
+
 class TimeSeries:
     """A CSV file with a header of ``columns`` (units in brackets), flushed every row.
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from fesed.errors import RunError
 from fesed.output.checkpoint import Checkpoints, interval_steps
-from fesed.output.results import Progress
+from fesed.output.results import Progress, write_particles
 from fesed.runs.recorder import SettlingRecorder, sample_steps
 from fesed.verification.references import report_seed_error
 
@@ -86,6 +86,7 @@ def drive(stepper, case, comm, folder, max_steps=None, log=print, restart=False,
         recorder.close()
         stepper.close_output()
     loop_s = time.perf_counter() - loop_start
+    write_particles(folder, stepper.sim)
     floored = stepper.floored()
     if floored and floored[0] and rank == 0:
         log(f"WARNING: the porosity fell below two_way.porosity_floor = {case.effect('two_way').porosity_floor:g} "

@@ -9,7 +9,7 @@ bed) and with the Ergun equation (the measurement the laws are fitted to).
 
 import numpy as np
 
-from fesed.config.schema import Block
+from fesed.config.schema import Block, FromFile
 from fesed.dem.arrangements import lattice_block, lattice_porosity
 from fesed.physics import beds
 
@@ -22,7 +22,16 @@ def packed_bed(case):
     """(porosity, height [m]) of the case's fixed lattice bed in a flow-through column, or None."""
     arr = case.particles.arrangement
     flow = case.domain.bottom == "inlet" or case.domain.driven
-    if not flow or not isinstance(arr, Block) or not arr.fixed:
+    if not flow or not arr.fixed:
+        return None
+    if isinstance(arr, FromFile):                 # a poured bed, frozen: its height and mean porosity
+        from fesed.output.results import read_particles
+
+        z = read_particles(arr.path)[0][:, 2]
+        height, eps = beds.bed_height_and_porosity(z, np.full(len(z), 0.5 * case.particles.diameter),
+                                                   case.domain.size[0] * case.domain.size[1])
+        return eps, height
+    if not isinstance(arr, Block):
         return None
     positions, spacing = lattice_block(arr, case.particles.diameter, case.domain.size, case.domain.periodic)
     return lattice_porosity(case.particles.diameter, spacing), len(np.unique(positions[:, 2])) * spacing[2]

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from fesed.advisor import check
 from fesed.config import CaseError, load_case
 
-from tests.conftest import CASES
+from tests.conftest import CASES, particle_file_case
 
 FILES = sorted(CASES.glob("*.toml"))
 ORIGINALS = {p.name: tomllib.loads(p.read_text()) for p in FILES}
@@ -115,8 +115,13 @@ def test_malformed_toml_is_one_clear_error(data, tmp_path):
     load_and_check(path)
 
 
-def test_the_unmutated_cases_are_accepted_and_missing_files_refused(tmp_path):
+def test_the_unmutated_cases_are_accepted_and_missing_files_refused(tmp_path, stand_in_bed):
     for p in FILES:
+        if particle_file_case(p):                 # it starts from another run's bed: give it one
+            doc = ORIGINALS[p.name]
+            doc["particles"]["arrangement"]["path"] = str(stand_in_bed)
+            p = tmp_path / p.name
+            p.write_text(dumps(doc))
         assert load_and_check(p) == "accepted", p
     assert load_and_check(tmp_path / "no_such_case.toml") == "refused"
     assert load_and_check(pathlib.Path(tmp_path)) == "refused"            # a folder, not a file
