@@ -36,17 +36,19 @@ def mean(comm, expr, degree=8):
     return comm.allreduce(fem.assemble_scalar(fem.form(expr * ufl.dx(degree=degree)))) / np.prod(BOX)
 
 
-# model A with Picard convection is the slowest test of the suite (71-97 s on 2 ranks): slow; the
+# model A with Picard convection takes 27 s on 2 ranks (3.58, 2.35, 2.40): slow; the
 # default run keeps model B here and convection in the BDF2 test with moving porosity below
 @pytest.mark.parametrize("model, convection", [pytest.param("A", "picard", marks=pytest.mark.slow), ("B", "none")])
 def test_manufactured_solution_with_variable_porosity_converges_at_taylor_hood_orders(comm, mesh_dir, model,
                                                                                       convection):
     rows = []
-    for h in (4e-4, 3.2e-4, 2.5e-4):
-        mesh, _, facets = load(comm, h, mesh_dir)
+    for h in (5e-4, 4e-4, 3.333e-4):          # structured: the same meshes from every gmsh version
+        path = column_mesh_file(BOX, h, (True, True, False), comm, directory=mesh_dir, kind="structured")
+        mesh, _, facets = column_mesh(comm, BOX, h, path=path, kind="structured")
         rows.append(manufactured(comm, mesh, facets, model, convection))
-    # the order is the least-squares slope over the three meshes, err ~ dofs^(-k/3): unstructured
-    # meshes of different gmsh versions differ in dof count by 2 %, which moves a two-mesh order by 0.06
+    # the order is the least-squares slope over the three meshes, err ~ dofs^(-k/3) (model B:
+    # measured 3.49, 2.26, 2.45 at 22.7k-72.6k dofs; the unstructured meshes of 37k-135k dofs gave
+    # 2.85, 1.86, 2.36 at twice the cost)
     log_dofs = np.log([r["dofs"] for r in rows])
     order = {key: -3 * np.polyfit(log_dofs, np.log([r[key] for r in rows]), 1)[0] for key in ("u", "h1", "p")}
     if comm.Get_rank() == 0:
