@@ -71,9 +71,14 @@ class Domain:
                                             "between the points (equal times make a step), held after the last")
 
     @property
+    def has_flow(self):
+        """The case names a superficial velocity (flow_velocity or flow_schedule)."""
+        return self.flow_velocity is not None or self.flow_schedule is not None
+
+    @property
     def driven(self):
         """A column periodic in z whose flow the mean pressure gradient holds (a flow key set)."""
-        return bool(self.periodic[2]) and (self.flow_velocity is not None or self.flow_schedule is not None)
+        return bool(self.periodic[2]) and self.has_flow
 
     @property
     def particle_periodic(self):

@@ -716,6 +716,7 @@ class VANSSolver:
         xdmf.write(time_value, velocity=self.u, pressure=self.p, porosity=self.eps)
 
     def destroy(self):
-        for obj in (self.ksp, self.A, self.b, self._mode, self.nullspace):
+        held = (self._b1, self._c1, self._x1) if self._flux_forms is not None else ()
+        for obj in (self.ksp, self.A, self.b, self._mode, self.nullspace, *held):
             if obj is not None:
                 obj.destroy()

@@ -26,12 +26,11 @@ from fesed.dem.arrangements import initial_particles
 from fesed.dem.sampled_fluid import SampledFluid
 from fesed.dem.scene import build_dem
 from fesed.dem.time_step import substeps, time_steps
-from fesed.physics.beds import bed_height_and_porosity
 from fesed.physics.column import mean_pressure_gradient
 from fesed.physics.inflow import superficial_velocity
 from fesed.physics.settling import particle_volume
 from fesed.runs.stepper import Stepper
-from fesed.verification.beds import BED_COLUMNS
+from fesed.verification.beds import BED_COLUMNS, bed_row
 from fesed.verification.suspensions import SuspensionSamples
 
 #: The pressure block of a coupled run takes PETSc's GAMG instead of hypre's BoomerAMG, which
@@ -156,9 +155,8 @@ class DEMCFD(Stepper):
         row = (self.loop["last_its"], self.resid[1], disturbance)
         g = self.ex.gathered
         if self.flow:
-            area = self.case.domain.size[0] * self.case.domain.size[1]
-            row += (superficial_velocity(self.case.domain, self.sim.time), self.pressure_drop(),
-                    *bed_height_and_porosity(g["x"][:, 2], g["radius"], area), self.ex.fluid_particle_force()[2])
+            row += bed_row(self.case, self.sim.time, self.pressure_drop(), g["x"][:, 2],
+                           self.ex.fluid_particle_force()[2])
             self.bed_rows.append((self.sim.time, *row[-5:]))
         if self.suspension is not None:
             uf = None if self.suspension.closed else float(self.fluid.mean_velocity()[2])
@@ -183,16 +181,12 @@ class DEMCFD(Stepper):
             self.fluid.hold_flux(superficial_velocity(self.case.domain, t))
 
     def pressure_drop(self):
-        """[Pa] the pressure at z = 0 minus that at Lz (mean inlet minus mean outlet pressure, or
-        -G_z Lz in a driven column), less the fluid's hydrostatic rho_f g Lz: what the flow
-        through the bed costs. Collective."""
+        """[Pa] the pressure at z = 0 minus that at Lz: mean inlet minus mean outlet pressure, or
+        -G_z Lz in a driven column. Collective."""
         if self.driven:
-            drop = -float(self.fluid.mean_pressure_gradient[2]) * self.case.domain.size[2]
-        else:
-            p_in, p_out = self.fluid.end_pressures()
-            drop = p_in - p_out
-        g = self.case.effect("gravity").g if self.case.has("gravity") else 0.0
-        return drop - self.case.fluid.density * g * self.case.domain.size[2]
+            return -float(self.fluid.mean_pressure_gradient[2]) * self.case.domain.size[2]
+        p_in, p_out = self.fluid.end_pressures()
+        return p_in - p_out
 
     def open_output(self, folder, kept_rows, kept_time):
         if self.case.output.xdmf:

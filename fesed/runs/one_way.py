@@ -26,21 +26,18 @@ class OneWay(Stepper):
         t0 = time.perf_counter()
         self.dt_fluid, self.dt = time_steps(case, effects.get("contacts"))
         self.sample_interval = self.dt_fluid or self.dt
-        d = case.domain
-        self.flow = d.flow_velocity is not None or d.flow_schedule is not None
-        self.domain = d
-        if self.flow:
-            self.method = "dem (one-way: uniform upflow, not solved)"
-        fluid = None
-        if self.flow:
+        self.domain = case.domain
+        self.flow = case.domain.has_flow
+        if not self.flow:
+            self.sim = build_dem(case, comm, effects, self.dt)
+        else:
             from fesed.dem.arrangements import initial_particles
             from fesed.dem.sampled_fluid import SampledFluid
 
+            self.method = "dem (one-way: uniform upflow, not solved)"
             particles = initial_particles(case)
-            fluid = SampledFluid(len(particles[0]), False)
-        self.sim = build_dem(case, comm, effects, self.dt, fluid=fluid, particles=particles if self.flow else None,
-                             setup=not self.flow)
-        if self.flow:
+            self.sim = build_dem(case, comm, effects, self.dt, fluid=SampledFluid(len(particles[0]), False),
+                                 particles=particles, setup=False)
             self._set_flow()
             self.sim.setup()
         self.count = self.sim.count()              # collective: on every rank, before the rank-0 log

@@ -34,7 +34,6 @@ from fesed.dem.arrangements import initial_particles
 from fesed.dem.sampled_fluid import SampledFluid
 from fesed.dem.scene import build_dem
 from fesed.dem.time_step import collision_limited, substeps
-from fesed.physics.beds import bed_height_and_porosity
 from fesed.physics.column import mean_pressure_gradient
 from fesed.physics.inflow import superficial_velocity
 from fesed.physics.settling import particle_volume
@@ -42,7 +41,7 @@ from fesed.runs.stepper import Stepper
 from fesed.sph.acoustics import background_pressure, block_acoustic_period, sound_speed
 from fesed.sph.coupling import DEMExchange
 from fesed.sph.fluid import SPHConfig, SPHFluid, eos_density
-from fesed.verification.beds import BED_COLUMNS
+from fesed.verification.beds import BED_COLUMNS, bed_row
 from fesed.verification.suspensions import SuspensionSamples
 
 
@@ -237,9 +236,8 @@ class SPHDEM(Stepper):
         r"""Hold the driven column's superficial velocity (1/V) sum m u_z / rho_f at its value at
         the end of this step: a uniform acceleration of every fluid particle, added to the rates
         just computed, makes the fluid's momentum after the kick exactly the target's; it is a
-        change of the mean pressure gradient by :math:`-
-ho_f \Delta a` (model A: the fluid
-        feels :math:`-arepsilon G`, the particles :math:`-V G`), kept for later steps.
+        change of the mean pressure gradient by :math:`-\rho_f \Delta a` (model A: the fluid
+        feels :math:`-\varepsilon G`, the particles :math:`-V G`), kept for later steps.
         Collective."""
         fl, own = self.fluid, self.fluid.n_own
         rho, volume = self.case.fluid.density, float(np.prod(self.case.domain.size))
@@ -254,13 +252,9 @@ ho_f \Delta a` (model A: the fluid
 
     def _bed_row(self):
         """(U, dP, bed height, bed porosity, F_z) of a driven column now (collective)."""
-        d, f = self.case.domain, self.case.fluid
-        g = self.case.effect("gravity").g if self.case.has("gravity") else 0.0
-        drop = (-float(self.mean_gradient[2]) - f.density * g) * d.size[2]
-        x = self.sim.gather(("x",))["x"]
-        radius = np.full(len(x), 0.5 * self.case.particles.diameter)
-        row = (superficial_velocity(d, self.sim.time), drop,
-               *bed_height_and_porosity(x[:, 2], radius, d.size[0] * d.size[1]), float(self.ex.fluid_particle_force()[2]))
+        z = self.sim.gather(("x",))["x"][:, 2]
+        row = bed_row(self.case, self.sim.time, -float(self.mean_gradient[2]) * self.case.domain.size[2], z,
+                      self.ex.fluid_particle_force()[2])
         self.bed_rows.append((self.sim.time, *row))
         return row
 

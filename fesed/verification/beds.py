@@ -8,14 +8,27 @@ bed) and with the Ergun equation (the measurement the laws are fitted to).
 """
 
 import numpy as np
+from scipy import optimize
 
 from fesed.config.schema import Block, FromFile
 from fesed.dem.arrangements import lattice_block, lattice_porosity
 from fesed.physics import beds
+from fesed.physics.inflow import superficial_velocity
 
 #: the ``timeseries.csv`` columns of a flow-through column (an inlet or a driven column), both methods
 BED_COLUMNS = ("superficial_velocity [m/s]", "pressure_drop [Pa]", "bed_height [m]", "bed_porosity [-]",
                "fluid_particle_force_z [N]")
+
+
+def bed_row(case, t, drop, z, force):
+    """The :data:`BED_COLUMNS` values at time ``t`` [s]: U(t), the pressure drop ``drop`` [Pa]
+    (pressure at z = 0 minus at Lz) less the fluid's hydrostatic rho_f g Lz, the bed's height and
+    mean porosity from the particles' heights ``z`` [m], and the fluid's force on them ``force``
+    [N, along z]."""
+    d = case.domain
+    g = case.effect("gravity").g if case.has("gravity") else 0.0
+    height, eps = beds.bed_height_and_porosity(z, np.full(len(z), 0.5 * case.particles.diameter), d.size[0] * d.size[1])
+    return superficial_velocity(d, t), drop - case.fluid.density * g * d.size[2], height, eps, float(force)
 
 
 def packed_bed(case):
@@ -109,7 +122,7 @@ def held_fluidised_report(case, rows, n, rank=0, log=print, share=0.3):
     U = float(u[-1])
     law = case.effect("drag").law
     args = (p.diameter, p.density, f.density, f.viscosity, g)
-    mean_field = _invert(lambda e: settling.block_terminal_velocity(e, *args, law), U)
+    mean_field = optimize.brentq(lambda e: settling.block_terminal_velocity(e, *args, law) - U, 0.3, 0.999)
     vt = settling.terminal_velocity(law, *args)
     n_rz = beds.richardson_zaki_exponent(settling.reynolds_number(vt, p.diameter, f.density, f.viscosity))
     out = {"superficial_velocity": U, "buoyant_weight_per_area": weight,
@@ -125,13 +138,6 @@ def held_fluidised_report(case, rows, n, rank=0, log=print, share=0.3):
             f"{mean_field:.4f}, Richardson-Zaki (n = {n_rz:.3f}) at {out['porosity_richardson_zaki']:.4f}")
     return {"fluidised_bed": out}
 
-
-def _invert(speed, target, lo=0.3, hi=0.999):
-    """eps in (lo, hi) with speed(eps) = target (speed rises with eps), by bisection."""
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if speed(mid) < target else (lo, mid)
-    return 0.5 * (lo + hi)
 
 
 def fluidised_bed_report(case, rows, n, rank=0, log=print):
