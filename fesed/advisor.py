@@ -24,10 +24,11 @@ come from. The checks and their physics:
   body force 0.25 sqrt(h / g) (fesed/sph/fluid.py picks the smallest).
 - A porous block in SPH without density diffusion grew a layered pressure mode and blew up
   (measured, docs/sph_dem.md): refused.
-- A DEM-CFD block: the pressure-gradient force carries the counter-flow's drag back to the
-  particles one fluid step late; its multiplier lambda (:func:`block_coupling_multiplier`)
-  below -0.5 the block's velocity oscillates (warned), at -0.9 and below it did not settle
-  (refused; measured, see SLOW_DECAY).
+- A DEM-CFD block: under ``numerics.counterflow = "lagged"`` the pressure-gradient force
+  carries the counter-flow's drag back to the particles one fluid step late; with its
+  multiplier lambda (:func:`block_coupling_multiplier`) below -0.5 the block's velocity
+  oscillates (warned), at -0.9 and below it did not settle (refused; measured, see
+  SLOW_DECAY). The implicit counter-flow (the default) has 0 <= lambda < 1 at every step (info).
 - Drag-law validity: Stokes drag for Re > 0.5 (seed section 4.1).
 - Stokes number St = tau_p v / d, density ratio, added mass 0.5 rho_f / rho_p of the
   particle's inertia (not modelled: it changes the transient, not the terminal velocity).
@@ -284,7 +285,7 @@ def _kernel_scheme(case, floor):
     return out
 
 
-def block_coupling_multiplier(eps, a):
+def block_coupling_multiplier(eps, a, implicit=False):
     r"""Per-fluid-step multiplier of a block's velocity error under DEM-CFD's lagged coupling.
 
     In a block spanning a closed column the fluid flows back through it,
@@ -296,8 +297,12 @@ def block_coupling_multiplier(eps, a):
     solve, so a velocity error :math:`\delta v` maps to
     :math:`\lambda\,\delta v` with :math:`\lambda = e^{-a}(1 + k(2+k)) - k(2+k)`,
     :math:`a = \gamma\Delta t/m`. A negative lambda is a step-to-step oscillation. The model
-    leaves out the fluid's inertia (see :data:`NO_DECAY` for where that shows)."""
+    leaves out the fluid's inertia (see :data:`NO_DECAY` for where that shows). ``implicit``
+    (``numerics.counterflow``, fesed/dem/sampled_fluid.py): both responses are linearised into
+    the drag, whose exact update then relaxes the error by :math:`e^{-a(1+k)^2}`."""
     k = (1.0 - eps) / eps
+    if implicit:
+        return math.exp(-a * (1.0 + k) ** 2)
     c = k * (2.0 + k)
     return math.exp(-a) * (1.0 + c) - c
 
@@ -310,15 +315,17 @@ def _block_coupling(case, v, dt):
     gamma = drag_coefficient(drag_law(case.effect("drag").law), v / eps, eps, p.diameter, f.density, f.viscosity)
     mass = p.density * settling.particle_volume(p.diameter)
     a = gamma * dt / mass
-    lam = block_coupling_multiplier(eps, a)
+    implicit = case.numerics.counterflow == "implicit"
+    lam = block_coupling_multiplier(eps, a, implicit)
     c = (1.0 - eps) / eps * (2.0 + (1.0 - eps) / eps)
-    msg = (f"per-step multiplier of the block's velocity error under the lagged pressure-gradient coupling "
+    scheme = "implicit counter-flow" if implicit else "lagged pressure-gradient"
+    msg = (f"per-step multiplier of the block's velocity error under the {scheme} coupling "
            f"(porosity {eps:g}, gamma dt / m = {a:.3g})")
     if lam > -SLOW_DECAY:                   # lambda > 0: a monotone (physical) relaxation
         return [_info("block_coupling_multiplier", lam, msg)]
     # the largest step with lambda >= -SLOW_DECAY (lambda falls from 1 at dt = 0 to -c)
     dt_ok = dt * (-math.log((c - SLOW_DECAY) / (1.0 + c)) / a)
-    remedy = f"numerics.dt <= {dt_ok:.3g} s (lambda = -{SLOW_DECAY:g})"
+    remedy = f"numerics.counterflow = 'implicit', or numerics.dt <= {dt_ok:.3g} s (lambda = -{SLOW_DECAY:g})"
     if lam <= -NO_DECAY:
         return [_refuse("block_coupling_multiplier", lam, msg + ": the block oscillates without settling",
                         -NO_DECAY, remedy, "numerics.dt")]

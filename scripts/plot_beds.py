@@ -2,10 +2,13 @@
 
     .venv/bin/python scripts/plot_beds.py results/fluidised_bed docs/beds_fluidised.png
     .venv/bin/python scripts/plot_beds.py --hindered results/hs_0.1 results/hs_0.2 ... docs/beds_hindered.png
+    .venv/bin/python scripts/plot_beds.py --expansion results/bed_expansion docs/beds_expansion.png
 
 The first: pressure drop against superficial velocity (rising and falling flow, the bed's
 buoyant weight and U_mf marked) and bed height against time. The second: the hindered
-settling velocity of suspensions against solid fraction, with Richardson-Zaki's curves.
+settling velocity of suspensions against solid fraction, with Richardson-Zaki's curves. The
+third: a bed's expansion curve eps(U) at its held flow levels against Richardson-Zaki and the
+drag law's mean field, and its porosity against time.
 """
 
 import csv
@@ -75,8 +78,39 @@ def plot_hindered(folders, out):
     fig.savefig(out, dpi=120)
 
 
+def plot_expansion(folder, out):
+    s, diag = load(folder)
+    levels = diag["bed_expansion"]["levels"]
+    n = levels[0]["richardson_zaki_exponent"]
+    # v_t back from any level's Richardson-Zaki porosity: U = v_t eps^n
+    vt = levels[0]["superficial_velocity"] / levels[0]["porosity_richardson_zaki"] ** n
+    eps = np.linspace(0.65, 0.9, 60)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+    left.plot(vt * eps**n * 1e3, eps, "k-", lw=1, label=f"Richardson-Zaki, n = {n:.2f}, v_t = {vt * 1e3:.2f} mm/s")
+    left.plot([r["superficial_velocity"] * 1e3 for r in levels], [r["porosity_mean_field"] for r in levels], "x",
+              color="tab:gray", label="Di Felice mean field (seed eq 20)")
+    left.errorbar([r["superficial_velocity"] * 1e3 for r in levels], [r["bed_porosity"] for r in levels],
+                  yerr=[r["bed_porosity_spread"] for r in levels], fmt="o", mfc="none", color="tab:blue",
+                  label="DEM-CFD, last third of each level")
+    left.set_xlabel("superficial velocity U [mm/s]")
+    left.set_ylabel("bed porosity")
+    left.legend(fontsize=8)
+    right.plot(s["t [s]"], s["bed_porosity [-]"], "-")
+    for r in levels:
+        right.hlines(r["porosity_richardson_zaki"], r["t_start"], r["t_end"], color="k", lw=1, ls="--")
+    right.set_xlabel("t [s]")
+    right.set_ylabel("bed porosity (dashed: Richardson-Zaki at the held U)")
+    twin = right.twinx()
+    twin.plot(s["t [s]"], s["superficial_velocity [m/s]"] * 1e3, color="tab:gray", lw=0.8)
+    twin.set_ylabel("U [mm/s]", color="tab:gray")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+
+
 if __name__ == "__main__":
     if sys.argv[1] == "--hindered":
         plot_hindered(sys.argv[2:-1], sys.argv[-1])
+    elif sys.argv[1] == "--expansion":
+        plot_expansion(sys.argv[2], sys.argv[3])
     else:
         plot(sys.argv[1], sys.argv[2])

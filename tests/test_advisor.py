@@ -70,7 +70,8 @@ def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=2.5e-3"], "mach_number"),
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.spacing=1e-4"], "smoothing_over_diameter"),
     ("pour_bed", ["numerics.dt_dem=8e-7", "effects.contacts.steps_per_collision=20"], "steps_per_collision"),
-    ("cpb_060", ["particles.arrangement.porosity=0.5", "numerics.dt=1.2e-4"], "block_coupling_multiplier"),
+    ("cpb_060", ["particles.arrangement.porosity=0.5", "numerics.dt=1.2e-4", "numerics.counterflow='lagged'"],
+     "block_coupling_multiplier"),
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=1.08"], "block_acoustic_crossing"),  # 3.5 tau_p
     ("cpb_060", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=7.69"], "block_rebound_damping"),  # 0.48
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.spacing=2.5e-4"], "block_edge_smoothing"),  # 2h/H = 0.19
@@ -85,16 +86,24 @@ def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
 
 
 def test_block_coupling_verdicts_are_where_the_hard_case_suite_measured_them():
-    """tests/stability: eps = 0.6 at tau_p/10 and eps = 0.5 at tau_p/50 settle (info; lambda > 0
-    is a monotone relaxation); eps = 0.5 at tau_p/10 oscillated without settling (refused, below)."""
+    """tests/stability, the lagged coupling: eps = 0.6 at tau_p/10 and eps = 0.5 at tau_p/50
+    settle (info; lambda > 0 is a monotone relaxation); eps = 0.5 at tau_p/10 oscillated
+    without settling (refused, below). The implicit counter-flow (the default) settles all of
+    them, and eps = 0.5 at tau_p, monotonely: info with 0 < lambda < 1."""
+    lagged = "numerics.counterflow='lagged'"
     for sets in (("particles.arrangement.porosity=0.5", "numerics.dt=3.12e-5"), ()):
-        f = by(advise(case("cpb_060", *sets)))["block_coupling_multiplier"][0]
+        f = by(advise(case("cpb_060", lagged, *sets)))["block_coupling_multiplier"][0]
         assert f.level == "info" and 0.0 < f.value < 1.0, f
-    f = next(f for f in advise(case("cpb_060", "particles.arrangement.porosity=0.5", "numerics.dt=1.2e-4"))
+    f = next(f for f in advise(case("cpb_060", lagged, "particles.arrangement.porosity=0.5", "numerics.dt=1.2e-4"))
              if f.quantity == "block_coupling_multiplier")
+    assert "numerics.counterflow = 'implicit'" in f.remedy
     dt_ok = float(f.remedy.split("<=")[1].split()[0])           # the remedy's step gives lambda = -0.5
-    g = by(advise(case("cpb_060", "particles.arrangement.porosity=0.5", f"numerics.dt={dt_ok * 0.999}")))
+    g = by(advise(case("cpb_060", lagged, "particles.arrangement.porosity=0.5", f"numerics.dt={dt_ok * 0.999}")))
     assert g["block_coupling_multiplier"][0].level == "info" and g["block_coupling_multiplier"][0].value > -0.5
+    for dt in (1.56e-4, 1.56e-3, 4e-3):
+        f = by(advise(case("cpb_060", "particles.arrangement.porosity=0.5", f"numerics.dt={dt}")))
+        f = f["block_coupling_multiplier"][0]
+        assert f.level == "info" and 0.0 <= f.value < 1.0 and "implicit" in f.message, f
 
 
 @pytest.mark.parametrize("name, sets, key", [

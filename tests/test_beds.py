@@ -119,6 +119,69 @@ def test_fluidised_bed_analysis_reads_umf_off_an_ergun_curve():
     assert height > 0
 
 
+def test_held_plateaus_of_schedules_ramps_and_one_velocity():
+    """The held flow levels a bed is judged at: a schedule's pairs at one value (a held level
+    that runs on past the last point to the end), a ramp's end to the end, the whole run."""
+    from fesed.verification.beds import held_plateaus
+
+    staircase = Domain(size=(1e-3, 1e-3, 4e-3), periodic=(True, True, False), bottom="inlet", top="outlet",
+                       flow_schedule=((0.0, 0.0), (0.1, 0.0), (0.1, 1e-3), (0.3, 1e-3), (0.31, 2e-3), (0.5, 2e-3)))
+    assert held_plateaus(staircase, 0.6) == [(0.1, 0.3, 1e-3), (0.31, 0.6, 2e-3)]
+    assert held_plateaus(staircase, 0.2) == [(0.1, 0.2, 1e-3)]
+    ramp = Domain(size=(1e-3, 1e-3, 4e-3), periodic=(True, True, False), bottom="inlet", top="outlet",
+                  flow_velocity=2e-3, flow_ramp=0.1)
+    assert held_plateaus(ramp, 0.5) == [(0.1, 0.5, 2e-3)]
+    held = Domain(size=(1e-3, 1e-3, 4e-3), periodic=(True, True, False), bottom="inlet", top="outlet",
+                  flow_velocity=2e-3)
+    assert held_plateaus(held, 0.5) == [(0.0, 0.5, 2e-3)]
+
+
+def test_expansion_report_reads_each_levels_porosity_off_its_last_third():
+    """Samples of cases/bed_expansion.toml's three levels whose porosity relaxes to
+    Richardson-Zaki's at each, from the level before, with a time constant of a tenth of the
+    hold: the report finds each level's (U/v_t)^(1/n) back to the relaxation left in its last
+    third (below 1e-3), and dP / W = 1."""
+    from fesed.config import parse_case
+    from fesed.physics import settling
+    from fesed.verification.beds import expansion_report, held_plateaus
+
+    case = parse_case((CASES / "bed_expansion.toml").read_text(), file="bed_expansion.toml")
+    p, f, g, n = case.particles, case.fluid, 9.81, 765
+    args = (p.diameter, p.density, f.density, f.viscosity, g)
+    vt = settling.terminal_velocity("di_felice", *args)
+    n_rz = beds.richardson_zaki_exponent(settling.reynolds_number(vt, p.diameter, f.density, f.viscosity))
+    t = np.arange(0.0, case.numerics.t_end + 1e-9, 3.12e-3)
+    u = np.array([superficial_velocity(case.domain, s) for s in t])
+    eps = np.full_like(t, 0.70)
+    for t0, t1, level in held_plateaus(case.domain, t[-1]):
+        inside = (t >= t0) & (t <= t1)
+        start = eps[np.flatnonzero(inside)[0] - 1] if t0 > 0 else 0.70
+        eps[inside] = (level / vt) ** (1 / n_rz) + (start - (level / vt) ** (1 / n_rz)) * np.exp(-(t[inside] - t0) / (0.1 * (t1 - t0)))
+    weight = n * math.pi / 6 * p.diameter**3 * (p.density - f.density) * g / 1e-6
+    rows = np.stack([t, u, np.full_like(t, weight), np.zeros_like(t), eps, np.zeros_like(t)], 1)
+    out = expansion_report(case, rows, n, rank=1)["bed_expansion"]
+    assert [r["superficial_velocity"] for r in out["levels"]] == [1.781e-3, 2.537e-3, 3.520e-3]
+    assert [round(r["porosity_richardson_zaki"], 2) for r in out["levels"]] == [0.72, 0.78, 0.84]
+    assert out["error_richardson_zaki_max"] < 1e-3
+    assert all(r["pressure_drop_over_weight"] == pytest.approx(1.0, rel=1e-12) for r in out["levels"])
+
+
+@pytest.mark.slow   # 3.6 s of a water bed at three flow levels: about 22 minutes on 2 ranks
+def test_bed_expansion_follows_richardson_zaki(comm, shared_tmp):
+    """cases/bed_expansion.toml: at each of three held flow levels the free bed's porosity (the
+    last third of the level) is Richardson-Zaki's, with the Di Felice law's own v_t and n = 4.42,
+    within 5 %, and its pressure drop the buoyant weight per area within 2 %; no particle lost."""
+    d = run_case(load_case_collective(CASES / "bed_expansion.toml", QUIET, comm), comm,
+                 out=str(shared_tmp("expansion")), log=lambda *a, **k: None)["diagnostics"]
+    assert d["particles"] == 765
+    levels = d["bed_expansion"]["levels"]
+    assert len(levels) == 3
+    for r in levels:
+        assert abs(r["error_richardson_zaki"]) < 0.05
+        assert abs(r["pressure_drop_over_weight"] - 1) < 0.02
+    assert levels[0]["bed_porosity"] < levels[1]["bed_porosity"] < levels[2]["bed_porosity"]
+
+
 @pytest.mark.slow   # 1000 spheres poured and fluidised in air, 0.6 s: about 15 minutes on 2 ranks
 def test_fluidised_bed_holds_its_weight_above_umf(comm, shared_tmp):
     d = run_case(load_case_collective(CASES / "fluidised_bed.toml", QUIET, comm), comm,

@@ -267,6 +267,12 @@ class Numerics:
     fluid_solver: str = param("iterative", rule=OneOf(("iterative", "mumps")),
                               doc="FGMRES + Schur fieldsplit + BoomerAMG, or MUMPS LU (small meshes)")
     bdf_order: int = param(2, rule=OneOf((1, 2)), doc="BDF order of the fluid time stepping")
+    counterflow: str = param("implicit", rule=OneOf(("implicit", "lagged")),
+                             doc="DEM-CFD two-way: the fluid's response to a particle's velocity between fluid "
+                                 "solves, 'implicit' (the counter-flow and its pressure force linearised about "
+                                 "the last solve: dense blocks settle at any fluid step) or 'lagged' (held at the "
+                                 "last solve: a block denser than eps 0.7 oscillates at large steps; "
+                                 "fesed/dem/sampled_fluid.py)")
     petsc: dict[str, str] = param(factory=dict, doc="extra PETSc options of the fluid solver (no prefix)")
     sph: SPHNumerics = param(factory=SPHNumerics, doc="SPH fluid settings (method sph-dem)")
 

@@ -86,7 +86,7 @@ class Exchange:
         if self.fluid.mean_pressure_gradient is not None:
             gradp = gradp + self.fluid.mean_pressure_gradient
         force = -g["volume"][:, None] * gradp if self.pressure else None
-        self.sampled.update(u, eps, force)
+        self.sampled.update(u, eps, force, g["v"] if self.sampled.implicit else None)
         self._read = (u, gradp)
         if check:
             on_particles = np.sum(gamma[:, None] * (u - g["v"]), axis=0)

@@ -180,6 +180,8 @@ class DEMSimulation:
         if self.drag is not None:
             slip = np.linalg.norm(s.v[:n] - s.u_fluid[:n], axis=1)
             s.gamma[:n] = self.drag.coefficient(slip, 1.0 if eps is None else eps, 2.0 * s.radius[:n])
+            if self.fluid is not None and hasattr(self.fluid, "correct_drag"):
+                self.fluid.correct_drag(s, s.gamma, s.u_fluid)
         if self.nblocks:
             sums = np.zeros((self.nblocks, 8))
             integrator.block_average(s.f, s.gamma, s.u_fluid, s.mass, s.block, n, self.nblocks, sums)

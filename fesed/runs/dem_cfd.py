@@ -89,7 +89,8 @@ class DEMCFD(Stepper):
         self.n_particles = len(particles[0])
         self.fluid, self.mesh = fluid_solver(case, comm, self.planes,
                                              self.n_particles * particle_volume(case.particles.diameter))
-        self.sampled = SampledFluid(self.n_particles, case.has("pressure_gradient"))
+        self.sampled = SampledFluid(self.n_particles, case.has("pressure_gradient"),
+                                    implicit=case.numerics.counterflow == "implicit")
         self.sim = build_dem(case, comm, effects, self.dt_dem, fluid=self.sampled, particles=particles, setup=False)
         self.ex = Exchange(case, self.sim, self.fluid, effects, self.grid)
         self.periodic_z = bool(case.domain.periodic[2])
@@ -160,12 +161,13 @@ class DEMCFD(Stepper):
             self.bed_rows.append((self.sim.time, *row[-5:]))
         if self.suspension is not None:
             uf = None if self.suspension.closed else float(self.fluid.mean_velocity()[2])
-            row += self.suspension.sample_particles(self.sim.time, g["x"][:, 2], g["v"][:, 2], uf)
+            row += self.suspension.sample_particles(self.sim.time, g["x"][:, 2], g["v"], uf,
+                                                    self.ex.fluid_particle_force()[2])
         return row
 
     def report(self, log=print):
         if self.suspension is not None and self.suspension.rows:
-            return self.suspension.report(self.comm.Get_rank(), log)
+            return self.suspension.report(self.comm.Get_rank(), log, z_end=self.ex.gathered["x"][:, 2])
         if not self.flow:
             return {}
         from fesed.verification.beds import bed_report
@@ -210,7 +212,7 @@ class DEMCFD(Stepper):
         return {"dem": self.sim.checkpoint_state(), "fluid": self.fluid.checkpoint_state(),
                 "sampled": self.sampled.checkpoint_state(), "loop": loop,
                 "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, 6),
-                        "suspension": self.suspension.state() if self.suspension else np.zeros((0, 3))}}
+                        "suspension": self.suspension.state() if self.suspension else SuspensionSamples.empty()}}
 
     def restore_state(self, parts):
         self.sim.restore_state(parts["dem"])

@@ -149,7 +149,7 @@ class SPHDEM(Stepper):
         return {"sph": self.fluid.checkpoint_state(), "exchange": self.ex.checkpoint_state(),
                 "dem": self.sim.checkpoint_state(), "sampled": sampled,
                 "coupled": {"imbalance": self.imbalance,
-                            "suspension": self.suspension.state() if self.suspension is not None else np.zeros((0, 3)),
+                            "suspension": self.suspension.state() if self.suspension is not None else SuspensionSamples.empty(),
                             "bed": np.asarray(self.bed_rows, float).reshape(-1, 6),
                             "mean_gradient": np.array(self.mean_gradient), "body": np.asarray(self.fluid.body, float)},
                 "loop": dict(self.loop)}
@@ -230,7 +230,8 @@ class SPHDEM(Stepper):
             mom, mass = (self.comm.allreduce(float(v)) for v in ((fl.m[:own] * fl.u[:own, 2]).sum(), fl.m[:own].sum()))
             uf = mom / mass
         g = self.sim.gather(("x", "v"))
-        return (dev, *self.suspension.sample_particles(self.sim.time, g["x"][:, 2], g["v"][:, 2], uf))
+        return (dev, *self.suspension.sample_particles(self.sim.time, g["x"][:, 2], g["v"], uf,
+                                                       self.ex.fluid_particle_force()[2]))
 
     def _drive(self):
         r"""Hold the driven column's superficial velocity (1/V) sum m u_z / rho_f at its value at
@@ -264,7 +265,9 @@ class SPHDEM(Stepper):
 
             return bed_report(self.case, np.asarray(self.bed_rows, float).reshape(-1, 6), self.n_particles,
                               self.comm.Get_rank(), log)
-        return self.suspension.report(self.comm.Get_rank(), log) if self.suspension is not None else {}
+        if self.suspension is None:
+            return {}
+        return self.suspension.report(self.comm.Get_rank(), log, z_end=self.sim.gather(("x",))["x"][:, 2])
 
     def open_output(self, folder, kept_rows, kept_time):
         if self.case.output.xdmf:

@@ -95,7 +95,8 @@ def packed_bed_report(case, times, superficial, pressure_drop, rank=0, log=print
 
 def bed_report(case, rows, n_particles, rank=0, log=print):
     """The verdict of a flow-through column from its samples ``rows`` = [[t, U, dP, H, eps_bed, F_z]]:
-    a fixed lattice bed against its drag law and Ergun, a free bed against its buoyant weight."""
+    a fixed lattice bed against its drag law and Ergun, a free bed against its buoyant weight and,
+    at each held flow level, its porosity against Richardson-Zaki."""
     if packed_bed(case) is not None:
         return packed_bed_report(case, rows[:, 0], rows[:, 1], rows[:, 2], rank, log, force=rows[:, 5])
     if case.particles.arrangement.fixed or not case.has("gravity"):
@@ -103,14 +104,35 @@ def bed_report(case, rows, n_particles, rank=0, log=print):
     d = case.domain
     if d.flow_schedule is None and d.flow_ramp is None:
         return held_fluidised_report(case, rows, n_particles, rank, log)
-    return fluidised_bed_report(case, rows, n_particles, rank, log)
+    out = fluidised_bed_report(case, rows, n_particles, rank, log)
+    if d.flow_schedule is not None and len(held_plateaus(d, rows[-1, 0])) >= 2:
+        out.update(expansion_report(case, rows, n_particles, rank, log))
+    return out
 
 
-def held_fluidised_report(case, rows, n, rank=0, log=print, share=0.3):
-    """A free bed at one held superficial velocity U: over the last ``share`` of the run, the
-    pressure drop against the bed's buoyant weight per area W; the bed's porosity beside the one
-    at which the drag law's mean field (seed eq 20 read as U(eps)) carries the bed at U, and
-    Richardson-Zaki's, (U/v_t)^(1/n)."""
+def held_plateaus(domain, t_end):
+    """The held flow levels of ``domain`` up to ``t_end`` [s]: [(t0, t1, U), ...] with U > 0 the
+    superficial velocity from t0 to t1 (a schedule's pairs of points at one value, its last value
+    to t_end; a ramp's end to t_end; the whole run for one velocity)."""
+    if domain.flow_schedule is None:
+        start = domain.flow_ramp or 0.0
+        U = domain.flow_velocity or 0.0
+        return [(start, t_end, U)] if U > 0 and t_end > start else []
+    points = [(float(t), float(u)) for t, u in domain.flow_schedule] + [(float(t_end), float(domain.flow_schedule[-1][1]))]
+    out = []
+    for (t0, u0), (t1, u1) in zip(points, points[1:]):
+        t1 = min(t1, t_end)
+        if u0 == u1 and u0 > 0 and t1 > t0:
+            if out and out[-1][1] == t0 and out[-1][2] == u0:
+                t0 = out.pop()[0]
+            out.append((t0, t1, u0))
+    return out
+
+
+def _held_level(case, rows, n, t0, t1, share):
+    """The bed at the flow level U held from ``t0`` to ``t1``: mean dP / W, its spread and the mean bed
+    porosity over the last ``share`` of the hold, beside the porosity at which the drag law's mean
+    field (seed eq 20 read as U(eps)) carries the bed at U and Richardson-Zaki's, (U/v_t)^(1/n)."""
     from fesed.physics import settling
 
     p, f = case.particles, case.fluid
@@ -118,26 +140,54 @@ def held_fluidised_report(case, rows, n, rank=0, log=print, share=0.3):
     area = case.domain.size[0] * case.domain.size[1]
     weight = n * np.pi / 6.0 * p.diameter**3 * (p.density - f.density) * g / area
     t, u, dp, height, eps = rows.T[:5]
-    late = t >= (1.0 - share) * t[-1]
-    U = float(u[-1])
+    late = (t >= t0 + (1.0 - share) * (t1 - t0)) & (t <= t1 * (1 + 1e-12))
+    U = float(u[late][-1])
     law = case.effect("drag").law
     args = (p.diameter, p.density, f.density, f.viscosity, g)
     mean_field = optimize.brentq(lambda e: settling.block_terminal_velocity(e, *args, law) - U, 0.3, 0.999)
     vt = settling.terminal_velocity(law, *args)
     n_rz = beds.richardson_zaki_exponent(settling.reynolds_number(vt, p.diameter, f.density, f.viscosity))
-    out = {"superficial_velocity": U, "buoyant_weight_per_area": weight,
-           "pressure_drop_over_weight": float(np.mean(dp[late])) / weight,
-           "pressure_drop_over_weight_spread": float(np.std(dp[late])) / weight,
-           "bed_porosity": float(np.mean(eps[late])), "porosity_mean_field": mean_field,
-           "porosity_richardson_zaki": (U / vt) ** (1.0 / n_rz), "richardson_zaki_exponent": n_rz}
+    eps_bed = float(np.mean(eps[late]))
+    rz = (U / vt) ** (1.0 / n_rz)
+    return {"superficial_velocity": U, "t_start": t0, "t_end": t1, "buoyant_weight_per_area": weight,
+            "pressure_drop_over_weight": float(np.mean(dp[late])) / weight,
+            "pressure_drop_over_weight_spread": float(np.std(dp[late])) / weight,
+            "bed_porosity": eps_bed, "bed_porosity_spread": float(np.std(eps[late])),
+            "porosity_mean_field": mean_field, "porosity_richardson_zaki": rz, "richardson_zaki_exponent": n_rz,
+            "error_richardson_zaki": eps_bed / rz - 1.0, "error_mean_field": eps_bed / mean_field - 1.0}
+
+
+def held_fluidised_report(case, rows, n, rank=0, log=print, share=0.3):
+    """A free bed at one held superficial velocity U: over the last ``share`` of the run, the
+    pressure drop against the bed's buoyant weight per area W and its porosity against the drag
+    law's mean field and Richardson-Zaki (:func:`_held_level`)."""
+    out = _held_level(case, rows, n, 0.0, float(rows[-1, 0]), share)
     if rank == 0:
-        log(f"fluidised bed at U = {U:.5g} m/s: {n} particles, buoyant weight per area {weight:.5g} Pa; "
-            f"dP / weight {out['pressure_drop_over_weight']:.4f} (last {100 * share:.0f} % of the run, spread "
-            f"{out['pressure_drop_over_weight_spread']:.1e})")
-        log(f"  bed porosity {out['bed_porosity']:.4f}; the '{law}' law's mean field carries the bed at U at eps = "
-            f"{mean_field:.4f}, Richardson-Zaki (n = {n_rz:.3f}) at {out['porosity_richardson_zaki']:.4f}")
+        log(f"fluidised bed at U = {out['superficial_velocity']:.5g} m/s: {n} particles, buoyant weight per area "
+            f"{out['buoyant_weight_per_area']:.5g} Pa; dP / weight {out['pressure_drop_over_weight']:.4f} (last "
+            f"{100 * share:.0f} % of the run, spread {out['pressure_drop_over_weight_spread']:.1e})")
+        log(f"  bed porosity {out['bed_porosity']:.4f}; the '{case.effect('drag').law}' law's mean field carries the "
+            f"bed at U at eps = {out['porosity_mean_field']:.4f}, Richardson-Zaki (n = "
+            f"{out['richardson_zaki_exponent']:.3f}) at {out['porosity_richardson_zaki']:.4f}")
     return {"fluidised_bed": out}
 
+
+def expansion_report(case, rows, n, rank=0, log=print, share=1.0 / 3.0):
+    """A free bed's expansion curve eps(U): at each held level of a flow schedule, the mean bed
+    porosity over the last ``share`` of the hold against Richardson-Zaki and the drag law's mean
+    field, and dP / W (:func:`_held_level`)."""
+    levels = [_held_level(case, rows, n, t0, t1, share) for t0, t1, _ in held_plateaus(case.domain, float(rows[-1, 0]))]
+    if rank == 0 and levels:
+        log(f"bed expansion ('{case.effect('drag').law}' drag, Richardson-Zaki n = {levels[0]['richardson_zaki_exponent']:.3f};"
+            f" last {100 * share:.0f} % of each held level):")
+        log("      U [m/s]   eps bed   Richardson-Zaki        mean field      dP / W")
+        for r in levels:
+            log(f"  {r['superficial_velocity']:11.4e}   {r['bed_porosity']:.4f}   {r['porosity_richardson_zaki']:.4f} "
+                f"({100 * r['error_richardson_zaki']:+5.2f} %)   {r['porosity_mean_field']:.4f} "
+                f"({100 * r['error_mean_field']:+5.2f} %)   {r['pressure_drop_over_weight']:.4f}")
+    return {"bed_expansion": {"levels": levels,
+                              "error_richardson_zaki_max": max(abs(r["error_richardson_zaki"]) for r in levels),
+                              "error_mean_field_max": max(abs(r["error_mean_field"]) for r in levels)}}
 
 
 def fluidised_bed_report(case, rows, n, rank=0, log=print):

@@ -84,6 +84,10 @@ _SMALL_BLOCK = ("domain.size=[2e-3, 2e-3, 3e-3]", "particles.arrangement.center=
                 "particles.arrangement.extent=[2e-3, 2e-3, 2e-3]", "numerics.cell_size=5e-4",
                 "numerics.porosity_scheme=kernel", "numerics.kernel_width=5e-4", "numerics.t_end=3.12e-3",
                 "output.xdmf=false")
+#: a seed block in a 1 x 1 mm cross-section of the column (periodic: the same block), the seed's
+#: cell porosity; 30 fluid steps of tau_p/10 (it is on eq 20 within 0.1 % after 20)
+_SLAB_BLOCK = ("domain.size=[1e-3, 1e-3, 6e-3]", "particles.arrangement.center=[5e-4, 5e-4, 3e-3]",
+               "particles.arrangement.extent=[1e-3, 1e-3, 4e-3]", "numerics.t_end=4.68e-3", "output.xdmf=false")
 _BED = ("domain.size=[1e-3, 1e-3, 3e-3]", "particles.arrangement.region_min=[0.0, 0.0, 5.2e-5]",
         "particles.arrangement.region_max=[1e-3, 1e-3, 2.8e-3]", "fluid.name=water",
         "effects.drag={law='di_felice'}", "effects.two_way={}", "effects.pressure_gradient={}",
@@ -112,10 +116,21 @@ HARD_CASES = (
                                                               "numerics.dt=3.12e-5", "numerics.dem_substeps=2",
                                                               "numerics.t_end=9.36e-4"),
              "porous block eps = 0.5 (2 x 2 x 2 mm, 7.6k particles), denser than the seed's range, fluid step tau_p/50"),
-    HardCase("block_eps_050_tau_p_10", "cpb_060.toml", _SMALL_BLOCK + ("particles.arrangement.porosity=0.5",),
-             "porous block eps = 0.5 at the seed's fluid step tau_p/10: the lagged pressure-gradient coupling "
-             "has multiplier -0.92, the block oscillated (0.19-0.80 mm/s) without settling",
+    HardCase("block_eps_050_tau_p_10_lagged", "cpb_060.toml",
+             _SMALL_BLOCK + ("particles.arrangement.porosity=0.5", "numerics.counterflow='lagged'"),
+             "porous block eps = 0.5 at the seed's fluid step tau_p/10, lagged coupling: the pressure-gradient "
+             "force has multiplier -0.92, the block oscillated (0.19-0.80 mm/s) without settling",
              refused="block_coupling_multiplier"),
+    HardCase("block_eps_050_tau_p_10", "cpb_060.toml", _SLAB_BLOCK + ("particles.arrangement.porosity=0.5",),
+             "porous block eps = 0.5 (cell porosity, 1 x 1 x 4 mm, 3.8k particles) at the seed's fluid step "
+             "tau_p/10, implicit counter-flow: settles monotonely on eq 20", terminal_error=0.03, slow=True),
+    HardCase("block_eps_050_tau_p", "cpb_060.toml",
+             _SLAB_BLOCK + ("particles.arrangement.porosity=0.5", "numerics.dt=1.56e-3", "numerics.t_end=1.56e-2",
+                            "output.sample_interval=1.56e-3"),
+             "porous block eps = 0.5 at a fluid step of tau_p, implicit counter-flow", terminal_error=0.03, slow=True),
+    HardCase("block_eps_060_tau_p", "cpb_060.toml",
+             _SLAB_BLOCK + ("numerics.dt=1.56e-3", "numerics.t_end=1.56e-2", "output.sample_interval=1.56e-3"),
+             "porous block eps = 0.6 at a fluid step of tau_p, implicit counter-flow", terminal_error=0.03, slow=True),
     HardCase("cell_equals_diameter", "sps_water.toml",
              ("domain.size=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.position=[5e-4, 5e-4, 1e-3]",
               "numerics.cell_size=1e-4", "numerics.kernel_width=2e-4", "numerics.t_end=1.56e-3", "output.xdmf=false"),

@@ -5,6 +5,7 @@ what the method conserves, and show no disturbance that grows; the cases marked
 h = d case are marked slow (``bash scripts/test.sh -m slow``)."""
 
 import csv
+import math
 
 import numpy as np
 import pytest
@@ -95,7 +96,8 @@ def test_block_coupling_multiplier_is_the_measured_one(comm, tmp_path_factory):
     velocity series v_{n+1} - v_inf = lambda (v_n - v_inf), fitted over every fluid step, gives
     -0.64 (measured): within 0.1."""
     hc = hard_case("block_eps_050")
-    sets = ("numerics.dt=1.2e-4", "numerics.dem_substeps=8", "numerics.t_end=3.6e-3", "output.sample_interval=1.2e-4")
+    sets = ("numerics.dt=1.2e-4", "numerics.dem_substeps=8", "numerics.t_end=3.6e-3", "output.sample_interval=1.2e-4",
+            "numerics.counterflow='lagged'")
     _, summary, out = run_hard(comm, tmp_path_factory, hc, sets, tag="_lambda")
     finding = next(f for f in summary["advisor"] if f["quantity"] == "block_coupling_multiplier")
     assert finding["level"] == "warning" and -1.0 < finding["value"] < -0.5
@@ -105,6 +107,24 @@ def test_block_coupling_multiplier_is_the_measured_one(comm, tmp_path_factory):
     assert abs(slope - finding["value"]) <= 0.1, (slope, finding["value"])
 
 
+def test_implicit_counterflow_settles_a_dense_block_at_any_fluid_step(comm, tmp_path_factory):
+    """eps = 0.5 in the 1 x 1 mm section (cell porosity), implicit counter-flow, fluid steps
+    tau_p/10 and tau_p: the block's velocity approaches its plateau monotonely (no step-to-step
+    sign change of v_{n+1} - v_n: the lagged coupling's lambda was -0.92 and -3.0 there), both
+    plateaus within 3 % of eq 20 (measured 0.037 %) and within 1e-4 of each other (3e-6). The
+    same scenes, and eps = 0.6 at tau_p, are slow-marked hard cases with the suite's bounds."""
+    plateau = {}
+    for dt in (1.56e-4, 1.56e-3):
+        hc = hard_case("block_eps_050_tau_p_10" if dt < 1e-3 else "block_eps_050_tau_p")
+        _, summary, out = run_hard(comm, tmp_path_factory, hc, tag=f"_{dt:g}")
+        v = _series(out)["v_mean_z [m/s]"][1:]
+        dv = np.diff(v)
+        assert np.all(dv[np.abs(dv) > 1e-9 * np.abs(v).max()] < 0), v        # falling faster, step by step
+        plateau[dt] = summary["diagnostics"]["terminal_velocity"]
+        assert summary["diagnostics"]["terminal_velocity_error"] < 0.03
+    assert abs(plateau[1.56e-3] / plateau[1.56e-4] - 1) < 1e-4
+
+
 def test_block_coupling_multiplier_limits():
     """lambda = 1 at dt = 0 and -k(2 + k) for dt >> m/gamma, k = (1 - eps)/eps: a block is stable
     at every step iff k(2 + k) < 1, i.e. k < sqrt(2) - 1, eps > 1/sqrt(2) = 0.707."""
@@ -112,3 +132,5 @@ def test_block_coupling_multiplier_limits():
     assert block_coupling_multiplier(0.5, 50.0) == pytest.approx(-3.0)
     k = np.sqrt(2.0) - 1.0
     assert block_coupling_multiplier(1.0 / (1.0 + k), 1e3) == pytest.approx(-1.0)
+    for a in (0.1, 1.0, 10.0):                         # implicit: e^{-a (1 + k)^2}, monotone at every step
+        assert block_coupling_multiplier(0.5, a, implicit=True) == pytest.approx(math.exp(-4 * a))
