@@ -110,7 +110,7 @@ def test_block_coupling_verdicts_are_where_the_hard_case_suite_measured_them():
     ("sps_water_glycerol", ["numerics.kernel_width=1.1e-4", "numerics.cell_size=1e-4"], "numerics.kernel_width"),
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=5e-4"], "numerics.sph.sound_speed"),
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.density_diffusion=0.0"], "numerics.sph.density_diffusion"),
-    ("cpb_060", ["particles.arrangement.porosity=0.5"], "numerics.dt"),                 # lambda = -0.92
+    ("cpb_060", ["particles.arrangement.porosity=0.5", "numerics.counterflow='lagged'"], "numerics.dt"),  # lambda -0.92
     ("sps_water", ["numerics.porosity_scheme=cell", "numerics.pic_cell_size=8e-5"], "numerics.pic_cell_size"),
 ])
 def test_unsafe_settings_are_refused_naming_the_key(name, sets, key):
