@@ -36,10 +36,11 @@ def test_packed_bed_pressure_drop_is_ergun(comm, shared_tmp):
     for r in d["levels"]:
         assert r["error_ergun"] < 0.02, r            # the 2 %; measured 0.2 % and 0.09 %
         assert r["drag_law"] == pytest.approx(r["ergun"], rel=1e-12)
-    # dP A = the fluid's force on the bed (drag + pressure force; no walls in the periodic column);
-    # not an identity of the discrete equations (mean inlet pressure, not the inlet's reaction):
-    # measured 1.2e-6 over the five levels
-    assert d["momentum_balance_max"] < 1e-5
+    # dP A + the fluid's own stress on its ends (the inlet's consistent reaction, the outlet's
+    # pressure) = the fluid's force on the bed (drag + pressure force; no walls in the periodic
+    # column): measured 8e-16; the end friction alone is 1.2e-6 of dP here
+    assert d["momentum_balance_max"] < 1e-10
+    assert all(abs(r["end_friction"]) < 1e-5 * r["pressure_drop"] for r in d["levels"])
 
 
 @pytest.mark.slow   # the whole sweep, Re_p 0.1-20, for three dense laws: about 1 min on 2 ranks
@@ -381,6 +382,9 @@ def test_poured_bed_frozen_follows_ergun_at_its_porosity(comm, shared_tmp):
     assert len(d["levels"]) == 3 and 0.36 < d["porosity"] < 0.48
     for r in d["levels"]:
         assert r["error_ergun"] < 0.10
+        # resting on the inlet, the bed makes the inlet's viscous reaction 9e-4 of dP (measured);
+        # with it the momentum balance closes (measured 1.7e-15)
+        assert r["momentum_balance"] < 1e-10 and 1e-5 < r["end_friction"] / r["pressure_drop"] < 1e-2
     assert np.array_equal(read_particles(bed_out / FINAL_PARTICLES)[0], read_particles(path)[0])
 
 

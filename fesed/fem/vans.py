@@ -295,6 +295,7 @@ class VANSSolver:
             rhs.append(eps * rho * ufl.inner(g, v) * ufl.dx)
         self.mean_pressure_gradient = None if mean_pressure_gradient is None else np.asarray(mean_pressure_gradient, float)
         self._G, self._flux_target, self._flux_forms = None, None, None
+        self._plain = None                  # the operator without Dirichlet rows (end_friction)
         if mean_pressure_gradient is not None:
             G = self._G = fem.Constant(mesh, np.asarray(mean_pressure_gradient, dtype=PETSc.ScalarType))
             rhs.append(-(eps if terms.model == "A" else 1.0) * ufl.inner(G, v) * ufl.dx)
@@ -515,6 +516,40 @@ class VANSSolver:
 
         return tuple(self.comm.allreduce(fem.assemble_scalar(f)) / self._inlet_area for f in self._end_pressures)
 
+    def end_friction(self):
+        r"""[Pa] the fluid's own stress on its ends over the area, :math:`(R_{in} + \bar p_{out} A)/A`,
+        that closes an inlet column's momentum balance
+        :math:`(\bar p_{in} - \bar p_{out}) A + (R_{in} + \bar p_{out} A) = F_{particles}` (no
+        gravity): :math:`R_{in}` is the inlet's consistent reaction, the z residual of the
+        momentum equations at the inlet's velocity dofs (Hughes et al. 2000: the Galerkin
+        residual is the boundary flux the discrete solution carries), i.e. the viscous stress the
+        inlet exerts, large where a bed rests on it; :math:`\bar p_{out}` the outlet's mean
+        pressure, its viscous normal stress by the natural condition. Costs one matrix assembly.
+        Collective."""
+        import dolfinx_mpc
+        from dolfinx import fem
+        from petsc4py import PETSc
+
+        if self._plain is None:
+            self._plain = dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=[])
+            bs = self.W.dofmap.index_map_bs
+            owned = self.mpc.function_space.dofmap.index_map.size_local * bs
+            rows = self._v_map[3 * self._inlet_dofs + 2]
+            self._inlet_rows = rows[rows < owned]
+        else:
+            self._plain.zeroEntries()
+            dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=[], A=self._plain)
+        b = dolfinx_mpc.assemble_vector(self._L, self.mpc)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        r = b.duplicate()
+        self._plain.mult(petsc_vector(self._w), r)
+        r.axpy(-1.0, b)
+        reaction = self.comm.allreduce(float(r.array[self._inlet_rows].sum()))
+        b.destroy()
+        r.destroy()
+        p_out = self.comm.allreduce(fem.assemble_scalar(self._end_pressures[1])) / self._inlet_area
+        return reaction / self._inlet_area + p_out
+
     def set_particle_velocity(self, velocity):
         """m = beta u_p at the nodes, from 3 numbers or a vector P1 array [m/s] (set beta first)."""
         up = np.broadcast_to(np.asarray(velocity, dtype=float).reshape(-1, 3), (len(self.beta.x.array), 3))
@@ -717,6 +752,6 @@ class VANSSolver:
 
     def destroy(self):
         held = (self._b1, self._c1, self._x1) if self._flux_forms is not None else ()
-        for obj in (self.ksp, self.A, self.b, self._mode, self.nullspace, *held):
+        for obj in (self.ksp, self.A, self.b, self._mode, self.nullspace, self._plain, *held):
             if obj is not None:
                 obj.destroy()

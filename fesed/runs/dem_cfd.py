@@ -30,7 +30,7 @@ from fesed.physics.column import mean_pressure_gradient
 from fesed.physics.inflow import superficial_velocity
 from fesed.physics.settling import particle_volume
 from fesed.runs.stepper import Stepper
-from fesed.verification.beds import BED_COLUMNS, bed_row
+from fesed.verification.beds import BED_COLUMNS, BED_ROW, bed_row
 from fesed.verification.suspensions import SuspensionSamples
 
 #: The pressure block of a coupled run takes PETSc's GAMG instead of hypre's BoomerAMG, which
@@ -107,7 +107,7 @@ class DEMCFD(Stepper):
         self.inflow, self.driven = case.domain.bottom == "inlet", case.domain.driven
         self.flow = self.inflow or self.driven   # a flow-through column: an inlet, or driven by G
         self._set_flow(0.0)
-        self.bed_rows = []                     # (t, U, dP, H, eps_bed, F_z) at the samples of a flow-through column
+        self.bed_rows = []                     # (t, *BED_COLUMNS) at the samples of a flow-through column
         self.suspension = SuspensionSamples(case, self.solid) if SuspensionSamples.applies(case) else None
         if self.suspension is not None:
             self.columns = self.columns + self.suspension.columns
@@ -156,9 +156,10 @@ class DEMCFD(Stepper):
         row = (self.loop["last_its"], self.resid[1], disturbance)
         g = self.ex.gathered
         if self.flow:
+            friction = self.fluid.end_friction() if self.inflow else 0.0
             row += bed_row(self.case, self.sim.time, self.pressure_drop(), g["x"][:, 2],
-                           self.ex.fluid_particle_force()[2])
-            self.bed_rows.append((self.sim.time, *row[-5:]))
+                           self.ex.fluid_particle_force()[2], friction)
+            self.bed_rows.append((self.sim.time, *row[-len(BED_COLUMNS):]))
         if self.suspension is not None:
             uf = None if self.suspension.closed else float(self.fluid.mean_velocity()[2])
             row += self.suspension.sample_particles(self.sim.time, g["x"][:, 2], g["v"], uf,
@@ -172,7 +173,7 @@ class DEMCFD(Stepper):
             return {}
         from fesed.verification.beds import bed_report
 
-        return bed_report(self.case, np.asarray(self.bed_rows, float).reshape(-1, 6), self.n_particles,
+        return bed_report(self.case, np.asarray(self.bed_rows, float).reshape(-1, BED_ROW), self.n_particles,
                           self.comm.Get_rank(), log)
 
     def _set_flow(self, t):
@@ -211,14 +212,14 @@ class DEMCFD(Stepper):
         loop = {**self.loop, "imbalance": self.ex.imbalance, "floored_max": self.ex.floored_max}
         return {"dem": self.sim.checkpoint_state(), "fluid": self.fluid.checkpoint_state(),
                 "sampled": self.sampled.checkpoint_state(), "loop": loop,
-                "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, 6),
+                "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, BED_ROW),
                         "suspension": self.suspension.state() if self.suspension else SuspensionSamples.empty()}}
 
     def restore_state(self, parts):
         self.sim.restore_state(parts["dem"])
         self.fluid.restore_state(parts["fluid"])
         self.sampled.restore_state(parts["sampled"])
-        self.bed_rows = [tuple(r) for r in np.asarray(parts["bed"]["rows"]).reshape(-1, 6)] if "bed" in parts else []
+        self.bed_rows = [tuple(r) for r in np.asarray(parts["bed"]["rows"]).reshape(-1, BED_ROW)] if "bed" in parts else []
         if self.suspension is not None and "bed" in parts:
             self.suspension.restore(parts["bed"]["suspension"])
         loop = parts["loop"]

@@ -41,7 +41,7 @@ from fesed.runs.stepper import Stepper
 from fesed.sph.acoustics import background_pressure, block_acoustic_period, sound_speed
 from fesed.sph.coupling import DEMExchange
 from fesed.sph.fluid import SPHConfig, SPHFluid, eos_density
-from fesed.verification.beds import BED_COLUMNS, bed_row
+from fesed.verification.beds import BED_COLUMNS, BED_ROW, bed_row
 from fesed.verification.suspensions import SuspensionSamples
 
 
@@ -122,7 +122,7 @@ class SPHDEM(Stepper):
         self.suspension = SuspensionSamples(case, float(np.sum(vol))) if SuspensionSamples.applies(case) else None
         if self.suspension is not None:
             self.columns = self.columns + self.suspension.columns
-        self.bed_rows = []                     # (t, U, dP, H, eps_bed, F_z) at the samples of a driven column
+        self.bed_rows = []                     # (t, *BED_COLUMNS) at the samples of a driven column
         if self.driven:
             self.columns = self.columns + BED_COLUMNS
         self.setup_s = time.perf_counter() - t0
@@ -150,7 +150,7 @@ class SPHDEM(Stepper):
                 "dem": self.sim.checkpoint_state(), "sampled": sampled,
                 "coupled": {"imbalance": self.imbalance,
                             "suspension": self.suspension.state() if self.suspension is not None else SuspensionSamples.empty(),
-                            "bed": np.asarray(self.bed_rows, float).reshape(-1, 6),
+                            "bed": np.asarray(self.bed_rows, float).reshape(-1, BED_ROW),
                             "mean_gradient": np.array(self.mean_gradient), "body": np.asarray(self.fluid.body, float)},
                 "loop": dict(self.loop)}
 
@@ -165,7 +165,7 @@ class SPHDEM(Stepper):
         if self.suspension is not None and "suspension" in coupled:
             self.suspension.restore(coupled["suspension"])
         if "bed" in coupled:
-            self.bed_rows = [tuple(r) for r in np.asarray(coupled["bed"]).reshape(-1, 6)]
+            self.bed_rows = [tuple(r) for r in np.asarray(coupled["bed"]).reshape(-1, BED_ROW)]
             self.mean_gradient[:] = coupled["mean_gradient"]
             self.fluid.body = np.asarray(coupled["body"], float)
         if "loop" in parts:
@@ -263,7 +263,7 @@ class SPHDEM(Stepper):
         if self.driven and self.bed_rows:
             from fesed.verification.beds import bed_report
 
-            return bed_report(self.case, np.asarray(self.bed_rows, float).reshape(-1, 6), self.n_particles,
+            return bed_report(self.case, np.asarray(self.bed_rows, float).reshape(-1, BED_ROW), self.n_particles,
                               self.comm.Get_rank(), log)
         if self.suspension is None:
             return {}

@@ -17,18 +17,22 @@ from fesed.physics.inflow import superficial_velocity
 
 #: the ``timeseries.csv`` columns of a flow-through column (an inlet or a driven column), both methods
 BED_COLUMNS = ("superficial_velocity [m/s]", "pressure_drop [Pa]", "bed_height [m]", "bed_porosity [-]",
-               "fluid_particle_force_z [N]")
+               "fluid_particle_force_z [N]", "end_friction [Pa]")
+#: the width of a bed sample row: t and the :data:`BED_COLUMNS`
+BED_ROW = 1 + len(BED_COLUMNS)
 
 
-def bed_row(case, t, drop, z, force):
+def bed_row(case, t, drop, z, force, friction=0.0):
     """The :data:`BED_COLUMNS` values at time ``t`` [s]: U(t), the pressure drop ``drop`` [Pa]
     (pressure at z = 0 minus at Lz) less the fluid's hydrostatic rho_f g Lz, the bed's height and
-    mean porosity from the particles' heights ``z`` [m], and the fluid's force on them ``force``
-    [N, along z]."""
+    mean porosity from the particles' heights ``z`` [m], the fluid's force on them ``force``
+    [N, along z], and the fluid's own stress on its ends ``friction`` [Pa] (an inlet column:
+    :meth:`fesed.fem.vans.VANSSolver.end_friction`; 0 where the column is driven)."""
     d = case.domain
     g = case.effect("gravity").g if case.has("gravity") else 0.0
     height, eps = beds.bed_height_and_porosity(z, np.full(len(z), 0.5 * case.particles.diameter), d.size[0] * d.size[1])
-    return superficial_velocity(d, t), drop - case.fluid.density * g * d.size[2], height, eps, float(force)
+    return (superficial_velocity(d, t), drop - case.fluid.density * g * d.size[2], height, eps, float(force),
+            float(friction))
 
 
 def packed_bed(case):
@@ -60,9 +64,11 @@ def held_levels(times, superficial, pressure_drop):
     return out
 
 
-def packed_bed_report(case, times, superficial, pressure_drop, rank=0, log=print, force=None):
-    """Each held level's pressure drop against the drag law's and Ergun's, and against the
-    fluid's force on the particles over the area (``force`` [N] per sample); the summary's part."""
+def packed_bed_report(case, times, superficial, pressure_drop, rank=0, log=print, force=None, friction=None):
+    """Each held level's pressure drop against the drag law's and Ergun's, and the momentum
+    balance: the fluid's force on the particles over the area (``force`` [N] per sample) against
+    the pressure drop plus the fluid's own stress on its ends (``friction`` [Pa]); the
+    summary's part."""
     bed = packed_bed(case)
     if bed is None:
         return {}
@@ -72,13 +78,15 @@ def packed_bed_report(case, times, superficial, pressure_drop, rank=0, log=print
     rows = []
     area = case.domain.size[0] * case.domain.size[1]
     forces = dict(zip(np.asarray(times, float).tolist(), [None] * len(times) if force is None else force))
+    frictions = dict(zip(np.asarray(times, float).tolist(), np.zeros(len(times)) if friction is None else friction))
     for t, u, dp in held_levels(times, superficial, pressure_drop):
         own = beds.drag_law_pressure_gradient(law, u, eps, p.diameter, f.density, f.viscosity) * height
         ergun = beds.ergun_pressure_gradient(u, eps, p.diameter, f.density, f.viscosity) * height
         rows.append({"t": t, "superficial_velocity": u, "reynolds": f.density * u * p.diameter / f.viscosity,
                      "pressure_drop": dp, "drag_law": own, "ergun": ergun,
                      "error": abs(dp - own) / own, "error_ergun": abs(dp - ergun) / ergun,
-                     "momentum_balance": None if forces[t] is None else abs(forces[t] / area - dp) / dp})
+                     "end_friction": float(frictions[t]),
+                     "momentum_balance": None if forces[t] is None else abs(forces[t] / area - dp - frictions[t]) / dp})
     if rank == 0 and rows:
         log(f"packed bed: eps = {eps:g}, height {height:.6g} m, drag law '{law}'")
         log("      U [m/s]    Re_p    dP [Pa]   law [Pa]  error   Ergun [Pa]  vs Ergun")
@@ -88,17 +96,19 @@ def packed_bed_report(case, times, superficial, pressure_drop, rank=0, log=print
     worst = max((r["error"] for r in rows), default=None)
     balance = [r["momentum_balance"] for r in rows if r["momentum_balance"] is not None]
     if rank == 0 and balance:
-        log(f"  momentum: |F_particles / A - dP| / dP at most {max(balance):.2e}")
+        log(f"  momentum: |F_particles / A - dP - end friction| / dP at most {max(balance):.2e} (end friction at "
+            f"most {max(abs(r['end_friction']) / r['pressure_drop'] for r in rows):.2e} of dP)")
     return {"packed_bed": {"porosity": eps, "height": height, "levels": rows, "error_max": worst,
                            "momentum_balance_max": max(balance, default=None)}}
 
 
 def bed_report(case, rows, n_particles, rank=0, log=print):
-    """The verdict of a flow-through column from its samples ``rows`` = [[t, U, dP, H, eps_bed, F_z]]:
+    """The verdict of a flow-through column from its samples ``rows`` = [[t, U, dP, H, eps_bed, F_z, tau]]:
     a fixed lattice bed against its drag law and Ergun, a free bed against its buoyant weight and,
     at each held flow level, its porosity against Richardson-Zaki."""
     if packed_bed(case) is not None:
-        return packed_bed_report(case, rows[:, 0], rows[:, 1], rows[:, 2], rank, log, force=rows[:, 5])
+        return packed_bed_report(case, rows[:, 0], rows[:, 1], rows[:, 2], rank, log, force=rows[:, 5],
+                                 friction=rows[:, 6] if rows.shape[1] > 6 else None)
     if case.particles.arrangement.fixed or not case.has("gravity"):
         return {}
     d = case.domain
