@@ -99,7 +99,7 @@ def plot_expansion(folder, out):
     for r in levels:
         right.hlines(r["porosity_richardson_zaki"], r["t_start"], r["t_end"], color="k", lw=1, ls="--")
     right.set_xlabel("t [s]")
-    right.set_ylabel("bed porosity (dashed: Richardson-Zaki at the held U)")
+    right.set_ylabel("bed porosity (dashed: Richardson-Zaki)")
     twin = right.twinx()
     twin.plot(s["t [s]"], s["superficial_velocity [m/s]"] * 1e3, color="tab:gray", lw=0.8)
     twin.set_ylabel("U [mm/s]", color="tab:gray")

@@ -149,6 +149,9 @@ HARD_CASES = (
                 "particles.arrangement.region_max=[4e-3, 4e-3, 2.6e-3]"),
              "10^4 spheres settling onto the bottom wall in the seed's column, contacts and two-way coupling",
              slow=True),
+    HardCase("sediment_bed", "sediment_bed.toml", ("output.xdmf=false",),
+             "a suspension of 1528 spheres (solid fraction 0.2) settling into a sediment on the bottom wall, "
+             "1.5 s, fluid step tau_p/2.5", slow=True),
     HardCase("granular_gas_crossing", "pour_bed.toml", _GAS,
              "10^3 colliding spheres in air crossing periodic and rank boundaries continuously",
              compare_ranks=True),
