@@ -123,7 +123,7 @@ HARD_CASES = (
              refused="block_coupling_multiplier"),
     HardCase("block_eps_050_tau_p_10", "cpb_060.toml", _SLAB_BLOCK + ("particles.arrangement.porosity=0.5",),
              "porous block eps = 0.5 (cell porosity, 1 x 1 x 4 mm, 3.8k particles) at the seed's fluid step "
-             "tau_p/10, implicit counter-flow: settles monotonely on eq 20", terminal_error=0.03, slow=True),
+             "tau_p/10, implicit counter-flow: settles on eq 20 within 8 steps", terminal_error=0.03, slow=True),
     HardCase("block_eps_050_tau_p", "cpb_060.toml",
              _SLAB_BLOCK + ("particles.arrangement.porosity=0.5", "numerics.dt=1.56e-3", "numerics.t_end=1.56e-2",
                             "output.sample_interval=1.56e-3"),

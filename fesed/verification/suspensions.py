@@ -90,7 +90,12 @@ class SuspensionSamples:
         height, porosity and profile)."""
         if not self.rows:
             return {}
-        out = hindered_settling_report(self.case, self.state()[:, :3], self.solid, rank, log)
+        rows = self.state()
+        if self.closed:        # while the band is inside the suspension: under its top, above the sediment
+            lo, hi = (f * self.case.domain.size[2] for f in self.BAND)
+            inside = (rows[:, 3] > hi) & (rows[:, 4] < lo)
+            rows = rows[inside] if np.count_nonzero(inside) >= 2 else rows
+        out = hindered_settling_report(self.case, rows[:, :3], self.solid, rank, log)
         if self.closed:
             out.update(sediment_report(self.case, self.state(), self.solid, out.get("hindered_settling"), rank, log))
             if z_end is not None:
@@ -135,8 +140,9 @@ def interface_and_bed_surface(z, diameter, size, phi0, top_share=0.005):
 
 
 def hindered_settling_report(case, rows, solid_volume, rank=0, log=print):
-    """``rows`` = [[t, mean v_p,z, mean u_f,z]] of a settling suspension (:class:`SuspensionSamples`);
-    the summary's part."""
+    """``rows`` = [[t, mean v_p,z, mean u_f,z]] of a settling suspension (:class:`SuspensionSamples`),
+    averaged over the last :data:`PLATEAU_SHARE` of their time span (a closed column passes the
+    samples while its band is inside the suspension); the summary's part."""
     if not SuspensionSamples.applies(case):
         return {}
     p, f = case.particles, case.fluid
@@ -144,7 +150,7 @@ def hindered_settling_report(case, rows, solid_volume, rank=0, log=print):
     eps = 1.0 - solid_volume / float(np.prod(case.domain.size))
     t, vp, uf = rows.T
     hindered = eps * (uf - vp)
-    late = t >= (1.0 - PLATEAU_SHARE) * t[-1]
+    late = t >= t[0] + (1.0 - PLATEAU_SHARE) * (t[-1] - t[0])
     measured, spread = float(np.mean(hindered[late])), float(np.std(hindered[late]))
     law = case.effect("drag").law
     vt = settling.terminal_velocity(law, p.diameter, p.density, f.density, f.viscosity, g)
@@ -159,7 +165,7 @@ def hindered_settling_report(case, rows, solid_volume, rank=0, log=print):
            "error_mean_field": abs(measured - mean_field) / mean_field}
     if rank == 0:
         log(f"hindered settling: solid fraction {1 - eps:.4f}, U_s = eps (u_f - v_p) = {measured:.5e} m/s "
-            f"(mean of the last {100 * PLATEAU_SHARE:.0f} % of the run, spread {spread:.2e})")
+            f"(mean over {t[0] + (1.0 - PLATEAU_SHARE) * (t[-1] - t[0]):.4g}-{t[-1]:.4g} s, spread {spread:.2e})")
         log(f"  Richardson-Zaki v_t eps^n at Re_t = {re_t:.3g}: n = {n:.3f} (their own) {rz:.5e} m/s, error "
             f"{100 * out['error_richardson_zaki']:.2f} %; n = {n_garside:.3f} (Garside & Al-Dibouni) {garside:.5e} m/s, "
             f"error {100 * out['error_garside']:.2f} %")
@@ -170,8 +176,10 @@ def hindered_settling_report(case, rows, solid_volume, rank=0, log=print):
 
 def sediment_report(case, rows, solid_volume, hindered=None, rank=0, log=print):
     """A closed column's suspension settling into a sediment, from its samples (:class:`SuspensionSamples`
-    rows): the interface's speed over the hindered phase (a line fitted to its height where it is
-    between 0.95 of its start and the final bed height plus 0.3 of the fall, at least 5 samples)
+    rows): the interface's speed over the hindered phase (a line fitted to its height from 0.15 of
+    its fall, past the start where the kernel smooths the suspension's top into the clear fluid
+    and the top particles run ahead, to the final bed height plus 0.3 of the fall; at least 5
+    samples)
     against Richardson-Zaki and the drag law's mean field at the initial solid fraction; the
     final bed height, porosity and solid fraction profile; the kinetic energy at the end over
     its peak; and the load the contacts carry at the end, N m g - F_fluid, over the particles'
@@ -183,7 +191,7 @@ def sediment_report(case, rows, solid_volume, hindered=None, rank=0, log=print):
            "bed_surface_end": float(bed[-1]), "kinetic_energy_end_over_peak": float(speed2[-1] / max(speed2.max(), 1e-300))}
     n = int(round(solid_volume / (np.pi / 6.0 * p.diameter**3)))
     fall = top[0] - top[-1]
-    window = (top <= top[0] - 0.05 * fall) & (top >= top[-1] + 0.3 * fall)
+    window = (top <= top[0] - 0.15 * fall) & (top >= top[-1] + 0.3 * fall)
     if np.count_nonzero(window) >= 5 and fall > 0:
         slope = float(np.polyfit(t[window], top[window], 1)[0])
         out["interface_speed"] = -slope
