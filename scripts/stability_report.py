@@ -1,12 +1,13 @@
 """Run the hard-case suite (fesed/verification/hard_cases.py) and table what each case measured: wall time
 and the largest value of every bounded quantity, with its bound.
 
-    mpirun -n 2 .venv/bin/python scripts/stability_report.py [--all] [--only NAME ...] [--out results/stability]
-                                                              [--docs docs/stability]
+    mpirun -n 2 .venv/bin/python scripts/stability_report.py [--all] [--only NAME ...] [--merge]
+                                                              [--out results/stability] [--docs docs/stability]
 
-Without ``--all`` the slow cases (h = d, 10^4-particle bed, long SPH) are left out. Writes
-``<docs>/hard_cases.json`` (one record per case) and ``<docs>/hard_cases.md``, and (without
-``--only``) the table into README.md between its ``study:hard-cases`` markers; rank 0 prints it.
+Without ``--all`` the slow cases (h = d, 10^4-particle bed, long SPH, the sediment) are left out.
+Writes ``<docs>/hard_cases.json`` (one record per case) and ``<docs>/hard_cases.md``; rank 0 prints
+the table. ``--merge``: the cases run replace their records in the existing ``hard_cases.json``,
+the others stay (records of cases no longer in the suite are dropped).
 """
 
 import argparse
@@ -18,7 +19,6 @@ from fesed.config import CaseError
 from fesed.parallel import load_case_collective, world
 from fesed.runs.case import run_case
 from fesed.verification.hard_cases import GROWTH_LIMIT, HARD_CASES, OSCILLATION_LIMIT, measure
-from fesed.study.main import splice
 
 CASES = pathlib.Path(__file__).resolve().parents[1] / "cases"
 
@@ -60,6 +60,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--all", action="store_true", help="include the slow cases")
     ap.add_argument("--only", nargs="*", default=None, help="run only these cases")
+    ap.add_argument("--merge", action="store_true", help="keep the other cases' records of hard_cases.json")
     ap.add_argument("--out", default="results/stability", help="the runs")
     ap.add_argument("--docs", default="docs/stability", help="the table (md, json)")
     args = ap.parse_args()
@@ -93,11 +94,13 @@ def main():
     if rank == 0:
         docs = pathlib.Path(args.docs)
         docs.mkdir(parents=True, exist_ok=True)
+        if args.merge and (docs / "hard_cases.json").exists():
+            new = {r["name"]: r for r in records}
+            old = {r["name"]: r for r in json.loads((docs / "hard_cases.json").read_text())}
+            records = [new.get(c.name, old.get(c.name)) for c in HARD_CASES if c.name in new or c.name in old]
         (docs / "hard_cases.json").write_text(json.dumps(records, indent=1, default=str) + "\n")
         text = table(records)
         (docs / "hard_cases.md").write_text("# Hard cases (scripts/stability_report.py)\n\n" + text)
-        if args.only is None:
-            splice(pathlib.Path(__file__).resolve().parents[1] / "README.md", "hard-cases", text)
         print(text)
 
 

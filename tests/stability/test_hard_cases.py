@@ -91,6 +91,7 @@ def test_hard_case_two_ranks_equal_one(comm, tmp_path_factory, name):
         assert np.abs(a[key] - b[key]).max() <= 1e-9 * scale + floor, key
 
 
+@pytest.mark.slow   # the lagged coupling's model (numerics.counterflow = 'lagged'; not the default)
 def test_block_coupling_multiplier_is_the_measured_one(comm, tmp_path_factory):
     """eps = 0.5 at dt = 1.2e-4 s: the advisor predicts lambda = -0.58 (a warning); the block's
     velocity series v_{n+1} - v_inf = lambda (v_n - v_inf), fitted over every fluid step, gives
@@ -107,15 +108,18 @@ def test_block_coupling_multiplier_is_the_measured_one(comm, tmp_path_factory):
     assert abs(slope - finding["value"]) <= 0.1, (slope, finding["value"])
 
 
-def test_implicit_counterflow_settles_a_dense_block_at_any_fluid_step(comm, tmp_path_factory):
+@pytest.mark.parametrize("steps", [pytest.param((1.56e-3,), id="tau_p"),
+                                   pytest.param((1.56e-4, 1.56e-3), id="tau_p_10-tau_p", marks=pytest.mark.slow)])
+def test_implicit_counterflow_settles_a_dense_block_at_any_fluid_step(comm, tmp_path_factory, steps):
     """eps = 0.5 in the 1 x 1 mm section (cell porosity), implicit counter-flow, fluid steps
-    tau_p/10 and tau_p (the lagged coupling's lambda: -0.92 and -3.0, refused): from rest the
-    block overshoots its plateau by under 3 % (measured 1.6 / 1.2 %) and is within 1e-4 of it
-    after 12 and 6 steps (measured 8 and 5); both plateaus within 3 % of eq 20 (0.037 %) and
-    within 1e-4 of each other (1e-6). The same scenes, and eps = 0.6 at tau_p, are slow-marked
-    hard cases with the suite's bounds."""
+    tau_p (the default run) and tau_p/10 (slow; the lagged coupling's lambda: -3.0 and -0.92,
+    refused): from rest the block overshoots its plateau by under 3 % (measured 1.2 / 1.6 %)
+    and is within 1e-4 of it after 6 and 12 steps (measured 5 and 8); the plateaus within 3 %
+    of eq 20 (0.036 / 0.037 %) and within 1e-4 of each other (3e-6). The same scenes, and
+    eps = 0.6 at tau_p, are slow-marked hard cases with the suite's bounds."""
     plateau = {}
-    for dt, settled in ((1.56e-4, 12), (1.56e-3, 6)):
+    for dt in steps:
+        settled = 12 if dt < 1e-3 else 6
         hc = hard_case("block_eps_050_tau_p_10" if dt < 1e-3 else "block_eps_050_tau_p")
         _, summary, out = run_hard(comm, tmp_path_factory, hc, tag=f"_{dt:g}")
         v = -_series(out)["v_mean_z [m/s]"]
@@ -124,7 +128,8 @@ def test_implicit_counterflow_settles_a_dense_block_at_any_fluid_step(comm, tmp_
         assert np.all(np.abs(error[settled:]) < 1e-4), (settled, error)
         plateau[dt] = summary["diagnostics"]["terminal_velocity"]
         assert summary["diagnostics"]["terminal_velocity_error"] < 0.03
-    assert abs(plateau[1.56e-3] / plateau[1.56e-4] - 1) < 1e-4
+    if len(plateau) == 2:
+        assert abs(plateau[1.56e-3] / plateau[1.56e-4] - 1) < 1e-4
 
 
 def test_block_coupling_multiplier_limits():
