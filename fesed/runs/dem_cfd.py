@@ -89,11 +89,8 @@ class DEMCFD(Stepper):
         self.n_particles = len(particles[0])
         self.fluid, self.mesh = fluid_solver(case, comm, self.planes,
                                              self.n_particles * particle_volume(case.particles.diameter))
-        from fesed.fem.vans import BDF
-
-        inertia = (case.fluid.density / dt, BDF, case.numerics.bdf_order) if case.has("fluid_inertia") else None
         self.sampled = SampledFluid(self.n_particles, case.has("pressure_gradient"),
-                                    implicit=case.numerics.counterflow == "implicit", inertia=inertia)
+                                    implicit=case.numerics.counterflow == "implicit")
         self.sim = build_dem(case, comm, effects, self.dt_dem, fluid=self.sampled, particles=particles, setup=False)
         self.ex = Exchange(case, self.sim, self.fluid, effects, self.grid)
         self.periodic_z = bool(case.domain.periodic[2])

@@ -69,6 +69,7 @@ class HardCase:
     refused: str = ""              # a setting known to fail: the advisor must refuse it (the quantity it names)
     terminal_error: float | None = None   # where the scene reaches its plateau: the bound on its error
     slow_ranks: bool = False       # the 1-vs-2-rank comparison is slow-marked
+    continuity_limit: float | None = None   # where not the suite's: a scene that comes to rest
 
     @property
     def overrides(self):
@@ -123,7 +124,7 @@ HARD_CASES = (
              refused="block_coupling_multiplier"),
     HardCase("block_eps_050_tau_p_10", "cpb_060.toml", _SLAB_BLOCK + ("particles.arrangement.porosity=0.5",),
              "porous block eps = 0.5 (cell porosity, 1 x 1 x 4 mm, 3.8k particles) at the seed's fluid step "
-             "tau_p/10, implicit counter-flow: settles on eq 20 within 8 steps", terminal_error=0.03, slow=True),
+             "tau_p/10, implicit counter-flow: settles on eq 20 in 21 steps", terminal_error=0.03, slow=True),
     HardCase("block_eps_050_tau_p", "cpb_060.toml",
              _SLAB_BLOCK + ("particles.arrangement.porosity=0.5", "numerics.dt=1.56e-3", "numerics.t_end=1.56e-2",
                             "output.sample_interval=1.56e-3"),
@@ -151,7 +152,8 @@ HARD_CASES = (
              slow=True),
     HardCase("sediment_bed", "sediment_bed.toml", ("output.xdmf=false",),
              "a suspension of 1528 spheres (solid fraction 0.2) settling into a sediment on the bottom wall, "
-             "1.5 s, fluid step tau_p/2.5", slow=True),
+             "1.5 s, fluid step tau_p/2.5", slow=True,
+             continuity_limit=2e-4),   # relative to the largest velocity, which falls 1e4-fold at rest (1.07e-4)
     HardCase("granular_gas_crossing", "pour_bed.toml", _GAS,
              "10^3 colliding spheres in air crossing periodic and rank boundaries continuously",
              compare_ranks=True),

@@ -37,40 +37,6 @@ def test_corrected_drag_is_the_lagged_force_at_the_solved_velocity_with_the_coun
                        atol=1e-12 * np.abs(want).max())
 
 
-@pytest.mark.parametrize("solves", [0, 1, 5])
-def test_inertia_share_replaces_the_lagged_bdf_derivative_by_the_new_one(solves):
-    """With fluid inertia the corrected force adds -V rho_f k [D_new(v) - D_lag] / dt, D the BDF
-    combination of the fluid's step being taken (BDF1 first, then BDF2) and of the last one
-    (none before the first solve): checked for random velocities and a random history."""
-    from fesed.fem.vans import BDF
-
-    rng = np.random.default_rng(5)
-    n, rho, dt = 20, 1000.0, 1.56e-4
-    radius = np.full(n, 5e-5)
-    fluid = SampledFluid(n, True, implicit=True, inertia=(rho / dt, BDF, 2))
-    history = [rng.normal(size=(n, 3)) * 1e-3 for _ in range(solves + 1)]
-    for w in history:
-        fluid.update(np.zeros((n, 3)), np.full(n, 0.6), np.zeros((n, 3)), w)
-    assert fluid.solves == solves
-    u, v = rng.normal(size=(n, 3)) * 1e-3, rng.normal(size=(n, 3)) * 1e-3
-    fluid.u[:] = u
-    eps = rng.uniform(0.4, 1.0, n)
-    fluid.eps[:] = eps
-    gamma = rng.uniform(1e-7, 1e-5, n)
-    state = SimpleNamespace(n_real=n, pid=np.arange(n), radius=radius)
-    g, ubar = gamma.copy(), u.copy()
-    fluid.correct_drag(state, g, ubar)
-    k = ((1 - eps) / eps)[:, None]
-    w = [history[-1 - i] if i < len(history) else history[0] for i in range(3)]     # v^n, v^{n-1}, v^{n-2}
-    lag = (0, 0, 0) if solves == 0 else BDF[1 if solves == 1 else 2]
-    new = BDF[1 if solves == 0 else 2]
-    uv = u - k * (v - w[0])
-    want = gamma[:, None] * (uv - v) + k * gamma[:, None] * ((uv - v) - (u - w[0]))
-    scale = rho / dt * 4 / 3 * np.pi * radius[:, None] ** 3 * k
-    want -= scale * ((new[0] * v + new[1] * w[0] + new[2] * w[1]) - (lag[0] * w[0] + lag[1] * w[1] + lag[2] * w[2]))
-    assert np.allclose(g[:, None] * (ubar - v), want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
-
-
 def test_lagged_sampling_is_untouched():
     fluid = SampledFluid(3, True)
     g, u = np.ones(3), np.ones((3, 3))
