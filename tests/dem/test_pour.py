@@ -64,6 +64,7 @@ def check_bed(sim, ke, peak, area, n):
     return phi
 
 
+@pytest.mark.slow   # 18-25 s; the default run keeps settling_bed_1000 (a bed settling onto a wall) and the cases' first steps
 def test_small_pour_settles(comm):
     """400 spheres with e = 0.5 (quicker to rest than the default 0.9)."""
     contact = ContactParameters(100.0, 0.5, 0.5)
