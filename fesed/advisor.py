@@ -359,7 +359,8 @@ def _sph(case, v):
         else:
             out.append(_info("mach_number", mach, f"v / c with c = {c:.3g} m/s"))
     p0 = background_pressure(case, round(particle_count(case)), g)
-    out.append(_info("background_pressure", p0, f"P_0 [Pa] of the SPH fluid (volume form, fesed/sph/fluid.py), "
+    where = "transport velocity only" if s.scheme == "transport" else "momentum, volume form"
+    out.append(_info("background_pressure", p0, f"P_0 [Pa] of the SPH fluid ({where}, fesed/sph/fluid.py), "
                      f"{p0 / (f.density * c * c / SPHConfig.eos_exponent):.2g} of the stiffness B"))
     limits = step_limits(h, c, f.viscosity / f.density, s.cfl, body=g)
     binding = min(limits, key=limits.get)

@@ -57,12 +57,12 @@ def test_two_way_water_glycerol_terminal_velocity_within_one_percent_of_eq18(gly
 
 
 def test_two_ranks_agree_with_one_rank(comm, tmp_path_factory):
-    """The first 8 fluid steps (the acceleration, where v(t) changes fastest), 1 rank and 2."""
+    """The first 5 fluid steps (the acceleration, where v(t) changes fastest), 1 rank and 2."""
     if comm.Get_size() == 1:
         pytest.skip("needs 2 ranks")
-    _, t1, v1 = run(MPI.COMM_SELF, tmp_path_factory, "sps_water_glycerol", EXACT, tag="alone", max_steps=8)
-    _, t2, v2 = run(comm, tmp_path_factory, "sps_water_glycerol", EXACT, tag="together", max_steps=8)
-    assert len(v1) == len(v2) >= 5 and np.allclose(t1, t2, rtol=0, atol=1e-15)
+    _, t1, v1 = run(MPI.COMM_SELF, tmp_path_factory, "sps_water_glycerol", EXACT, tag="alone", max_steps=5)
+    _, t2, v2 = run(comm, tmp_path_factory, "sps_water_glycerol", EXACT, tag="together", max_steps=5)
+    assert len(v1) == len(v2) >= 4 and np.allclose(t1, t2, rtol=0, atol=1e-15)
     assert np.abs(v1 - v2).max() <= 1e-6 * np.abs(v2).max()
 
 

@@ -228,6 +228,10 @@ class SPHNumerics:
     density_diffusion: float = param(0.1, unit="-", rule=Interval(0.0, 1.0, lo_closed=True, hi_closed=True),
                                      doc="delta of delta-SPH density diffusion (Molteni & Colagrossi 2009) "
                                          "on rho/eps; 0 turns it off")
+    scheme: str = param("seed", rule=OneOf(("seed", "transport")),
+                        doc="'seed': the background pressure P_0 acts in the momentum equation (seed eq 7); "
+                            "'transport': only in the particles' transport velocity (Adami, Hu & Adams 2013), "
+                            "which keeps the particle distribution regular (fesed/sph/fluid.py)")
     background_pressure: float | None = param(None, unit="Pa", rule=NON_NEGATIVE,
                                               doc="P_0 added to the equation of state (seed eq 9), applied in the "
                                                   "volume form (fesed/sph/fluid.py): a restoring force against the "

@@ -70,7 +70,7 @@ class SPHDEM(Stepper):
                            density=f.density, viscosity=f.viscosity, sound_speed=c,
                            body=tuple(gvec) if solved else (0.0, 0.0, 0.0), walls=(d.bottom, d.top),
                            h_factor=num.sph.smoothing_factor, cfl=num.sph.cfl,
-                           density_diffusion=num.sph.density_diffusion,
+                           density_diffusion=num.sph.density_diffusion, scheme=num.sph.scheme,
                            background_pressure=background_pressure(case, n, g))
         top = d.size[2]
         hydro = (lambda z: f.density * g * (top - z)) if solved else None

@@ -100,6 +100,10 @@ def block_sound_speed(case):
 BACKGROUND_FACTOR = 10.0
 
 
+#: Default background pressure of the transport-velocity scheme over rho_f c^2 (Adami et al. 2013).
+TRANSPORT_FACTOR = 0.075
+
+
 def carried_pressure(case, n_particles, g):
     """The pressure [Pa] the fluid must carry under the suspended particles: their net weight
     over the cross-section, or one particle's over 4 pi h^2, whichever is larger."""
@@ -115,6 +119,8 @@ def background_pressure(case, n_particles, g):
     s = case.numerics.sph
     if s.background_pressure is not None:
         return s.background_pressure
+    if s.scheme == "transport":
+        return TRANSPORT_FACTOR * case.fluid.density * sound_speed(case, n_particles, g) ** 2
     return BACKGROUND_FACTOR * carried_pressure(case, n_particles, g)
 
 

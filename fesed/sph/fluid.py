@@ -33,6 +33,12 @@ Each fluid particle a carries a constant mass :math:`m_a` [kg], velocity :math:`
   :math:`m_b P_0 (\rho_a^{-2} + \rho_b^{-2})\nabla W` would push wherever the superficial density
   varies (a block's edges). Volumes do change as fluid crosses a porosity gradient, so
   :math:`P_0` is not free there: a settling block's velocity moves with it (README).
+- Transport-velocity scheme (``scheme = "transport"``; Adami, Hu & Adams 2013, J. Comput.
+  Phys. 241): the P_0 sum moves the particles only, :math:`\tilde u = u + \Delta t\,a_0`,
+  and the continuity sum takes :math:`\tilde u` (the density follows the particles as they
+  move); the momentum takes :math:`P - P_0` alone, so a uniform P_0 cannot push a lattice apart.
+  Adami's extra stress :math:`\rho u \otimes (\tilde u - u)` is left out. Measured against the
+  seed's scheme: docs/sph_dem.md.
 - Walls (no-slip and free-slip): layers of fixed boundary particles after Adami, Hu & Adams
   (2012), J. Comput. Phys. 231: pressure extrapolated from the fluid with the hydrostatic term,
   :math:`P_w = [\sum_f P_f W_{wf} + (b - a_w)\cdot\sum_f\rho_f x_{wf}W_{wf}]/\sum_f W_{wf}`,
@@ -67,6 +73,7 @@ from fesed.sph.slabs import Slabs
 
 NO_SLIP, FREE_SLIP = 1, 2
 WALL_KINDS = {"no-slip": NO_SLIP, "free-slip": FREE_SLIP}
+SCHEMES = ("seed", "transport")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +94,7 @@ class SPHConfig:
     cfl: float = 0.25             # dt <= cfl h / (c + |u|max)
     density_diffusion: float = 0.0  # delta of delta-SPH (Molteni & Colagrossi 2009); 0: none
     background_pressure: float = 0.0  # P_0 added to eq 9 [Pa], applied in the volume form (above)
+    scheme: str = "seed"          # "seed": P_0 in the momentum; "transport": in the transport velocity only
 
     @property
     def stiffness(self):
@@ -233,11 +241,12 @@ def _walls(lo, start, index, nf, x, m, rho, h, u, p, box, per, accel, kind, axis
 
 
 @numba.njit(cache=True, fastmath=True)
-def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, vol, pbg, box, per, nu, body, extra, acc):
+def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, vol, pbg, box, per, nu, body, extra, acc,
+           transport, shift):
     """Momentum (seed eq 7 + Morris viscosity) of fluid particles (``fastmath``: as in
     :func:`_omega_continuity`; per particle ``irho`` = 1/rho, ``ih`` = 1/h,
     ``pf`` = (P - P_0)/(Omega rho^2) and ``vol`` = m/rho; ``pbg`` = P_0, applied in the volume form
-    of :class:`SPHFluid`)."""
+    of :class:`SPHFluid`: into ``acc`` with the seed's scheme, into ``shift`` alone if ``transport``)."""
     for i in range(start.shape[0] - 1):
         a = lo + i
         pa = pf[a]
@@ -250,6 +259,7 @@ def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, vol, pbg, box, pe
         a2 = body[2] + extra[a, 2] / m[a]
         va2 = vol[a] * vol[a]
         bg = 0.5 * pbg / m[a]
+        s0 = s1 = s2 = 0.0
         for n in range(start[i], start[i + 1]):
             b = index[n]
             if b == a:
@@ -268,7 +278,14 @@ def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, vol, pbg, box, pe
                 c0, c1, c2 = u[b, 0], u[b, 1], u[b, 2]
             else:                                   # walls: the Adami viscous velocity
                 c0, c1, c2 = uw[b, 0], uw[b, 1], uw[b, 2]
-            fp = m[b] * (pa * fa + pf[b] * fb) + bg * (va2 + vol[b] * vol[b]) * (fa + fb)
+            fp = m[b] * (pa * fa + pf[b] * fb)
+            fq = bg * (va2 + vol[b] * vol[b]) * (fa + fb)
+            if transport:
+                s0 -= fq * d0
+                s1 -= fq * d1
+                s2 -= fq * d2
+            else:
+                fp += fq
             a0 -= fp * d0
             a1 -= fp * d1
             a2 -= fp * d2
@@ -278,6 +295,7 @@ def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, vol, pbg, box, pe
             a1 += visc * (ua1 - c1)
             a2 += visc * (ua2 - c2)
         acc[a, 0], acc[a, 1], acc[a, 2] = a0, a1, a2
+        shift[a, 0], shift[a, 1], shift[a, 2] = s0, s1, s2
 
 
 #: Verlet skin of the neighbour lists, as a fraction of the kernel support 2 h_max.
@@ -306,7 +324,8 @@ class SPHFluid:
     """
 
     #: Per-row arrays; the first ones (to ``_m_new``) carry a step to the next.
-    STATE = ("x", "u", "rho", "m", "h", "eps", "p", "omega", "uw", "drho", "acc", "extra", "_m_new")
+    STATE = ("x", "u", "ut", "rho", "m", "h", "eps", "p", "omega", "uw", "drho", "acc", "shift", "extra",
+             "_m_new")
     ROWS = STATE + ("x_layout", "gid", "kind", "axis")
 
     def __init__(self, comm, config, hydrostatic=None):
@@ -324,6 +343,9 @@ class SPHFluid:
         self.slabs = Slabs(comm, self.box, self.per)
         self.rho0, self.B, self.gam = c.density, c.stiffness, c.eos_exponent
         self.pbg = c.background_pressure
+        if c.scheme not in SCHEMES:
+            raise ValueError(f"SPH scheme {c.scheme!r}: one of {SCHEMES}")
+        self.transport = c.scheme == "transport"
         self.nu = c.kinematic_viscosity
         self.body = np.asarray(c.body, float)
         self.h_wall = c.h_factor * self.volume0 ** (1.0 / 3.0)
@@ -336,7 +358,7 @@ class SPHFluid:
         h = c.h_factor * (m / rho) ** (1.0 / 3.0)
         h[nf:] = self.h_wall
         zeros, zeros3 = np.zeros(n), np.zeros((n, 3))
-        rows = {"x": pos, "u": zeros3, "rho": rho, "m": m, "h": h, "eps": np.ones(n), "p": p0,
+        rows = {"x": pos, "u": zeros3, "ut": zeros3, "shift": zeros3, "rho": rho, "m": m, "h": h, "eps": np.ones(n), "p": p0,
                 "omega": np.ones(n), "uw": zeros3, "drho": zeros, "acc": zeros3, "extra": zeros3,
                 "_m_new": m, "x_layout": pos, "gid": np.arange(n, dtype=np.int64),
                 "kind": np.concatenate([np.zeros(nf, np.int64), kind]),
@@ -485,7 +507,7 @@ class SPHFluid:
         first call after construction or a restart takes none."""
         (fs, fi), (ws, wi) = self._lists
         own, nf = self.n_own, self.nf
-        _omega_continuity(0, fs, fi, nf, self.x, self.u, self.m, self.rho, self.h, 1.0 / self.h, self.eps,
+        _omega_continuity(0, fs, fi, nf, self.x, self.ut if self.transport else self.u, self.m, self.rho, self.h, 1.0 / self.h, self.eps,
                           self.rho / self.eps, self.m / self.rho, self.box, self.per,
                           self.config.density_diffusion * self.config.sound_speed, self.omega, self.drho)
         # after the loop: every sum above reads the old densities, owned or ghost
@@ -510,7 +532,7 @@ class SPHFluid:
         (fs, fi), _ = self._lists
         _rates(0, fs, fi, self.nf, self.x, self.u, self.uw, self.m, 1.0 / self.rho, self.h, 1.0 / self.h,
                (self.p - self.pbg) / (self.omega * self.rho * self.rho), self.m / self.rho, self.pbg, self.box,
-               self.per, self.nu, self.body, self.extra, self.acc)
+               self.per, self.nu, self.body, self.extra, self.acc, self.transport, self.shift)
 
     def advance(self, dt):
         r"""Symplectic Euler, first half, for owned fluid particles: kick
@@ -523,11 +545,15 @@ class SPHFluid:
         hydrostatic column blew up after 50 ms at CFL 0.25 (measured). Collective."""
         own = self.n_own
         self.u[:own] += dt * self.acc[:own]
-        self.x[:own] += dt * self.u[:own]
+        if self.transport:
+            self.ut[:own] = self.u[:own] + dt * self.shift[:own]
+            self.x[:own] += dt * self.ut[:own]
+        else:
+            self.x[:own] += dt * self.u[:own]
         for k in range(3):
             if self.per[k]:
                 self.x[:own, k] = np.mod(self.x[:own, k], self.box[k])
-        self.refresh(("x", "u"))
+        self.refresh(("x", "u", "ut") if self.transport else ("x", "u"))
         self._pending = dt
         self.time += dt
         self.steps += 1

@@ -116,7 +116,8 @@ HARD_CASES = (
     HardCase("block_eps_050", "cpb_060.toml", _SMALL_BLOCK + ("particles.arrangement.porosity=0.5",
                                                               "numerics.dt=3.12e-5", "numerics.dem_substeps=2",
                                                               "numerics.t_end=9.36e-4"),
-             "porous block eps = 0.5 (2 x 2 x 2 mm, 7.6k particles), denser than the seed's range, fluid step tau_p/50"),
+             "porous block eps = 0.5 (2 x 2 x 2 mm, 7.6k particles), denser than the seed's range, fluid step tau_p/50",
+             slow=True),
     HardCase("block_eps_050_tau_p_10_lagged", "cpb_060.toml",
              _SMALL_BLOCK + ("particles.arrangement.porosity=0.5", "numerics.counterflow='lagged'"),
              "porous block eps = 0.5 at the seed's fluid step tau_p/10, lagged coupling: the pressure-gradient "

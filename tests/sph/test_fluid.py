@@ -120,3 +120,90 @@ def test_hydrostatic_column(column):
     assert speeds[-third:].max() <= speeds[:third].max() * 1.5   # no growing oscillation
     s, i = neighbour_lists(x, x, fl.box, fl.per, 0.5 * dx)
     assert np.all(np.diff(s) == 1)                                # only itself within 0.5 dx
+
+
+# -- the transport-velocity scheme (Adami, Hu & Adams 2013): P_0 moves the particles, not the fluid --
+
+
+def water_column(comm, scheme, p0, height=2e-3, c=20.2):
+    """Water in a 1 mm column periodic in x and y, walls in z, spacing 4 mm / 30 (a block's)."""
+    cfg = SPHConfig(box=(1e-3, 1e-3, height), periodic=(True, True, False), spacing=4e-3 / 30, density=RHO,
+                    viscosity=1e-3, sound_speed=c, density_diffusion=0.1, background_pressure=p0, scheme=scheme)
+    return SPHFluid(comm, cfg)
+
+
+def test_transport_shift_is_the_restoring_volume_sum(comm):
+    """A fluid particle moved off its lattice site by xi: the scheme's shift acceleration is
+    -(P_0 / m_a) sum_b (V_a^2 + V_b^2) grad_a W_ab (brute force over every particle, numpy),
+    points back to the site, and P_0 adds nothing to the momentum rate; on the lattice itself
+    the shift is zero (every particle has the volume dx^3)."""
+    from fesed.sph import kernel
+
+    target = 4 * 8 * 15 + 4 * 15 + 7                # the middle of the 8 x 8 x 15 lattice
+    xi = np.array([0.1, -0.05, 0.2]) * 4e-3 / 30
+
+    def rates(p0, displaced):
+        fl = water_column(comm, "transport", p0)
+        if displaced:
+            rows = np.flatnonzero(fl.gid == target)      # owned here, or a ghost
+            fl.x[rows] += xi
+            fl.x_layout[rows] += xi
+        fl.update_lists()
+        fl.pressures()
+        fl.rates()
+        return fl
+
+    lattice = rates(3e4, False)
+    assert np.abs(lattice.shift[: lattice.n_own]).max() <= 1e-12 * 3e4 / (RHO * lattice.dx[0])
+    fl, plain = rates(3e4, True), rates(0.0, True)
+    scale = 3e4 / (RHO * fl.dx[0])                 # P_0 / (rho_f dx) [m/s^2]
+    assert np.abs(fl.acc[: fl.n_own] - plain.acc[: fl.n_own]).max() <= 1e-12 * scale
+    x, m, rho, h = (fl.gather(k) for k in ("x", "m", "rho", "h"))
+    xw, mw, rhow = (fl.gather(k, walls=True) for k in ("x", "m", "rho"))
+    X, V, H = np.concatenate([x, xw]), np.concatenate([m / rho, mw / rhow]), np.concatenate([h, np.full(len(xw), fl.h_wall)])
+    d = X[target] - X
+    d[:, :2] -= np.rint(d[:, :2] / 1e-3) * 1e-3
+    r = np.linalg.norm(d, axis=1)
+    grad = np.zeros(3)
+    for b in np.flatnonzero((r > 0) & (r < 2 * max(h[target], H.max()))):
+        f = 0.5 * (kernel.grad_factor(r[b], 1 / h[target]) + kernel.grad_factor(r[b], 1 / H[b]))
+        grad += (V[target] ** 2 + V[b] ** 2) * f * d[b]
+    expect = -3e4 / m[target] * grad
+    shift = fl.gather("shift")[target]
+    assert np.allclose(shift, expect, rtol=1e-9, atol=1e-12 * np.abs(expect).max())
+    assert shift @ xi < -0.9 * np.linalg.norm(shift) * np.linalg.norm(xi)    # back toward the site
+
+
+def plain_fluid_rms(comm, scheme, p0, steps, height, samples=10):
+    """rms velocity of a fluid started with random velocities (1e-4 m/s), at ``samples`` + 1 times."""
+    fl = water_column(comm, scheme, p0, height)
+    u = np.random.default_rng(1).normal(0.0, 1e-4, (fl.n_fluid, 3))
+    fl.u[: fl.nf] = u[fl.gid[: fl.nf]]
+    dt = min(fl.time_step_limits().values())
+    rms = []
+    for k in range(steps + 1):
+        if k % (steps // samples) == 0:
+            rms.append(math.sqrt(comm.allreduce(float((fl.u[: fl.n_own] ** 2).sum())) / fl.n_fluid))
+        fl.step(dt)
+    return np.array(rms)
+
+
+def test_a_plain_fluid_with_random_velocities_decays_under_the_transport_scheme(comm):
+    """1 x 1 x 2 mm, c = 20.2 m/s, P_0 = 3e4 Pa in the transport velocity, 500 steps: the rms
+    velocity falls at every sample (viscosity; the seed's scheme with 235 Pa in the momentum
+    grew after 3000 steps, docs/sph_dem.md)."""
+    rms = plain_fluid_rms(comm, "transport", 3e4, 500, 2e-3)
+    assert np.all(np.diff(rms) < 0.0) and rms[-1] < 0.9 * rms[0], rms     # measured 0.81
+
+
+@pytest.mark.slow
+def test_a_plain_fluid_with_random_velocities_stays_small_for_20000_steps(comm):
+    """The full-size twin: the block's 1 x 1 x 6 mm column, 20 000 steps (47 ms) at the transport
+    scheme's default P_0 (0.075 rho_f c^2 = 3.06e4 Pa). The rms velocity falls 12-fold by step
+    13 000, then grows by about 3 % per 1000 steps (measured: 0.088 of its start at the end); the
+    seed's scheme at 235 Pa passed 10 times its start by step 6000. Bound: below 0.2 of the
+    start over the second half."""
+    from fesed.sph.acoustics import TRANSPORT_FACTOR
+
+    rms = plain_fluid_rms(comm, "transport", TRANSPORT_FACTOR * RHO * 20.2**2, 20000, 6e-3, samples=20)
+    assert np.all(np.diff(rms[:11]) < 0.0) and rms[10:].max() < 0.2 * rms[0], rms

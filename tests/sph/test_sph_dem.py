@@ -124,7 +124,7 @@ def test_background_pressure_exerts_no_force_on_a_block_s_initial_state(comm):
     density_form = np.zeros_like(fl.acc)
     sph_fluid._rates(0, fs, fi, fl.nf, fl.x, fl.u, fl.uw, fl.m, 1.0 / fl.rho, fl.h, 1.0 / fl.h,
                      fl.p / (fl.omega * fl.rho * fl.rho), fl.m / fl.rho, 0.0, fl.box, fl.per, fl.nu, fl.body,
-                     fl.extra, density_form)
+                     fl.extra, density_form, False, np.zeros_like(fl.acc))
     assert np.abs(density_form[lo:hi] - acc[0][lo:hi]).max() >= 1e-2 * scale      # what the volume form avoids
 
 
@@ -219,3 +219,19 @@ def test_a_block_s_terminal_velocity_averages_its_acoustic_swing_out(comm):
     assert span == pytest.approx(4e-4) and abs(tenth - 1.0) > 0.02
     assert plateau_mean(t, v, 1e-4)[2] == pytest.approx(4e-4)            # never shorter than the tenth
     assert plateau_mean(t, v, 1.0)[2] == pytest.approx(4e-3)             # never longer than the run
+
+
+def test_the_transport_scheme_takes_its_own_background_pressure(comm):
+    """numerics.sph.scheme = "transport": P_0 defaults to TRANSPORT_FACTOR rho_f c^2 (3.06e4 Pa for
+    the eps 0.6 block at c = 20.2 m/s), the fluid moves its particles with it, and the advisor says
+    where it acts."""
+    from fesed.advisor import advise
+    from fesed.sph.acoustics import TRANSPORT_FACTOR, background_pressure, sound_speed
+
+    case = load_case_collective(CASES / "cpb_060.toml", ["numerics.method=sph-dem", *QUIET,
+                                                         "numerics.sph.scheme=transport"], comm)
+    c = sound_speed(case, 1, 9.81)
+    assert background_pressure(case, 1, 9.81) == pytest.approx(TRANSPORT_FACTOR * 1000.0 * c * c, rel=1e-12)
+    assert c == pytest.approx(20.2, rel=0.01)
+    finding = next(f for f in advise(case) if f.quantity == "background_pressure")
+    assert "transport velocity only" in finding.message
