@@ -64,13 +64,18 @@ BOTTOMS, TOPS = WALLS + ("inlet",), WALLS + ("outlet",)
 SOLVERS = ("iterative", "mumps")
 
 #: FGMRES + full Schur fieldsplit (selfp) + one BoomerAMG V-cycle per block (docs/platform.md).
-#: ksp_atol 0: SI residuals are ~1e-9, so an absolute tolerance would stop at once. rtol 1e-8
-#: leaves an algebraic error far below the discretisation error of any mesh here (tests that
-#: compare solvers to 1e-7 ask for 1e-12). BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one
+#: ksp_atol 0: SI residuals are ~1e-9, so an absolute tolerance would stop at once. rtol 1e-9:
+#: the discrete continuity residual (relative to the largest velocity's flux through a cell face)
+#: is what binds, not the coupling: on a 10 tau_p step it was 1.9e-4 / 1.6e-5 / 9.6e-7 at rtol
+#: 1e-8 / 1e-9 / 1e-10 while the terminal velocity moved by 1e-7 (tests that compare solvers to
+#: 1e-7 ask for 1e-12). BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one
 #: aggressive level) on the velocity block of a steady solve; a time step uses
-#: :data:`TIME_STEP_VELOCITY_PC` instead.
+#: :data:`TIME_STEP_VELOCITY_PC` instead. ``pc_use_amat false`` on the pressure block: its
+#: multigrid smooths with the assembled Sp, not with the Schur complement S itself (the fieldsplit
+#: hands the block (S, Sp); with S each smoothing step applied the velocity block's inverse
+#: again: 6 SOR sweeps per outer iteration instead of 2, the solve 2.4x slower on the main job).
 ITERATIVE = {
-    "ksp_type": "fgmres", "ksp_rtol": 1e-8, "ksp_atol": 0.0, "ksp_max_it": 500,
+    "ksp_type": "fgmres", "ksp_rtol": 1e-9, "ksp_atol": 0.0, "ksp_max_it": 500,
     "ksp_gmres_restart": 200,
     "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur", "pc_fieldsplit_schur_fact_type": "full",
     "pc_fieldsplit_schur_precondition": "selfp",
@@ -83,6 +88,7 @@ ITERATIVE = {
     "fieldsplit_u_pc_hypre_boomeramg_strong_threshold": 0.5,
     "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "hypre",
     "fieldsplit_p_pc_hypre_type": "boomeramg",
+    "fieldsplit_p_pc_use_amat": "false",
 }
 
 #: Velocity block of a time step: one SSOR sweep (PETSc "sor", block Jacobi across ranks). With
@@ -330,7 +336,7 @@ class VANSSolver:
         self._a = fem.form(a)
         self._L = fem.form(L)
 
-        self.A = dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs)
+        self.A = self._component_pattern(dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs))
         self._diagval = 1.0
         if self.inlet is not None:          # Dirichlet rows on the scale of the others (see _row_scale)
             self._diagval = self._row_scale()
@@ -350,6 +356,63 @@ class VANSSolver:
         self.dofs = W.dofmap.index_map.size_global * W.dofmap.index_map_bs
 
     # ------------------------------------------------------------------ set-up helpers
+    def _field_labels(self):
+        """Per local dof of the constrained space (owned and ghost): 0, 1, 2 for the velocity
+        components, 3 for the pressure (ghosts from their owners)."""
+        from dolfinx import fem
+
+        W = self.W
+        labels = fem.Function(self.mpc.function_space)
+        for k in range(3):
+            labels.x.array[np.asarray(W.sub(0).sub(k).collapse()[1])] = k
+        labels.x.array[self._q_map] = 3
+        labels.x.scatter_forward()
+        return np.rint(labels.x.array).astype(np.int64)
+
+    def _component_pattern(self, A):
+        r"""The operator ``A`` (assembled once) without the couplings between different
+        velocity components, which no term of the equations has (viscous
+        :math:`\varepsilon\mu\nabla u:\nabla v`, mass, convection :math:`(\nabla u)\,u_{adv}\cdot v`
+        and drag act on each component alone): dolfinx's cell-wise sparsity couples every pair of
+        dofs of a cell, so two thirds of the velocity block's entries are structural zeros
+        that every assembly inserts and every smoother sweep and product reads. The copy keeps
+        A's local-to-global map and ignores later insertions outside its pattern (PETSc
+        MAT_NEW_NONZERO_LOCATIONS). Refuses (RuntimeError) if a dropped entry is not zero.
+        Collective."""
+        from mpi4py import MPI
+        from petsc4py import PETSc
+
+        imap = self.mpc.function_space.dofmap.index_map
+        labels = self._field_labels()
+        n_local = imap.size_local + imap.num_ghosts
+        glob = np.asarray(imap.local_to_global(np.arange(n_local, dtype=np.int32)), dtype=np.int64)
+        order = np.argsort(glob)
+        indptr, cols, vals = A.getValuesCSR()
+        pos = np.searchsorted(glob[order], cols)
+        col_label = labels[order[np.minimum(pos, n_local - 1)]]
+        known = glob[order[np.minimum(pos, n_local - 1)]] == cols
+        rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+        row_label = labels[rows]
+        rstart = A.getOwnershipRange()[0]
+        keep = ~known | (row_label == 3) | (col_label == 3) | (row_label == col_label) | (cols == rows + rstart)
+        dropped = float(np.abs(vals[~keep]).max(initial=0.0))
+        scale = float(np.abs(vals).max(initial=0.0))
+        if self.comm.allreduce(dropped, op=MPI.MAX) > 0.0:
+            raise RuntimeError(f"the fluid operator couples velocity components (an entry of "
+                               f"{self.comm.allreduce(dropped, op=MPI.MAX):.3g} against {scale:.3g}): "
+                               "the component pattern does not apply")
+        counts = np.add.reduceat(keep.astype(np.int64), indptr[:-1]) if len(rows) else np.zeros(0, np.int64)
+        counts[np.diff(indptr) == 0] = 0
+        new_ptr = np.concatenate([[0], np.cumsum(counts)]).astype(PETSc.IntType)
+        B = PETSc.Mat().createAIJ(A.getSizes(), csr=(new_ptr, cols[keep].astype(PETSc.IntType), vals[keep]),
+                                  comm=self.comm)
+        B.setLGMap(*A.getLGMap())
+        B.setOption(PETSc.Mat.Option.NEW_NONZERO_LOCATIONS, False)
+        B.assemble()
+        self.pattern_nonzeros = (self.comm.allreduce(int(len(vals))), self.comm.allreduce(int(keep.sum())))
+        A.destroy()
+        return B
+
     def _wall_conditions(self, facets):
         from dolfinx import fem
 

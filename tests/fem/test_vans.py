@@ -296,3 +296,41 @@ def test_fully_periodic_shear_wave_and_the_mean_pressure_gradient(comm, mesh_dir
         s.destroy()
     assert np.log(errors[0] / errors[1]) / np.log(5e-4 / 3.5e-4) >= 2.8
     assert errors[1] <= 1.5e-3
+
+
+def test_the_operator_keeps_only_the_couplings_the_equations_have(comm, mesh_dir):
+    """The assembled operator drops the couplings between different velocity components
+    (VANSSolver._component_pattern): after steps with a moving porosity, drag and Oseen
+    convection it acts on random vectors as the operator with dolfinx's full cell-wise pattern
+    (to 1e-13), with under half its non-zeros; a term that couples components (the transposed
+    gradient) is refused by name."""
+    import dolfinx_mpc
+    import ufl
+    from dolfinx import fem
+
+    mesh, _, facets = load(comm, 1e-3, mesh_dir)
+    terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, convection="oseen", porosity=True,
+                       exchange=True, porosity_source=True)
+    s = VANSSolver(mesh, facets, BOX, terms, gravity=(0, 0, -9.81), options_prefix="pattern_")
+    s.beta.x.array[:] = 1e3
+    s.set_particle_velocity((1e-3, 0.0, -1e-3))
+    for k in range(2):
+        moving_layer(mesh, s, (k + 1) * 1e-2, -1e-2)
+        s.step(1e-2)
+    full = dolfinx_mpc.assemble_matrix(s._a, s.mpc, bcs=s.bcs, diagval=s._diagval)
+    total, kept = s.pattern_nonzeros
+    assert kept < 0.5 * total
+    x = full.createVecRight()
+    x.setArray(np.random.default_rng(comm.Get_rank()).uniform(-1, 1, x.getLocalSize()))
+    y_full, y = full.createVecLeft(), s.A.createVecLeft()
+    full.mult(x, y_full)
+    s.A.mult(x, y)
+    y.axpy(-1.0, y_full)
+    assert y.norm() <= 1e-13 * y_full.norm()
+    u, v = ufl.TrialFunctions(s.W)[0], ufl.TestFunctions(s.W)[0]
+    coupled = dolfinx_mpc.assemble_matrix(fem.form(ufl.inner(ufl.grad(u).T, ufl.grad(v)) * ufl.dx), s.mpc, bcs=s.bcs)
+    with pytest.raises(RuntimeError, match="couples velocity components"):
+        s._component_pattern(coupled)
+    for m in (full, x, y, y_full):
+        m.destroy()
+    s.destroy()
