@@ -236,6 +236,8 @@ def _dem_cfd(case, v, dt):
                              1.0, "lower numerics.dt or coarsen numerics.cell_size"))
         else:
             out.append(_info("courant_number", c, "v dt / h of the settling velocity"))
+    if case.has("fluid_inertia") and case.effect("fluid_inertia").convection == "explicit" and dt:
+        out.append(_explicit_convection(case, v, dt, h))
     floor = case.effect("two_way").porosity_floor
     if num.porosity_scheme == "cell":
         out += _cell_scheme(case, floor)
@@ -244,6 +246,26 @@ def _dem_cfd(case, v, dt):
     if isinstance(p.arrangement, Block) and case.has("pressure_gradient") and v and dt:
         out += _block_coupling(case, v, dt)
     return out
+
+
+#: Largest fluid Courant number of explicit convection (extrapolated BDF2 is stable for advection
+#: up to about 0.6; Ascher, Ruuth & Wetton 1995).
+EXPLICIT_COURANT = 0.5
+
+
+def _explicit_convection(case, v, dt, h):
+    """Convection on the right-hand side is stable only while the flow crosses less than about
+    half a cell per fluid step: the velocity scale is the larger of the settling velocity and a
+    driven column's flow (its interstitial velocity at the bed's porosity is not known here)."""
+    from fesed.sph.acoustics import largest_flow_velocity
+
+    u = max(v or 0.0, largest_flow_velocity(case.domain))
+    c = u * dt / h
+    msg = f"fluid Courant number u dt / h = {c:.3g} of the explicit convection (u = {u:.3g} m/s)"
+    if c > EXPLICIT_COURANT:
+        return _warn("explicit_convection_courant", c, msg + ": explicit convection grows above about 0.6",
+                     EXPLICIT_COURANT, "effects.fluid_inertia.convection = 'oseen', or a smaller numerics.dt")
+    return _info("explicit_convection_courant", c, msg)
 
 
 def _cell_scheme(case, floor):

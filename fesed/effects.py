@@ -129,8 +129,10 @@ register(EffectSpec(
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class FluidInertiaParams:
-    convection: str = param("oseen", rule=OneOf(("oseen", "picard", "none")),
-                            doc="convection: semi-implicit Oseen, Oseen + Picard sweeps, or none (unsteady Stokes)")
+    convection: str = param("oseen", rule=OneOf(("oseen", "picard", "explicit", "none")),
+                            doc="convection: semi-implicit Oseen, Oseen + Picard sweeps, explicit (extrapolated, "
+                                "on the right-hand side: the operator then changes only where the particles are), "
+                                "or none (unsteady Stokes)")
     picard_iterations: int = param(20, rule=Interval(1, 1000, lo_closed=True, hi_closed=True),
                                    doc="most Picard sweeps per fluid step")
     picard_tol: float = param(1e-8, unit="-", rule=Interval(0.0, 1.0), doc="relative velocity change that ends the sweeps")

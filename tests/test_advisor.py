@@ -159,3 +159,16 @@ def test_sph_block_edge_smoothing_is_only_info_where_blocks_came_within_3_percen
     for findings in (fine, loose):
         assert [f.level for f in by(findings)["block_edge_smoothing"]] == ["info"]
         assert not levels(findings), levels(findings)             # no warning at all (h = 2 d here)
+
+
+def test_explicit_convection_is_checked_against_its_courant_limit():
+    """convection = 'explicit': info at the main job's step (Courant 0.0029), a warning naming
+    'oseen' once u dt / h passes EXPLICIT_COURANT (here dt 100 times larger: 0.29 -> 0.5 at 173x)."""
+    from fesed.advisor import EXPLICIT_COURANT
+
+    ok = by(advise(case("sps_water", "effects.fluid_inertia.convection='explicit'")))["explicit_convection_courant"][0]
+    assert ok.level == "info" and ok.value == pytest.approx(9.185e-3 * 1.56e-4 / 5e-4, rel=1e-3)
+    bad = by(advise(case("sps_water", "effects.fluid_inertia.convection='explicit'", "numerics.dt=3e-2",
+                            "numerics.t_end=0.3")))
+    f = bad["explicit_convection_courant"][0]
+    assert f.level == "warning" and f.value > EXPLICIT_COURANT and "oseen" in f.remedy

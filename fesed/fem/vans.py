@@ -52,12 +52,12 @@ import time
 
 import numpy as np
 
-from fesed.fem.compat import petsc_vector, scalar_space, taylor_hood_space, vector_space
+from fesed.fem.compat import _array, petsc_vector, scalar_space, taylor_hood_space, vector_space
 from fesed.fem.mesh import FACETS
 from fesed.fem.periodic import periodic_constraint
 
 MODELS = ("A", "B")
-CONVECTION = ("none", "oseen", "picard")
+CONVECTION = ("none", "oseen", "picard", "explicit")
 WALLS = ("no-slip", "free-slip")
 #: What z = 0 and z = Lz may be: a wall, or an inlet (bottom) and an outlet (top).
 BOTTOMS, TOPS = WALLS + ("inlet",), WALLS + ("outlet",)
@@ -106,14 +106,26 @@ COUPLING_SPACES = {"P1": ("Lagrange", 1), "DG0": ("DG", 0)}
 BDF = {1: (1.0, -1.0, 0.0), 2: (1.5, -2.0, 0.5)}
 
 
+def ufl_restrict_cells(form, tags, marker=1):
+    """``form`` with its cell integrals restricted to the cells of ``tags`` marked ``marker``
+    (facet integrals as they are)."""
+    import ufl
+
+    return ufl.Form([i.reconstruct(subdomain_id=marker, subdomain_data=tags) if i.integral_type() == "cell" else i
+                     for i in form.integrals()])
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class FluidTerms:
     r"""Which terms the fluid equations hold, and their constants (frozen: one per solver).
 
     density [kg/m^3] and viscosity [Pa s] of the fluid; ``inertia`` adds the BDF time
-    derivative (False: steady); ``convection`` "none", "oseen" or "picard" (needs inertia
-    or, steady, "picard"); ``porosity`` makes eps a field (else eps = 1 and the porosity
-    terms are not in the form); ``porosity_source`` adds -d(eps)/dt to continuity (needs
+    derivative (False: steady); ``convection`` "none", "oseen", "picard" (needs inertia
+    or, steady, "picard") or "explicit" (the extrapolated velocity's convection on the right-hand
+    side, :math:`-\rho\varepsilon(\nabla u^*)u^*\cdot v`: the operator is then affine in eps and
+    beta alone, and is assembled only where they differ from 1 and 0,
+    :meth:`VANSSolver._assemble_operator`); ``porosity`` makes eps a field (else eps = 1 and
+    the porosity terms are not in the form); ``porosity_source`` adds -d(eps)/dt to continuity (needs
     porosity; without inertia :meth:`VANSSolver.step` is then a quasi-steady Stokes solve
     with that source); ``porosity_flux`` writes that source as the divergence of the
     particles' volume flux at the new time, :math:`\partial_t\varepsilon = \nabla\cdot J`,
@@ -155,7 +167,7 @@ class FluidTerms:
             bad("bdf_order", self.bdf_order, tuple(BDF))
         if self.convection not in CONVECTION:
             bad("convection", self.convection, CONVECTION)
-        if self.convection == "oseen" and not self.inertia:
+        if self.convection in ("oseen", "explicit") and not self.inertia:
             bad("convection", self.convection, "'picard' or 'none' for a steady problem (inertia = False)")
         if self.porosity_source and not self.porosity:
             bad("porosity_source", self.porosity_source, "True only with porosity = True")
@@ -290,8 +302,10 @@ class VANSSolver:
             a += rho * eps * self._inv_dt * c[0] * ufl.inner(u, v) * ufl.dx
             history = c[1] * self.u_n + c[2] * self.u_nn
             rhs.append(-rho * eps * self._inv_dt * ufl.inner(history, v) * ufl.dx)
-        if terms.convection != "none":
+        if terms.convection in ("oseen", "picard"):
             a += rho * eps * ufl.inner(ufl.dot(ufl.grad(u), self._u_adv), v) * ufl.dx
+        elif terms.convection == "explicit":
+            rhs.append(-rho * eps * ufl.inner(ufl.dot(ufl.grad(self._u_adv), self._u_adv), v) * ufl.dx)
         if terms.exchange:
             scale = 1.0 if terms.model == "A" else 1.0 / eps
             a += scale * self.beta * ufl.inner(u, v) * ufl.dx
@@ -335,6 +349,13 @@ class VANSSolver:
         self.forms = {"a": a, "L": L}                       # the UFL, to see which terms are in
         self._a = fem.form(a)
         self._L = fem.form(L)
+        self._increment = None
+        if terms.convection in ("none", "explicit") and (terms.porosity or terms.exchange):
+            one, zero = (fem.Constant(mesh, PETSc.ScalarType(v)) for v in (1.0, 0.0))
+            fields = {self.eps: one} if terms.porosity else {}
+            fields[self.beta] = zero
+            base = ufl.replace(a, fields)
+            self._increment = {"base_form": fem.form(base), "delta_ufl": a - base, "key": None, "cells": None}
 
         self.A = self._component_pattern(dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs))
         self._diagval = 1.0
@@ -740,7 +761,7 @@ class VANSSolver:
         t0 = time.perf_counter()
         if self._continuity is not None:
             self._source_mean.value = self.comm.allreduce(fem.assemble_scalar(self._continuity))
-        dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, diagval=self._diagval, A=self.A)
+        self._assemble_operator()
         dolfinx_mpc.assemble_vector(self._L, self.mpc, b=self.b)
         dolfinx_mpc.apply_lifting(self.b, [self._a], [self.bcs], self.mpc)
         self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
@@ -769,6 +790,60 @@ class VANSSolver:
         self.u.x.scatter_forward()
         self.p.x.scatter_forward()
         return its, t1 - t0, time.perf_counter() - t1
+
+    #: Largest share of the cells over which the operator is assembled as base + increment.
+    INCREMENT_SHARE = 0.5
+
+    def _active_cells(self):
+        """Local cells (owned and ghost) where eps differs from 1 or beta from 0 at any dof."""
+        S = self.beta.function_space
+        dofs = _array(S.dofmap.list).reshape(self.mesh.topology.index_map(3).size_local
+                                              + self.mesh.topology.index_map(3).num_ghosts, -1)
+        live = self.beta.x.array != 0.0
+        if self.terms.porosity:
+            live |= self.eps.x.array != 1.0
+        return np.flatnonzero(live[dofs].any(axis=1)).astype(np.int32)
+
+    def _assemble_operator(self):
+        r"""The operator at the current coefficients. With convection "explicit" or "none" it is
+        affine in eps and beta: the base :math:`a(1, 0)` (assembled when dt or the BDF order
+        changes) plus the increment :math:`a(arepsilon, eta) - a(1, 0)` assembled over the
+        cells where eps or beta differ from 1 and 0 only (a particle's kernel: a tenth of the
+        main job's column); where those are more than INCREMENT_SHARE of the cells, all of it.
+        Collective."""
+        import dolfinx_mpc
+        from dolfinx import fem, mesh as dmesh
+        from mpi4py import MPI
+        from petsc4py import PETSc
+
+        inc = self._increment
+        if inc is not None:
+            cells = self._active_cells()
+            n_cells = self.mesh.topology.index_map(3).size_global
+            owned = int(np.sum(cells < self.mesh.topology.index_map(3).size_local))
+            if self.comm.allreduce(owned) > self.INCREMENT_SHARE * n_cells:
+                inc = None
+        if inc is None:
+            dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, diagval=self._diagval, A=self.A)
+            return
+        same = PETSc.Mat.Structure.SAME_NONZERO_PATTERN
+        key = tuple(float(c.value) for c in self._c) + (float(self._inv_dt.value),)
+        if inc["key"] != key:
+            if "base" not in inc:
+                inc["base"], inc["delta"] = self.A.duplicate(), self.A.duplicate()
+                for m in (inc["base"], inc["delta"]):
+                    m.setOption(PETSc.Mat.Option.NEW_NONZERO_LOCATIONS, False)
+            dolfinx_mpc.assemble_matrix(inc["base_form"], self.mpc, bcs=self.bcs, diagval=self._diagval,
+                                        A=inc["base"])
+            inc["key"] = key
+        changed = inc["cells"] is None or len(cells) != len(inc["cells"]) or np.any(cells != inc["cells"])
+        if self.comm.allreduce(int(changed), op=MPI.MAX):
+            tags = dmesh.meshtags(self.mesh, 3, cells, np.ones(len(cells), dtype=np.int32))
+            delta = ufl_restrict_cells(inc["delta_ufl"], tags)
+            inc["delta_form"], inc["cells"] = fem.form(delta), cells
+        dolfinx_mpc.assemble_matrix(inc["delta_form"], self.mpc, bcs=self.bcs, diagval=0.0, A=inc["delta"])
+        inc["base"].copy(self.A, structure=same)
+        self.A.axpy(1.0, inc["delta"], structure=same)
 
     def _check_converged(self):
         from petsc4py import PETSc
@@ -815,6 +890,8 @@ class VANSSolver:
 
     def destroy(self):
         held = (self._b1, self._c1, self._x1) if self._flux_forms is not None else ()
-        for obj in (self.ksp, self.A, self.b, self._mode, self.nullspace, self._plain, *held):
+        inc = self._increment or {}
+        for obj in (self.ksp, self.A, self.b, self._mode, self.nullspace, self._plain, *held,
+                    inc.get("base"), inc.get("delta")):
             if obj is not None:
                 obj.destroy()

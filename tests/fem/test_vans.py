@@ -334,3 +334,48 @@ def test_the_operator_keeps_only_the_couplings_the_equations_have(comm, mesh_dir
     for m in (full, x, y, y_full):
         m.destroy()
     s.destroy()
+
+
+def test_explicit_convection_assembles_the_operator_where_the_particles_are(comm, mesh_dir):
+    """convection = "explicit": the operator is the base a(1, 0) plus the increment over the
+    cells where eps or beta differ from 1 and 0 (a compact porous blob with drag here, 38 % of
+    the cells); after two steps (BDF1, then BDF2, so the base is reassembled) it acts on random
+    vectors as the full assembly does (to 1e-13), and the step's solution matches the Oseen
+    solver's within the time error of convection (the flows here are slow)."""
+    import dolfinx_mpc
+
+    mesh, _, facets = load(comm, 1e-3, mesh_dir)
+
+    def blob(X):
+        r = np.sqrt((X[0] - 2e-3) ** 2 + (X[1] - 2e-3) ** 2 + (X[2] - 3e-3) ** 2)
+        return 0.4 * np.maximum(0.0, 1.0 - r / 1.5e-3)
+
+    solvers = {}
+    for convection in ("explicit", "oseen"):
+        terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, convection=convection, porosity=True,
+                           exchange=True, porosity_source=True)
+        s = VANSSolver(mesh, facets, BOX, terms, gravity=(0, 0, -9.81), options_prefix=f"inc_{convection}_")
+        s.eps.interpolate(lambda X: 1.0 - blob(X))
+        s.start_porosity()
+        s.beta.interpolate(lambda X: 1e4 * blob(X))
+        s.set_particle_velocity((0.0, 0.0, -1e-3))
+        for k in range(2):
+            s.step(1e-3)
+        solvers[convection] = s
+    s = solvers["explicit"]
+    cells = comm.allreduce(int(np.sum(s._increment["cells"] < mesh.topology.index_map(3).size_local)))
+    assert 0 < cells < s.INCREMENT_SHARE * mesh.topology.index_map(3).size_global
+    full = dolfinx_mpc.assemble_matrix(s._a, s.mpc, bcs=s.bcs, diagval=s._diagval)
+    x = full.createVecRight()
+    x.setArray(np.random.default_rng(comm.Get_rank()).uniform(-1, 1, x.getLocalSize()))
+    y_full, y = full.createVecLeft(), s.A.createVecLeft()
+    full.mult(x, y_full)
+    s.A.mult(x, y)
+    y.axpy(-1.0, y_full)
+    assert y.norm() <= 1e-13 * y_full.norm()
+    du = np.abs(s.u.x.array - solvers["oseen"].u.x.array).max() / np.abs(solvers["oseen"].u.x.array).max()
+    assert comm.allreduce(du, op=MPI.MAX) < 1e-3
+    for m in (full, x, y, y_full):
+        m.destroy()
+    for solver in solvers.values():
+        solver.destroy()
