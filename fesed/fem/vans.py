@@ -96,8 +96,10 @@ ITERATIVE = {
 #: approximation rather than by this block, and a sweep costs far less than a BoomerAMG
 #: V-cycle: at 135k dofs (1 core) 19 iterations and 2.4 s of solve against 24 and 3.9 s.
 #: (Point Jacobi was cheaper still, 1.7 s, but broke down with strong Oseen convection:
-#: hypre then failed on the pressure block of one rank.)
-TIME_STEP_VELOCITY_PC = {"fieldsplit_u_pc_type": "sor"}
+#: hypre then failed on the pressure block of one rank.) The upper factorization skips the
+#: full one's second velocity sweep: the main job took 23.4 s instead of 27.4 s (2 ranks, 40 against
+#: 34 iterations a step, continuity residual 5.9e-5 against 4.1e-5, terminal velocity 1e-8 apart).
+TIME_STEP_VELOCITY_PC = {"fieldsplit_u_pc_type": "sor", "pc_fieldsplit_schur_fact_type": "upper"}
 
 #: The spaces of eps, beta and m: (family, degree).
 COUPLING_SPACES = {"P1": ("Lagrange", 1), "DG0": ("DG", 0)}
