@@ -269,6 +269,13 @@ def cell_tetrahedra(space):
     return out
 
 
+def cell_dofs(space):
+    """(local cells, dofs per cell) array of a space's cell dofs, owned and ghost cells."""
+    mesh = space.mesh
+    imap = mesh.topology.index_map(mesh.topology.dim)
+    return _array(space.dofmap.list).reshape(imap.size_local + imap.num_ghosts, -1)
+
+
 def _array(adjacency):
     """The links of a fixed-width AdjacencyList (0.5.2) or the 2-D array that replaced it (0.9)."""
     return np.asarray(getattr(adjacency, "array", adjacency))

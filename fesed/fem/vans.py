@@ -52,7 +52,7 @@ import time
 
 import numpy as np
 
-from fesed.fem.compat import _array, petsc_vector, scalar_space, taylor_hood_space, vector_space
+from fesed.fem.compat import cell_dofs, petsc_vector, scalar_space, taylor_hood_space, vector_space
 from fesed.fem.mesh import FACETS
 from fesed.fem.periodic import periodic_constraint
 
@@ -418,12 +418,11 @@ class VANSSolver:
         row_label = labels[rows]
         rstart = A.getOwnershipRange()[0]
         keep = ~known | (row_label == 3) | (col_label == 3) | (row_label == col_label) | (cols == rows + rstart)
-        dropped = float(np.abs(vals[~keep]).max(initial=0.0))
-        scale = float(np.abs(vals).max(initial=0.0))
-        if self.comm.allreduce(dropped, op=MPI.MAX) > 0.0:
-            raise RuntimeError(f"the fluid operator couples velocity components (an entry of "
-                               f"{self.comm.allreduce(dropped, op=MPI.MAX):.3g} against {scale:.3g}): "
-                               "the component pattern does not apply")
+        dropped = self.comm.allreduce(float(np.abs(vals[~keep]).max(initial=0.0)), op=MPI.MAX)
+        if dropped > 0.0:
+            scale = self.comm.allreduce(float(np.abs(vals).max(initial=0.0)), op=MPI.MAX)
+            raise RuntimeError(f"the fluid operator couples velocity components (an entry of {dropped:.3g} "
+                               f"against {scale:.3g}): the component pattern does not apply")
         counts = np.add.reduceat(keep.astype(np.int64), indptr[:-1]) if len(rows) else np.zeros(0, np.int64)
         counts[np.diff(indptr) == 0] = 0
         new_ptr = np.concatenate([[0], np.cumsum(counts)]).astype(PETSc.IntType)
@@ -798,9 +797,7 @@ class VANSSolver:
 
     def _active_cells(self):
         """Local cells (owned and ghost) where eps differs from 1 or beta from 0 at any dof."""
-        S = self.beta.function_space
-        dofs = _array(S.dofmap.list).reshape(self.mesh.topology.index_map(3).size_local
-                                              + self.mesh.topology.index_map(3).num_ghosts, -1)
+        dofs = cell_dofs(self.beta.function_space)
         live = self.beta.x.array != 0.0
         if self.terms.porosity:
             live |= self.eps.x.array != 1.0
@@ -809,7 +806,7 @@ class VANSSolver:
     def _assemble_operator(self):
         r"""The operator at the current coefficients. With convection "explicit" or "none" it is
         affine in eps and beta: the base :math:`a(1, 0)` (assembled when dt or the BDF order
-        changes) plus the increment :math:`a(arepsilon, eta) - a(1, 0)` assembled over the
+        changes) plus the increment :math:`a(\varepsilon, \beta) - a(1, 0)` assembled over the
         cells where eps or beta differ from 1 and 0 only (a particle's kernel: a tenth of the
         main job's column); where those are more than INCREMENT_SHARE of the cells, all of it.
         Collective."""
@@ -838,7 +835,7 @@ class VANSSolver:
             dolfinx_mpc.assemble_matrix(inc["base_form"], self.mpc, bcs=self.bcs, diagval=self._diagval,
                                         A=inc["base"])
             inc["key"] = key
-        changed = inc["cells"] is None or len(cells) != len(inc["cells"]) or np.any(cells != inc["cells"])
+        changed = inc["cells"] is None or not np.array_equal(cells, inc["cells"])
         if self.comm.allreduce(int(changed), op=MPI.MAX):
             tags = dmesh.meshtags(self.mesh, 3, cells, np.ones(len(cells), dtype=np.int32))
             delta = ufl_restrict_cells(inc["delta_ufl"], tags)

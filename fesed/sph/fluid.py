@@ -358,8 +358,8 @@ class SPHFluid:
         h = c.h_factor * (m / rho) ** (1.0 / 3.0)
         h[nf:] = self.h_wall
         zeros, zeros3 = np.zeros(n), np.zeros((n, 3))
-        rows = {"x": pos, "u": zeros3, "ut": zeros3, "shift": zeros3, "rho": rho, "m": m, "h": h, "eps": np.ones(n), "p": p0,
-                "omega": np.ones(n), "uw": zeros3, "drho": zeros, "acc": zeros3, "extra": zeros3,
+        rows = {"x": pos, "u": zeros3, "ut": zeros3, "shift": zeros3, "rho": rho, "m": m, "h": h, "eps": np.ones(n),
+                "p": p0, "omega": np.ones(n), "uw": zeros3, "drho": zeros, "acc": zeros3, "extra": zeros3,
                 "_m_new": m, "x_layout": pos, "gid": np.arange(n, dtype=np.int64),
                 "kind": np.concatenate([np.zeros(nf, np.int64), kind]),
                 "axis": np.concatenate([-np.ones(nf, np.int64), axis])}
@@ -507,7 +507,8 @@ class SPHFluid:
         first call after construction or a restart takes none."""
         (fs, fi), (ws, wi) = self._lists
         own, nf = self.n_own, self.nf
-        _omega_continuity(0, fs, fi, nf, self.x, self.ut if self.transport else self.u, self.m, self.rho, self.h, 1.0 / self.h, self.eps,
+        moving = self.ut if self.transport else self.u      # the velocity the particles move with
+        _omega_continuity(0, fs, fi, nf, self.x, moving, self.m, self.rho, self.h, 1.0 / self.h, self.eps,
                           self.rho / self.eps, self.m / self.rho, self.box, self.per,
                           self.config.density_diffusion * self.config.sound_speed, self.omega, self.drho)
         # after the loop: every sum above reads the old densities, owned or ghost
@@ -547,9 +548,7 @@ class SPHFluid:
         self.u[:own] += dt * self.acc[:own]
         if self.transport:
             self.ut[:own] = self.u[:own] + dt * self.shift[:own]
-            self.x[:own] += dt * self.ut[:own]
-        else:
-            self.x[:own] += dt * self.u[:own]
+        self.x[:own] += dt * (self.ut if self.transport else self.u)[:own]
         for k in range(3):
             if self.per[k]:
                 self.x[:own, k] = np.mod(self.x[:own, k], self.box[k])

@@ -298,6 +298,24 @@ def test_fully_periodic_shear_wave_and_the_mean_pressure_gradient(comm, mesh_dir
     assert errors[1] <= 1.5e-3
 
 
+def action_mismatch(comm, s):
+    """|A x - A_full x| / |A_full x| for a random x: the solver's operator against a fresh assembly
+    of its whole form with dolfinx's full cell-wise pattern."""
+    import dolfinx_mpc
+
+    full = dolfinx_mpc.assemble_matrix(s._a, s.mpc, bcs=s.bcs, diagval=s._diagval)
+    x = full.createVecRight()
+    x.setArray(np.random.default_rng(comm.Get_rank()).uniform(-1, 1, x.getLocalSize()))
+    y_full, y = full.createVecLeft(), s.A.createVecLeft()
+    full.mult(x, y_full)
+    s.A.mult(x, y)
+    y.axpy(-1.0, y_full)
+    ratio = y.norm() / y_full.norm()
+    for m in (full, x, y, y_full):
+        m.destroy()
+    return ratio
+
+
 def test_the_operator_keeps_only_the_couplings_the_equations_have(comm, mesh_dir):
     """The assembled operator drops the couplings between different velocity components
     (VANSSolver._component_pattern): after steps with a moving porosity, drag and Oseen
@@ -317,22 +335,13 @@ def test_the_operator_keeps_only_the_couplings_the_equations_have(comm, mesh_dir
     for k in range(2):
         moving_layer(mesh, s, (k + 1) * 1e-2, -1e-2)
         s.step(1e-2)
-    full = dolfinx_mpc.assemble_matrix(s._a, s.mpc, bcs=s.bcs, diagval=s._diagval)
     total, kept = s.pattern_nonzeros
     assert kept < 0.5 * total
-    x = full.createVecRight()
-    x.setArray(np.random.default_rng(comm.Get_rank()).uniform(-1, 1, x.getLocalSize()))
-    y_full, y = full.createVecLeft(), s.A.createVecLeft()
-    full.mult(x, y_full)
-    s.A.mult(x, y)
-    y.axpy(-1.0, y_full)
-    assert y.norm() <= 1e-13 * y_full.norm()
+    assert action_mismatch(comm, s) <= 1e-13
     u, v = ufl.TrialFunctions(s.W)[0], ufl.TestFunctions(s.W)[0]
     coupled = dolfinx_mpc.assemble_matrix(fem.form(ufl.inner(ufl.grad(u).T, ufl.grad(v)) * ufl.dx), s.mpc, bcs=s.bcs)
     with pytest.raises(RuntimeError, match="couples velocity components"):
         s._component_pattern(coupled)
-    for m in (full, x, y, y_full):
-        m.destroy()
     s.destroy()
 
 
@@ -342,8 +351,6 @@ def test_explicit_convection_assembles_the_operator_where_the_particles_are(comm
     the cells); after two steps (BDF1, then BDF2, so the base is reassembled) it acts on random
     vectors as the full assembly does (to 1e-13), and the step's solution matches the Oseen
     solver's within the time error of convection (the flows here are slow)."""
-    import dolfinx_mpc
-
     mesh, _, facets = load(comm, 1e-3, mesh_dir)
 
     def blob(X):
@@ -365,17 +372,8 @@ def test_explicit_convection_assembles_the_operator_where_the_particles_are(comm
     s = solvers["explicit"]
     cells = comm.allreduce(int(np.sum(s._increment["cells"] < mesh.topology.index_map(3).size_local)))
     assert 0 < cells < s.INCREMENT_SHARE * mesh.topology.index_map(3).size_global
-    full = dolfinx_mpc.assemble_matrix(s._a, s.mpc, bcs=s.bcs, diagval=s._diagval)
-    x = full.createVecRight()
-    x.setArray(np.random.default_rng(comm.Get_rank()).uniform(-1, 1, x.getLocalSize()))
-    y_full, y = full.createVecLeft(), s.A.createVecLeft()
-    full.mult(x, y_full)
-    s.A.mult(x, y)
-    y.axpy(-1.0, y_full)
-    assert y.norm() <= 1e-13 * y_full.norm()
+    assert action_mismatch(comm, s) <= 1e-13
     du = np.abs(s.u.x.array - solvers["oseen"].u.x.array).max() / np.abs(solvers["oseen"].u.x.array).max()
     assert comm.allreduce(du, op=MPI.MAX) < 1e-3
-    for m in (full, x, y, y_full):
-        m.destroy()
     for solver in solvers.values():
         solver.destroy()
