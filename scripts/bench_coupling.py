@@ -10,6 +10,14 @@ gives the one-way error and the speed ratio. Constant-porosity blocks run with -
 
 ``--radii`` are multiples of h. Writes results/bench/bench_coupling.{json,md} and error-vs-time
 plots (bench_coupling.png) when matplotlib is there.
+
+Scale (``--scale``): the million-particle scene (cases/suspension_million.toml) with N of its
+particles in the same column, on P ranks each (4 ranks oversubscribe 2 cores: volumes, not
+times). Per run it reports the busiest rank's exchange bytes per fluid step and particle
+records, each rank's peak memory, and the time per fluid step split into DEM, coupling, fluid
+assembly and solve; results/bench/bench_scale.{json,md}.
+
+    .venv/bin/python scripts/bench_coupling.py --scale 1e3,1e4,1e5,1e6 [--scale-ranks 1,2,4] [--scale-steps 2]
 """
 
 import argparse
@@ -92,6 +100,76 @@ def plot(rows, path):
     return path
 
 
+SCALE_CASE = REPO / "cases" / "suspension_million.toml"
+
+
+def scale_worker(n, steps):
+    """One scale run in this MPI job (rank 0 prints its record as JSON)."""
+    import time
+
+    from mpi4py import MPI
+
+    from fesed.parallel import load_case_collective
+    from fesed.runs.case import run_case
+    from fesed.study.memory import PeakMemory
+
+    comm = MPI.COMM_WORLD
+    sets = [f"particles.arrangement.count={n}", f"numerics.t_end={steps * 1.56e-4}",
+            "output.progress_interval=0", "output.sample_interval=1.0"]
+    case = load_case_collective(str(SCALE_CASE), sets, comm)
+    out = tempfile.mkdtemp(prefix="fesed_scale_") if comm.Get_rank() == 0 else None
+    out = comm.bcast(out)
+    start = time.perf_counter()
+    with PeakMemory() as mem:
+        summary = run_case(case, comm, out=out, log=lambda *a, **k: None)
+    wall = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
+    peaks = comm.gather(mem.mb)
+    if comm.Get_rank() == 0:
+        d = summary["diagnostics"]
+        k = max(d["fluid_steps"], 1)
+        print("SCALE " + json.dumps({
+            "particles": n, "ranks": comm.Get_size(), "fluid_steps": d["fluid_steps"], "dofs": d["fluid_dofs"],
+            "bytes_per_step": d["exchange_bytes_per_step_max"], "records": d["exchange_records_max"],
+            "own_max": d["particles_per_rank_max"], "peak_mb": peaks, "wall_s": wall,
+            "dem_s": d["dem_s"] / k, "coupling_s": d["coupling_s"] / k, "assemble_s": d["fluid_assemble_s"] / k,
+            "solve_s": d["fluid_solve_s"] / k, "fluid_s": d["fluid_s"] / k}), flush=True)
+
+
+def scale(counts, ranks, steps):
+    rows = []
+    env = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+           "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1"}
+    for n in counts:
+        for p in ranks:
+            cmd = ["mpirun", "-n", str(p), sys.executable, str(pathlib.Path(__file__).resolve()),
+                   "--worker", str(n), "--scale-steps", str(steps)]
+            run_ = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO, timeout=3 * TIMEOUT_S)
+            line = next((ln for ln in run_.stdout.splitlines() if ln.startswith("SCALE ")), None)
+            if run_.returncode != 0 or line is None:
+                raise RuntimeError(f"{' '.join(cmd)} failed:\n{run_.stdout[-2000:]}\n{run_.stderr[-2000:]}")
+            rows.append(json.loads(line[6:]))
+            r = rows[-1]
+            print(f"N {n:.0e} P {p}: bytes/step {r['bytes_per_step']:.3e}, records {r['records']}, "
+                  f"peak {max(r['peak_mb']):.0f} MB/rank, DEM {r['dem_s']:.2f} s, coupling {r['coupling_s']:.3f} s, "
+                  f"assembly {r['assemble_s']:.2f} s, solve {r['solve_s']:.2f} s per step", flush=True)
+    return rows
+
+
+def scale_table(rows):
+    """Markdown: per (N, P) the busiest rank's records (and their ratio to 1 rank's), bytes,
+    peak memory of each rank and the time split of a fluid step."""
+    one = {r["particles"]: r["records"] for r in rows if r["ranks"] == 1}
+    lines = ["| N | P | records, busiest rank | vs 1 rank | bytes sent per rank per fluid step | "
+             "peak memory per rank [MB] | DEM | coupling | assembly | solve [s per fluid step] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        ratio = f"{r['records'] / one[r['particles']]:.3f}" if one.get(r["particles"]) else "-"
+        mem = " / ".join(f"{m:.0f}" for m in r["peak_mb"])
+        lines.append(f"| {r['particles']:.0e} | {r['ranks']} | {r['records']} | {ratio} | {r['bytes_per_step']:.3g} | "
+                     f"{mem} | {r['dem_s']:.3f} | {r['coupling_s']:.3f} | {r['assemble_s']:.3f} | {r['solve_s']:.3f} |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default="sps_water,sps_water_glycerol")
@@ -101,7 +179,23 @@ def main(argv=None):
     ap.add_argument("--cpb", default="", help="block porosities to run (cases cpb_0XX), e.g. 0.6,0.9")
     ap.add_argument("--cpb-schemes", default="cell,kernel",
                     help="porosity schemes for the blocks (kernel: R = the case's kernel_width)")
+    ap.add_argument("--scale", default="", help="particle counts of the scale runs, e.g. 1e3,1e5")
+    ap.add_argument("--scale-ranks", default="1,2,4")
+    ap.add_argument("--scale-steps", type=int, default=2)
+    ap.add_argument("--worker", type=float, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker is not None:
+        return scale_worker(int(args.worker), args.scale_steps)
+    if args.scale:
+        rows = scale([int(float(n)) for n in args.scale.split(",")], [int(p) for p in args.scale_ranks.split(",")],
+                     args.scale_steps)
+        out = REPO / "results" / "bench"
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "bench_scale.json").write_text(json.dumps(rows, indent=1))
+        md = scale_table(rows)
+        (out / "bench_scale.md").write_text(md + "\n")
+        print(md)
+        return None
     rows = []
     for case in filter(None, args.cases.split(",")):
         one = run(case, [], args.ranks, one_way=True)

@@ -50,6 +50,16 @@ class CellGrid:
         """Cells per axis (a merged periodic axis has one fewer than intervals)."""
         return tuple(n - 1 if m else n for n, m in zip(self.intervals, self.merged))
 
+    @property
+    def extent(self):
+        """(3,) [m] the largest extent of a cell per axis (a merged periodic cell is its two end
+        intervals): no particle reaches a mesh cell farther than this from its centre."""
+        out = []
+        for k, p in enumerate(self.planes):
+            widths = np.diff(np.asarray(p, float))
+            out.append(max(widths.max(), widths[0] + widths[-1]) if self.merged[k] else widths.max())
+        return np.array(out)
+
     def interval_cells(self, axis):
         """Cell index of each interval along ``axis``."""
         n = self.intervals[axis]

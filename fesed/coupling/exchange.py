@@ -48,48 +48,49 @@ class Exchange:
         self.imbalance = 0.0
         self.floored_max = 0
 
-    def particles(self):
-        return self.sim.gather(("pid", "x", "v", "volume", "radius"))
+    def own(self):
+        """This rank's real particles (x, v, volume, radius): views of the DEM state."""
+        s = self.sim.state
+        n = s.n_real
+        return s.x[:n], s.v[:n], s.volume[:n], s.radius[:n]
 
     def deposit(self, first=False):
-        """Particles -> mesh at their current positions. Returns the deposited volume."""
-        g = self.particles()
-        self.coupling.locate(g["x"])
-        s = self.sampled
-        slip = np.linalg.norm(g["v"] - s.u, axis=1)
-        gamma = self.drag.coefficient(slip, s.eps, 2.0 * g["radius"])
-        self._last = (g, gamma)
-        volume = self.coupling.project(g["volume"], gamma, g["v"])
+        """Particles -> mesh at their current positions (each rank its own particles, routed to
+        the mesh ranks they reach). Returns the deposited volume (global)."""
+        x, v, volume, radius = self.own()
+        u, eps, _ = self.sampled.sample(self.sim.state)
+        gamma = self.drag.coefficient(np.linalg.norm(v - u, axis=1), eps, 2.0 * radius)
+        self.coupling.locate(x)
+        self._last = (gamma, v.copy(), volume.copy())
+        deposited = self.coupling.project(volume, gamma, v)
         self.floored_max = max(self.floored_max, self.coupling.floored)
         if first:
             self.fluid.start_porosity()
-        return volume
+        return deposited
 
-    @property
-    def gathered(self):
-        """Every particle (pid, x, v, volume, radius) as the last deposit gathered them: the
-        current state between a fluid step and the next DEM step."""
-        return self._last[0]
+    def _total(self, local):
+        """Sum over every rank of a per-rank (3,) sum."""
+        return np.asarray(self.fluid.comm.allreduce(np.asarray(local, float)))
 
     def fluid_particle_force(self):
         """[N] the fluid's whole force on all particles after the last read-back: the drag
         sum gamma (u - v) and the pressure force sum -V grad p (whether or not the particles
         are moved by it). In a steady flow-through column it is the pressure drop times the
-        area, less the fluid's own friction."""
-        (g, gamma), (u, gradp) = self._last, self._read
-        return np.sum(gamma[:, None] * (u - g["v"]) - g["volume"][:, None] * gradp, axis=0)
+        area, less the fluid's own friction. Collective."""
+        (gamma, v, volume), (u, gradp) = self._last, self._read
+        return self._total(np.sum(gamma[:, None] * (u - v) - volume[:, None] * gradp, axis=0))
 
     def read_back(self, check=False):
-        """Mesh -> particles. ``check``: record the drag balance (costs 3 assemblies)."""
+        """Mesh -> particles (this rank's). ``check``: record the drag balance (costs 3 assemblies)."""
         u, eps, gradp = self.coupling.sample()
-        g, gamma = self._last
+        gamma, v, volume = self._last
         if self.fluid.mean_pressure_gradient is not None:
             gradp = gradp + self.fluid.mean_pressure_gradient
-        force = -g["volume"][:, None] * gradp if self.pressure else None
-        self.sampled.update(u, eps, force, g["v"] if self.sampled.implicit else None)
+        force = -volume[:, None] * gradp if self.pressure else None
+        self.sampled.update(self.sim.state, u, eps, force, v if self.sampled.implicit else None)
         self._read = (u, gradp)
         if check:
-            on_particles = np.sum(gamma[:, None] * (u - g["v"]), axis=0)
+            on_particles = self._total(np.sum(gamma[:, None] * (u - v), axis=0))
             on_fluid = self.coupling.fluid_exchange()
             scale = max(np.abs(on_particles).max(), 1e-300)
             self.imbalance = max(self.imbalance, float(np.abs(on_particles + on_fluid).max() / scale))

@@ -22,15 +22,17 @@ the particles is minus the drag on the fluid; and :math:`\sum_j V_j\overline{\na
 \int(1-\varepsilon_h)\nabla p_h dx`, so the pressure force on particles and the fluid's
 :math:`-\varepsilon\nabla p` (model A) add up to :math:`-\int\nabla p_h dx`.
 
-Parallel: each rank holds every particle (gathered by the caller, ordered by id), sums over
-the P1 nodes it owns, and the per-particle sums are added over ranks (one Allreduce per
-direction); nodal values are then sent to ghost copies. 1 and 2 ranks differ by summation
-order only.
+Parallel: each rank passes its own particles (the DEM's); they are routed to the ranks whose
+part of the mesh they reach, with a reach-wide halo (fesed/coupling/routing.py). A rank sums
+over the nodes it owns; the per-particle sums (:math:`D_j` and the read-back) go back to the
+particle's owner and are added there; nodal values are then sent to ghost copies. 1 and 2
+ranks differ by summation order only, and no rank holds more than its share plus the halo.
 """
 
 import numpy as np
 
 from fesed.coupling import kernel
+from fesed.coupling.routing import Router
 
 
 class MeshCoupling:
@@ -64,12 +66,18 @@ class MeshCoupling:
             counts, start, order = kernel.node_search(nodes, self.box, self.radius)
             self._pairs = lambda x: kernel.kernel_pairs(nodes, counts, start, order, self.box, self.periodic,
                                                         self.radius, x)
+            owned, reach = nodes, np.full(3, self.radius)
         else:
             from fesed.coupling.cells import CellWeights
             from fesed.fem.compat import cell_tetrahedra
 
-            self.cells = CellWeights(cell_tetrahedra(S), grid)
+            tets = cell_tetrahedra(S)
+            self.cells = CellWeights(tets, grid)
             self._pairs = self.cells.pairs
+            owned, reach = np.asarray(tets, float).reshape(-1, 3), grid.extent
+        lo = owned.min(axis=0) if len(owned) else np.full(3, np.inf)
+        hi = owned.max(axis=0) if len(owned) else np.full(3, -np.inf)
+        self.router = Router(self.comm, lo, hi, reach, self.box, self.periodic)
         self.lumped = self._assemble(fem.form(ufl.TestFunction(S) * ufl.dx)).reshape(-1, 1)
         psi = ufl.TestFunction(fluid.particle_momentum.function_space)
         self._velocity_form = fem.form(ufl.inner(fluid.u, psi) * ufl.dx)
@@ -91,43 +99,46 @@ class MeshCoupling:
         return out
 
     def locate(self, positions):
-        """Pairs of the (global) particle positions with the owned nodes (cells), and D_j."""
+        """Route this rank's particle positions (n, 3) to the mesh ranks they reach, pair the
+        records with the owned nodes (cells), and D_j of each own particle. Collective."""
         x = np.array(positions, dtype=float).reshape(-1, 3)
         # the DEM wraps periodic coordinates at its list rebuilds only; the images need them in the box
         x[:, self.periodic] = np.mod(x[:, self.periodic], self.box[self.periodic])
-        pairs = self._pairs(x)
-        norm = kernel.particle_sums(*pairs, self.lumped)[:, 0]
-        norm = self._sum(norm)
-        if np.any(norm <= 0.0):                                # the same on every rank
+        pairs = self._pairs(self.router.route(x))
+        norm = self.router.backward(kernel.particle_sums(*pairs, self.lumped))[:, 0]
+        message = None
+        if np.any(norm <= 0.0):
             j = int(np.argmin(norm))
             if self.radius is None:
-                raise ValueError(f"particle {j} at {x[j].tolist()} lies in a grid cell that overlaps no mesh cell "
-                                 "(is it outside the box?)")
-            raise ValueError(f"particle {j} at {x[j].tolist()} reaches no mesh node: the kernel radius "
-                             f"{self.radius:g} m is too small for this mesh")
+                message = (f"particle at {x[j].tolist()} lies in a grid cell that overlaps no mesh cell "
+                           "(is it outside the box?)")
+            else:
+                message = (f"particle at {x[j].tolist()} reaches no mesh node: the kernel radius "
+                           f"{self.radius:g} m is too small for this mesh")
+        if self._any(message is not None):              # every rank raises the same error
+            raise ValueError(next(m for m in self.comm.allgather(message) if m is not None))
         self.pairs, self.inverse_norm = pairs, 1.0 / norm
         return self
 
-    def _sum(self, a):
+    def _any(self, flag):
         from mpi4py import MPI
 
-        out = np.ascontiguousarray(a, dtype=float).copy()
-        if self.comm.Get_size() > 1:
-            self.comm.Allreduce(MPI.IN_PLACE, out, op=MPI.SUM)
-        return out
+        return bool(self.comm.allreduce(1 if flag else 0, op=MPI.MAX)) if self.comm.Get_size() > 1 else bool(flag)
 
     def deposit(self, charges):
-        """Nodal values (owned nodes) of sum_j charges_j w_ij / D_j; charges (N,) or (N, k)."""
+        """Nodal values (owned nodes) of sum_j charges_j w_ij / D_j over every rank's particles;
+        charges (n,) or (n, k) of this rank's located particles."""
         q = np.ascontiguousarray(charges, dtype=float)
-        q2 = q.reshape(len(q), -1)
-        out = kernel.deposit(*self.pairs, self.inverse_norm, q2, self.n_owned)
+        q2 = (q[:, None] if q.ndim == 1 else q) * self.inverse_norm[:, None]
+        records = self.router.forward(q2)
+        out = kernel.deposit(*self.pairs, np.ones(len(records)), records, self.n_owned)
         return out[:, 0] if q.ndim == 1 else out
 
     def average(self, nodal_integrals):
-        """Per-particle sum_i w_ij N_i / D_j (global, every rank) of owned nodal integrals N_i."""
+        """Per own particle, sum_i w_ij N_i / D_j over every rank's owned nodal integrals N_i."""
         n = np.ascontiguousarray(nodal_integrals, dtype=float)
-        n2 = n.reshape(self.n_owned, -1)
-        out = self._sum(kernel.particle_sums(*self.pairs, n2)) * self.inverse_norm[:, None]
+        n2 = n[:, None] if n.ndim == 1 else n
+        out = self.router.backward(kernel.particle_sums(*self.pairs, n2)) * self.inverse_norm[:, None]
         return out[:, 0] if n.ndim == 1 else out
 
     # -- particle -> mesh ------------------------------------------------------------------
@@ -140,7 +151,15 @@ class MeshCoupling:
         """
         f = self.fluid
         n = self.n_owned
-        solid = self.deposit(volume)
+        volume = np.asarray(volume, float).reshape(-1)
+        columns = [volume[:, None]]                         # one message for every deposited charge
+        if f.solid_flux is not None:                        # the particles' volume flux J = sum V_j v_j W_j
+            columns.append(volume[:, None] * np.asarray(velocity, float))
+        if gamma is not None:
+            g = np.asarray(gamma, float).reshape(-1, 1)
+            columns += [g, g * np.asarray(velocity, float)]
+        nodal = self.deposit(np.hstack(columns))
+        solid = nodal[:, 0]
         deposited = float(self.comm.allreduce(float(np.dot(solid, self.lumped[:, 0]))))
         if porosity:
             eps = 1.0 - solid
@@ -149,21 +168,21 @@ class MeshCoupling:
             eps[low] = self.floor
             f.eps.x.array[:n] = eps
             f.eps.x.scatter_forward()
-        if f.solid_flux is not None:                # the particles' volume flux J = sum V_j v_j W_j
-            f.solid_flux.x.array[: 3 * n] = self.deposit(np.asarray(volume, float)[:, None]
-                                                         * np.asarray(velocity, float)).ravel()
+        c = 1
+        if f.solid_flux is not None:
+            f.solid_flux.x.array[: 3 * n] = nodal[:, c:c + 3].ravel()
             f.solid_flux.x.scatter_forward()
+            c += 3
         if gamma is not None:
-            g = np.asarray(gamma, float)
-            f.beta.x.array[:n] = self.deposit(g)
-            f.particle_momentum.x.array[: 3 * n] = self.deposit(g[:, None] * np.asarray(velocity, float)).ravel()
+            f.beta.x.array[:n] = nodal[:, c]
+            f.particle_momentum.x.array[: 3 * n] = nodal[:, c + 1:c + 4].ravel()
             f.beta.x.scatter_forward()
             f.particle_momentum.x.scatter_forward()
         return deposited
 
     # -- mesh -> particle ------------------------------------------------------------------
     def sample(self):
-        """(u_bar (N, 3) [m/s], eps_bar (N,), grad_p_bar (N, 3) [Pa/m]) at the located particles."""
+        """(u_bar (n, 3) [m/s], eps_bar (n,), grad_p_bar (n, 3) [Pa/m]) at this rank's located particles."""
         n = self.n_owned
         u_int = self._assemble(self._velocity_form).reshape(n, 3)
         g_int = self._assemble(self._gradp_form).reshape(n, 3)

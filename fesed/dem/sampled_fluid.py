@@ -27,38 +27,44 @@ import numpy as np
 
 
 class SampledFluid:
-    """Per particle id: fluid velocity [m/s], porosity [-] and the pressure-gradient force
-    [N], as a coupling last sampled them, and the particles' velocity then; the DEM's drag
-    and pressure force read them. ``implicit``: the counter-flow correction above."""
+    """The DEM's view of a solved fluid: per particle the fluid velocity [m/s], porosity [-] and
+    pressure-gradient force [N] as a coupling last sampled them, and the particle's velocity
+    then. They live in the particle state's ``fluid_*`` fields (fesed/dem/state.py), so they
+    travel with a particle between ranks and into checkpoints, and a rank holds only its own.
+    ``implicit``: the counter-flow correction above."""
 
-    def __init__(self, n, pressure_force, implicit=False):
-        self.u = np.zeros((n, 3))
-        self.eps = np.ones(n)
-        self.force = np.zeros((n, 3)) if pressure_force else None
+    def __init__(self, pressure_force, implicit=False):
+        self.pressure = bool(pressure_force)
         self.implicit = bool(implicit)
-        self.v = np.zeros((n, 3))
 
-    def update(self, u, eps, force=None, v=None):
-        """The fluid at the particles after a solve, and (``implicit``) their velocity ``v`` [m/s]
-        at the time the fluid was solved for."""
-        self.u[:], self.eps[:] = u, eps
-        if self.force is not None:
-            self.force[:] = force
+    def update(self, state, u, eps, force=None, v=None):
+        """The fluid at this rank's real particles (rows 0..n_real of ``state``) after a solve,
+        and (``implicit``) their velocity ``v`` [m/s] at the time the fluid was solved for."""
+        n = state.n_real
+        state.fluid_u[:n], state.fluid_eps[:n] = u, eps
+        if self.pressure and force is not None:
+            state.fluid_force[:n] = force
         if v is not None:
-            self.v[:] = v
+            state.fluid_v[:n] = v
 
-    def checkpoint_state(self):
-        out = {"u": self.u.copy(), "eps": self.eps.copy(), "v": self.v.copy()}
-        if self.force is not None:
-            out["force"] = self.force.copy()
-        return out
+    def assign(self, state, u, eps, force=None):
+        """:meth:`update` from arrays indexed by global particle id (a coupling that holds every
+        particle)."""
+        ids = state.pid[: state.n_real]
+        self.update(state, np.asarray(u)[ids], np.asarray(eps)[ids],
+                    None if force is None else np.asarray(force)[ids])
 
-    def restore_state(self, data):
-        self.update(data["u"], data["eps"], data.get("force"), data.get("v"))
+    def restore_state(self, state, data):
+        """Take back the by-id arrays of a checkpoint written before the fields moved into the
+        particle state (a newer checkpoint carries them in the DEM's part)."""
+        if data and "u" in data:
+            ids = state.pid[: state.n_real]
+            self.update(state, data["u"][ids], data["eps"][ids],
+                        data["force"][ids] if "force" in data else None, data["v"][ids] if "v" in data else None)
 
     def sample(self, state):
-        ids = state.pid[: state.n_real]
-        return self.u[ids], self.eps[ids], None if self.force is None else self.force[ids]
+        n = state.n_real
+        return state.fluid_u[:n], state.fluid_eps[:n], state.fluid_force[:n] if self.pressure else None
 
     def correct_drag(self, state, gamma, u_fluid):
         r"""Under ``implicit``: replace the drag coefficients ``gamma`` [kg/s] and fluid
@@ -67,12 +73,11 @@ class SampledFluid:
         if not self.implicit:
             return
         n = state.n_real
-        ids = state.pid[:n]
-        eps = np.clip(self.eps[ids], 1e-12, 1.0)
+        eps = np.clip(state.fluid_eps[:n], 1e-12, 1.0)
         k = ((1.0 - eps) / eps)[:, None]
-        s = 1.0 if self.force is not None else 0.0
+        s = 1.0 if self.pressure else 0.0
         g = gamma[:n, None]
-        u, v = u_fluid[:n], self.v[ids]
+        u, v = u_fluid[:n], state.fluid_v[:n]
         pull = g * ((1.0 + s * k) * (u + k * v) - s * k * (u - v))        # gamma' ubar
         total = g * (1.0 + s * k) * (1.0 + k)
         u_fluid[:n] = pull / total

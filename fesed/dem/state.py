@@ -31,6 +31,11 @@ FIELDS = {
     "hist_id": ((HISTORY_SLOTS,), np.int64, -1),            # contact partners' ids
     "hist_xi": ((HISTORY_SLOTS, 3), np.float64, 0.0),       # tangential springs [m]
     "wall_xi": ((MAX_WALLS, 3), np.float64, 0.0),           # wall tangential springs [m]
+    # the solved fluid at the particle, as the last exchange sampled it (fesed/dem/sampled_fluid.py)
+    "fluid_u": ((3,), np.float64, 0.0),    # velocity [m/s]
+    "fluid_eps": ((), np.float64, 1.0),    # porosity [-]
+    "fluid_force": ((3,), np.float64, 0.0),   # pressure-gradient force [N]
+    "fluid_v": ((3,), np.float64, 0.0),    # the particle's velocity at that exchange [m/s]
 }
 #: What a ghost carries (the rest is the owner's business).
 GHOST_FIELDS = ("x", "v", "w", "radius", "mass", "pid")

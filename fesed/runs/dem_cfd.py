@@ -89,8 +89,7 @@ class DEMCFD(Stepper):
         self.n_particles = len(particles[0])
         self.fluid, self.mesh = fluid_solver(case, comm, self.planes,
                                              self.n_particles * particle_volume(case.particles.diameter))
-        self.sampled = SampledFluid(self.n_particles, case.has("pressure_gradient"),
-                                    implicit=case.numerics.counterflow == "implicit")
+        self.sampled = SampledFluid(case.has("pressure_gradient"), implicit=case.numerics.counterflow == "implicit")
         self.sim = build_dem(case, comm, effects, self.dt_dem, fluid=self.sampled, particles=particles, setup=False)
         self.ex = Exchange(case, self.sim, self.fluid, effects, self.grid)
         self.periodic_z = bool(case.domain.periodic[2])
@@ -100,9 +99,10 @@ class DEMCFD(Stepper):
         self.volume = self.ex.deposit(first=True)
         self.ex.read_back()
         self.sim.setup()       # once, with the sampled fluid: each force call advances contact springs
-        self.solid = float(np.sum(self.ex.particles()["volume"]))
+        self.solid = float(comm.allreduce(float(np.sum(self.ex.own()[2]))))
         self.loop = {"iterations": 0, "last_its": 0, "dem_s": 0.0, "coupling_s": 0.0, "fluid_s": 0.0,
-                     "continuity_residual": 0.0, "solid_volume_error": 0.0}
+                     "assemble_s": 0.0, "solve_s": 0.0, "continuity_residual": 0.0, "solid_volume_error": 0.0,
+                     "exchange_bytes": 0, "exchange_steps": 0}
         self.resid = (0.0, 0.0)                # continuity residual (absolute, relative) of the last sample
         self.inflow, self.driven = case.domain.bottom == "inlet", case.domain.driven
         self.flow = self.inflow or self.driven   # a flow-through column: an inlet, or driven by G
@@ -129,6 +129,7 @@ class DEMCFD(Stepper):
         loop, ex, fluid = self.loop, self.ex, self.fluid
         for i in range(n):
             check = sample and i == n - 1
+            sent = ex.coupling.router.bytes_sent
             a = time.perf_counter()
             self.sim.step(self.substeps)
             b = time.perf_counter()
@@ -149,12 +150,17 @@ class DEMCFD(Stepper):
             loop["fluid_s"] += d - c
             loop["iterations"] += info.iterations
             loop["last_its"] = info.iterations
+            loop["assemble_s"] += info.assemble_s
+            loop["solve_s"] += info.solve_s
+            loop["exchange_steps"] += 1
+            loop["exchange_bytes"] += ex.coupling.router.bytes_sent - sent
 
     def row(self):
         g = self.case.effect("gravity").g if self.case.has("gravity") and not self.periodic_z else 0.0
         disturbance = self.fluid.pressure_disturbance(self.case.fluid.density, g, self.case.domain.size[2])
         row = (self.loop["last_its"], self.resid[1], disturbance)
-        g = self.ex.gathered
+        if self.flow or self.suspension is not None:   # the particle heights, gathered at samples only
+            g = self.sim.gather(("x", "v"))
         if self.flow:
             friction = self.fluid.end_friction() if self.inflow else 0.0
             row += bed_row(self.case, self.sim.time, self.pressure_drop(), g["x"][:, 2],
@@ -168,7 +174,7 @@ class DEMCFD(Stepper):
 
     def report(self, log=print):
         if self.suspension is not None and self.suspension.rows:
-            return self.suspension.report(self.comm.Get_rank(), log, z_end=self.ex.gathered["x"][:, 2])
+            return self.suspension.report(self.comm.Get_rank(), log, z_end=self.sim.gather(("x",))["x"][:, 2])
         if not self.flow:
             return {}
         from fesed.verification.beds import bed_report
@@ -211,24 +217,35 @@ class DEMCFD(Stepper):
     def checkpoint_state(self):
         loop = {**self.loop, "imbalance": self.ex.imbalance, "floored_max": self.ex.floored_max}
         return {"dem": self.sim.checkpoint_state(), "fluid": self.fluid.checkpoint_state(),
-                "sampled": self.sampled.checkpoint_state(), "loop": loop,
+                "loop": loop,
                 "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, BED_ROW),
                         "suspension": self.suspension.state() if self.suspension else SuspensionSamples.empty()}}
 
     def restore_state(self, parts):
         self.sim.restore_state(parts["dem"])
         self.fluid.restore_state(parts["fluid"])
-        self.sampled.restore_state(parts["sampled"])
+        self.sampled.restore_state(self.sim.state, parts.get("sampled"))
         self.bed_rows = [tuple(r) for r in np.asarray(parts["bed"]["rows"]).reshape(-1, BED_ROW)] if "bed" in parts else []
         if self.suspension is not None and "bed" in parts:
             self.suspension.restore(parts["bed"]["suspension"])
         loop = parts["loop"]
         for key, value in self.loop.items():
-            self.loop[key] = type(value)(loop[key])
+            self.loop[key] = type(value)(loop.get(key, value))
         self.ex.imbalance, self.ex.floored_max = float(loop["imbalance"]), int(loop["floored_max"])
 
     def floored(self):
         return self.ex.floored_max, "mesh node(s)"
+
+    def exchange_volume(self):
+        """(bytes sent per fluid step, particle records held) of the busiest rank, and this
+        rank's own particles: what the particle-mesh exchange moves (fesed/coupling/routing.py).
+        Collective."""
+        from mpi4py import MPI
+
+        per_step = self.loop["exchange_bytes"] / max(self.loop["exchange_steps"], 1)
+        return {"exchange_bytes_per_step_max": self.comm.allreduce(per_step, op=MPI.MAX),
+                "exchange_records_max": self.comm.allreduce(self.ex.coupling.router.records, op=MPI.MAX),
+                "particles_per_rank_max": self.comm.allreduce(self.sim.state.n_real, op=MPI.MAX)}
 
     def diagnostics(self, n_steps, loop_s):
         case, fluid, loop = self.case, self.fluid, self.loop
@@ -244,6 +261,7 @@ class DEMCFD(Stepper):
             "solid_volume_on_mesh": self.volume, "solid_volume_error_max": loop["solid_volume_error"],
             "continuity_residual_max": loop["continuity_residual"],
             "dem_s": loop["dem_s"], "coupling_s": loop["coupling_s"], "fluid_s": loop["fluid_s"],
+            "fluid_assemble_s": loop["assemble_s"], "fluid_solve_s": loop["solve_s"], **self.exchange_volume(),
         }
 
     def close(self):

@@ -36,7 +36,7 @@ class OneWay(Stepper):
 
             self.method = "dem (one-way: uniform upflow, not solved)"
             particles = initial_particles(case)
-            self.sim = build_dem(case, comm, effects, self.dt, fluid=SampledFluid(len(particles[0]), False),
+            self.sim = build_dem(case, comm, effects, self.dt, fluid=SampledFluid(False),
                                  particles=particles, setup=False)
             self._set_flow()
             self.sim.setup()
@@ -46,7 +46,8 @@ class OneWay(Stepper):
     def _set_flow(self):
         from fesed.physics.inflow import superficial_velocity
 
-        self.sim.fluid.u[:, 2] = superficial_velocity(self.domain, self.sim.time)
+        s = self.sim.state
+        s.fluid_u[: s.n_real, 2] = superficial_velocity(self.domain, self.sim.time)
 
     def describe(self, n_steps):
         fluid = "uniform upflow U(t), not solved" if self.flow else "quiescent fluid, not solved"

@@ -109,10 +109,10 @@ class SPHDEM(Stepper):
         dt_dem = collision_limited(case, contact, num.dt_dem or self.dt / num.dem_substeps)
         self.substeps, self.dt_dem = substeps(self.dt, dt_dem)
         self.sample_interval = self.dt
-        self.sampled = SampledFluid(n, pressure)
-        self.sampled.update(*self._sampled)
+        self.sampled = SampledFluid(pressure)
         self.sim = build_dem(case, comm, effects, self.dt_dem, fluid=self.sampled,
                              particles=(pos, vel, blocks), setup=False)
+        self.sampled.assign(self.sim.state, *self._sampled)
         self.sim.setup()
         self.imbalance = 0.0
         self._check_balance()
@@ -181,7 +181,7 @@ class SPHDEM(Stepper):
             self._drive()
         fl.advance(self.dt)
         b = time.perf_counter()
-        self.sampled.update(*self._sampled)
+        self.sampled.assign(self.sim.state, *self._sampled)
         self.sim.step(self.substeps)
         c = time.perf_counter()
         g = self.sim.gather(("pid", "x", "v"))

@@ -17,7 +17,7 @@ from fesed.fem.mesh import column_mesh_file
 from fesed.fem.vans import FluidTerms, VANSSolver
 
 from tests.coupling.test_mesh_coupling import (assert_balanced, assert_conserved, assert_exact_read_back,
-                                                assert_same_exchange, measure)
+                                                assert_same_exchange, measure, share)
 
 BOX = (4e-3, 4e-3, 6e-3)
 PERIODIC = (True, True, False)
@@ -138,8 +138,9 @@ def test_unaligned_grid_conserves_solid_volume(comm, mesh_dir):
     fluid = dg0_fluid(comm, mesh_dir)
     c = MeshCoupling(fluid, BOX, PERIODIC, grid=uniform_grid(BOX, 0.7e-3))
     x, v, gamma, vol = particles(seed=8)
-    c.locate(x)
-    c.project(vol, gamma, v)
+    mine = share(comm, len(x))
+    c.locate(x[mine])
+    c.project(vol[mine], gamma[mine], v[mine])
     assert abs(c.integral(1.0 - fluid.eps) - vol.sum()) <= 1e-10 * vol.sum()
     assert comm.allreduce(float(np.abs(c.cells.tet_coverage - 1).max(initial=0.0)), op=MPI.MAX) <= 1e-12
     fluid.destroy()

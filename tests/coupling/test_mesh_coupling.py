@@ -94,22 +94,43 @@ def exchange(comm, directory):
     return out
 
 
+def share(comm, n):
+    """This rank's particles of n: every P-th, a split aligned with neither the DEM's slabs nor
+    the mesh's, so that the routing carries most of them to another rank."""
+    return np.arange(n) % comm.Get_size() == comm.Get_rank()
+
+
+def in_order(comm, mine, values):
+    """Per-particle values of every rank's share, back in the order of all n particles."""
+    index = np.concatenate(comm.allgather(np.flatnonzero(mine)))
+    out = np.concatenate(comm.allgather(np.asarray(values)))
+    return out[np.argsort(index)]
+
+
 def measure(fluid, c, x, v, gamma, vol):
-    """Deposit the particles, then read smooth, uniform and linear fields back: the sums and
-    forces the conservation and balance tests compare (shared with the cell scheme's tests)."""
+    """Deposit the particles (each rank its share), then read smooth, uniform and linear fields
+    back: the sums and forces the conservation and balance tests compare (shared with the cell
+    scheme's tests)."""
+    comm = fluid.comm
+    sums = (vol.sum(), gamma.sum(), gamma @ v)
+    mine = share(comm, len(x))
+    x, v, gamma, vol = x[mine], v[mine], gamma[mine], vol[mine]
     c.locate(x)
     deposited = c.project(vol, gamma, v)
     smooth_fields(fluid)
     u_bar, eps_bar, gradp = c.sample()
+    total = lambda a: comm.allreduce(np.asarray(a))          # noqa: E731
     out = dict(solid=c.integral(1.0 - fluid.eps), deposited=deposited, beta=c.integral(fluid.beta),
                momentum=np.array([c.integral(fluid.particle_momentum[k]) for k in range(3)]),
-               drag_particles=np.sum(gamma[:, None] * (u_bar - v), axis=0), drag_fluid=c.fluid_exchange(),
-               pressure_particles=np.sum(vol[:, None] * gradp, axis=0),
+               drag_particles=total(np.sum(gamma[:, None] * (u_bar - v), axis=0)), drag_fluid=c.fluid_exchange(),
+               pressure_particles=total(np.sum(vol[:, None] * gradp, axis=0)),
                pressure_fluid=np.array([c.integral((1.0 - fluid.eps) * fluid.p.dx(k)) for k in range(3)]),
-               u_bar=u_bar, eps_bar=eps_bar, gradp=gradp, sums=(vol.sum(), gamma.sum(), gamma @ v))
+               u_bar=in_order(comm, mine, u_bar), eps_bar=in_order(comm, mine, eps_bar),
+               gradp=in_order(comm, mine, gradp), sums=sums, records=c.router.records)
     fluid.u.x.array[:] = np.tile([1e-3, -2e-3, 3e-3], len(fluid.u.x.array) // 3)
     fluid.p.interpolate(lambda X: 9810.0 * (BOX[2] - X[2]) + 7.0 * X[0])
-    out["u_uniform"], _, out["gradp_linear"] = c.sample()
+    u_uniform, _, gradp_linear = c.sample()
+    out["u_uniform"], out["gradp_linear"] = in_order(comm, mine, u_uniform), in_order(comm, mine, gradp_linear)
     return out
 
 
@@ -173,3 +194,25 @@ def test_a_kernel_that_reaches_no_node_is_an_error(comm, mesh_dir):
     with pytest.raises(ValueError, match="reaches no mesh node"):
         c.locate(np.array([[1.234e-3, 2.345e-3, 3.456e-3]]))
     fluid.destroy()
+
+
+def test_router_sends_a_particle_only_to_the_ranks_it_reaches(comm):
+    """Slabs along z: a rank holds exactly the particles within the reach of its slab (counted
+    by brute force over every rank's particles), and sums come back to their owners."""
+    from fesed.coupling.routing import Router
+
+    p, r = comm.Get_size(), comm.Get_rank()
+    reach = np.array([1e-4, 1e-4, 3e-4])
+    lo, hi = np.array([0.0, 0.0, r * BOX[2] / p]), np.array([BOX[0], BOX[1], (r + 1) * BOX[2] / p])
+    router = Router(comm, lo, hi, reach, BOX, PERIODIC)
+    x = np.random.default_rng(11 + r).uniform(0, 1, (400, 3)) * BOX
+    records = router.route(x)
+    everyone = np.concatenate(comm.allgather(x))
+    near = (everyone[:, 2] >= lo[2] - reach[2]) & (everyone[:, 2] <= hi[2] + reach[2])
+    assert len(records) == router.records == int(near.sum())
+    assert np.array_equal(np.sort(records[:, 2]), np.sort(everyone[near, 2]))
+    reached = router.backward(np.ones(len(records)))
+    want = sum(((x[:, 2] >= q * BOX[2] / p - reach[2]) & (x[:, 2] <= (q + 1) * BOX[2] / p + reach[2])).astype(float)
+               for q in range(p))
+    assert np.array_equal(reached, want)
+    assert np.array_equal(router.backward(router.forward(x)), x * want[:, None])

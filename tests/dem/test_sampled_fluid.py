@@ -2,18 +2,24 @@
 linearisation, and the one-variable block model it was written for."""
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from fesed.dem.sampled_fluid import SampledFluid
+from fesed.dem.state import ParticleState, add_spheres
+
+
+def particles(n):
+    state = ParticleState()
+    add_spheres(state, np.zeros((n, 3)), 1e-4, 2500.0, np.arange(n))
+    return state
 
 
 def corrected(n, pressure, u, v_ref, eps, gamma):
-    fluid = SampledFluid(n, pressure, implicit=True)
-    fluid.update(u, eps, np.zeros((n, 3)) if pressure else None, v_ref)
-    state = SimpleNamespace(n_real=n, pid=np.arange(n), radius=np.full(n, 5e-5))
+    fluid = SampledFluid(pressure, implicit=True)
+    state = particles(n)
+    fluid.update(state, u, eps, np.zeros((n, 3)) if pressure else None, v_ref)
     g, ubar = gamma.copy(), u.copy()
     fluid.correct_drag(state, g, ubar)
     return g, ubar
@@ -38,9 +44,9 @@ def test_corrected_drag_is_the_lagged_force_at_the_solved_velocity_with_the_coun
 
 
 def test_lagged_sampling_is_untouched():
-    fluid = SampledFluid(3, True)
+    fluid = SampledFluid(True)
     g, u = np.ones(3), np.ones((3, 3))
-    fluid.correct_drag(SimpleNamespace(n_real=3, pid=np.arange(3)), g, u)
+    fluid.correct_drag(particles(3), g, u)
     assert np.array_equal(g, np.ones(3)) and np.array_equal(u, np.ones((3, 3)))
 
 
