@@ -36,48 +36,50 @@ def wendland_c2(q):
 
 
 @numba.njit(cache=True)
-def _images(x, box, periodic, out):
-    """Positions of a particle's images that can reach the box: itself, +-L along periodic
-    axes, mirrors -x and 2L - x along walled ones. Returns how many were written to out."""
+def _images(x, box, periodic, radius, out):
+    """Positions of a particle's images that can reach the box (within ``radius`` of it on every
+    axis): itself, +-L along periodic axes, mirrors -x and 2L - x along walled ones, in the
+    order of the 27 shifts (0, 1, 2 per axis). Returns how many were written to out."""
     n = 0
     for a in range(3):
         for b in range(3):
             for c in range(3):
                 shift = (a, b, c)
+                inside = True
                 for k in range(3):
                     s = shift[k]
                     if s == 0:
-                        out[n, k] = x[k]
+                        v = x[k]
                     elif periodic[k]:
-                        out[n, k] = x[k] - box[k] if s == 1 else x[k] + box[k]
+                        v = x[k] - box[k] if s == 1 else x[k] + box[k]
                     else:
-                        out[n, k] = -x[k] if s == 1 else 2.0 * box[k] - x[k]
-                n += 1
+                        v = -x[k] if s == 1 else 2.0 * box[k] - x[k]
+                    if v < -radius or v > box[k] + radius:
+                        inside = False
+                        break
+                    out[n, k] = v
+                if inside:
+                    n += 1
     return n
 
 
 @numba.njit(cache=True)
 def _visit(nodes, counts, cell_start, order, box, radius, x, periodic, images, node_out, w_out, count_only):
     """Add particle x's weights to every node within ``radius`` of one of its images."""
-    n_img = _images(x, box, periodic, images)
-    h = np.empty(3)
-    for k in range(3):
-        h[k] = box[k] / counts[k]
+    n_img = _images(x, box, periodic, radius, images)
     found = 0
+    r2max = radius * radius
+    h0, h1, h2 = box[0] / counts[0], box[1] / counts[1], box[2] / counts[2]
     for m in range(n_img):
-        lo = np.empty(3, np.int64)
-        hi = np.empty(3, np.int64)
-        skip = False
-        for k in range(3):
-            lo[k] = max(0, int(math.floor((images[m, k] - radius) / h[k])))
-            hi[k] = min(counts[k] - 1, int(math.floor((images[m, k] + radius) / h[k])))
-            if lo[k] > hi[k]:
-                skip = True
-        if skip:
-            continue
-        for cx in range(lo[0], hi[0] + 1):
-            for cy in range(lo[1], hi[1] + 1):
-                for cz in range(lo[2], hi[2] + 1):
+        lo0 = max(0, int(math.floor((images[m, 0] - radius) / h0)))
+        hi0 = min(counts[0] - 1, int(math.floor((images[m, 0] + radius) / h0)))
+        lo1 = max(0, int(math.floor((images[m, 1] - radius) / h1)))
+        hi1 = min(counts[1] - 1, int(math.floor((images[m, 1] + radius) / h1)))
+        lo2 = max(0, int(math.floor((images[m, 2] - radius) / h2)))
+        hi2 = min(counts[2] - 1, int(math.floor((images[m, 2] + radius) / h2)))
+        for cx in range(lo0, hi0 + 1):
+            for cy in range(lo1, hi1 + 1):
+                for cz in range(lo2, hi2 + 1):
                     c = (cx * counts[1] + cy) * counts[2] + cz
                     for p in range(cell_start[c], cell_start[c + 1]):
                         i = order[p]
@@ -85,7 +87,7 @@ def _visit(nodes, counts, cell_start, order, box, radius, x, periodic, images, n
                         for k in range(3):
                             d = nodes[i, k] - images[m, k]
                             r2 += d * d
-                        if r2 >= radius * radius:
+                        if r2 >= r2max:
                             continue
                         if not count_only:
                             node_out[found] = i
