@@ -39,6 +39,7 @@ def test_two_ranks_equal_one_rank(comm):
 
 
 def test_ids_survive_boundaries_over_long_runs(comm):
+    """Ids, and the fluid a coupling sampled at each particle, travel with it between ranks."""
     rng = np.random.default_rng(11)
     box = (1.0e-3, 1.0e-3, 1.0e-3)
     n = 60
@@ -47,10 +48,15 @@ def test_ids_survive_boundaries_over_long_runs(comm):
     vel = rng.normal(0, 0.6, (n, 3))                     # fast: many crossings
     sim = make_sim(comm, box, (True, True, False))
     sim.add_particles(pos, D, RHO, velocities=vel, ids=np.arange(1000, 1000 + n))
+    s = sim.state
+    s.fluid_u[: s.n_real] = s.pid[: s.n_real, None] * np.array([1.0, 2.0, 3.0])   # a sampled fluid, by id
+    s.fluid_eps[: s.n_real] = 1.0 / s.pid[: s.n_real]
     for _ in range(24):
         sim.step(1000)
-        g = sim.gather()
+        g = sim.gather(("pid", "fluid_u", "fluid_eps"))
         assert np.array_equal(g["pid"], np.arange(1000, 1000 + n))
+        assert np.array_equal(g["fluid_u"], g["pid"][:, None] * np.array([1.0, 2.0, 3.0]))   # moved with them
+        assert np.array_equal(g["fluid_eps"], 1.0 / g["pid"])
     migrated = comm.allreduce(sim.counters["migrated"])
     travelled = sim.time * np.abs(vel[:, 0]).mean()
     assert travelled > 1.5 * box[0]                       # particles crossed the period
