@@ -237,8 +237,8 @@ class DEMCFD(Stepper):
         return self.ex.floored_max, "mesh node(s)"
 
     def exchange_volume(self):
-        """(bytes sent per fluid step, particle records held) of the busiest rank, and this
-        rank's own particles: what the particle-mesh exchange moves (fesed/coupling/routing.py).
+        """What the particle-mesh exchange moves (fesed/coupling/routing.py), on the busiest
+        rank: bytes sent per fluid step, particle records held, and real particles owned.
         Collective."""
         from mpi4py import MPI
 
