@@ -30,6 +30,7 @@ import tempfile
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 TIMEOUT_S = 900
+MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
 SEED = {"sps_air": 0.05, "sps_air_two_way": 0.05, "sps_water": 0.03, "sps_water_glycerol": 0.01}   # seed section 4.1
 
 
@@ -42,7 +43,7 @@ def run(case, sets, ranks, one_way=False):
         cmd += ["--set", s]
     if one_way:
         cmd.append("--one-way")
-    env = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+    env = {**os.environ, **MPI_ENV}
     try:
         p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO, timeout=TIMEOUT_S)
     except subprocess.TimeoutExpired as err:
@@ -137,8 +138,7 @@ def scale_worker(n, steps):
 
 def scale(counts, ranks, steps):
     rows = []
-    env = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
-           "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1"}
+    env = {**os.environ, **MPI_ENV, "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1"}
     for n in counts:
         for p in ranks:
             cmd = ["mpirun", "-n", str(p), sys.executable, str(pathlib.Path(__file__).resolve()),
@@ -170,6 +170,16 @@ def scale_table(rows):
     return "\n".join(lines)
 
 
+def write(name, rows, md):
+    """results/bench/NAME.{json,md}; prints the table; returns the folder."""
+    out = REPO / "results" / "bench"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{name}.json").write_text(json.dumps(rows, indent=1))
+    (out / f"{name}.md").write_text(md + "\n")
+    print(md)
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default="sps_water,sps_water_glycerol")
@@ -189,12 +199,7 @@ def main(argv=None):
     if args.scale:
         rows = scale([int(float(n)) for n in args.scale.split(",")], [int(p) for p in args.scale_ranks.split(",")],
                      args.scale_steps)
-        out = REPO / "results" / "bench"
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "bench_scale.json").write_text(json.dumps(rows, indent=1))
-        md = scale_table(rows)
-        (out / "bench_scale.md").write_text(md + "\n")
-        print(md)
+        write("bench_scale", rows, scale_table(rows))
         return None
     rows = []
     for case in filter(None, args.cases.split(",")):
@@ -225,12 +230,7 @@ def main(argv=None):
             rows.append(row(name, s, d["cell_size"], d["kernel_radius"]))
             print(f"{name} ({scheme}): error {100 * rows[-1]['error']:.2f} %, wall {rows[-1]['wall_s']:.1f} s",
                   flush=True)
-    out = REPO / "results" / "bench"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "bench_coupling.json").write_text(json.dumps(rows, indent=1))
-    md = table(rows)
-    (out / "bench_coupling.md").write_text(md + "\n")
-    print(md)
+    out = write("bench_coupling", rows, table(rows))
     png = plot(rows, out / "bench_coupling.png")
     if png:
         print(f"plot: {png}")

@@ -33,6 +33,7 @@ import numpy as np
 
 from fesed.coupling import kernel
 from fesed.coupling.routing import Router
+from fesed.parallel import all_agree
 
 
 class MeshCoupling:
@@ -115,15 +116,10 @@ class MeshCoupling:
             else:
                 message = (f"particle at {x[j].tolist()} reaches no mesh node: the kernel radius "
                            f"{self.radius:g} m is too small for this mesh")
-        if self._any(message is not None):              # every rank raises the same error
+        if not all_agree(message is None, self.comm):      # every rank raises the same error
             raise ValueError(next(m for m in self.comm.allgather(message) if m is not None))
         self.pairs, self.inverse_norm = pairs, 1.0 / norm
         return self
-
-    def _any(self, flag):
-        from mpi4py import MPI
-
-        return bool(self.comm.allreduce(1 if flag else 0, op=MPI.MAX)) if self.comm.Get_size() > 1 else bool(flag)
 
     def deposit(self, charges):
         """Nodal values (owned nodes) of sum_j charges_j w_ij / D_j over every rank's particles;

@@ -39,39 +39,33 @@ class Router:
         self.periodic = np.asarray(periodic, bool)
         self.bytes_sent = 0          # to other ranks, over the run
         self.records = 0             # held by this rank at the last route (its own included)
-        self._plan = None
 
     def reaches(self, x, r):
         """Mask of the positions (n, 3) that reach rank ``r``'s box."""
+        if np.any(self.lo[r] > self.hi[r]):
+            return np.zeros(len(x), bool)
         ok = np.ones(len(x), bool)
         for k in range(3):
-            lo, hi, reach = self.lo[r, k], self.hi[r, k], self.reach[k]
-            if lo > hi:
-                return np.zeros(len(x), bool)
-            d = np.maximum(lo - x[:, k], 0.0) + np.maximum(x[:, k] - hi, 0.0)
-            if self.periodic[k]:
-                L = self.box[k]
-                for s in (-L, L):
-                    d = np.minimum(d, np.maximum(lo - x[:, k] - s, 0.0) + np.maximum(x[:, k] + s - hi, 0.0))
-            ok &= d <= reach
+            lo, hi, L = self.lo[r, k], self.hi[r, k], self.box[k]
+            d = np.full(len(x), np.inf)
+            for s in ((0.0, -L, L) if self.periodic[k] else (0.0,)):     # the nearest image
+                d = np.minimum(d, np.maximum(lo - x[:, k] - s, 0.0) + np.maximum(x[:, k] + s - hi, 0.0))
+            ok &= d <= self.reach[k]
         return ok
 
     def route(self, x):
         """Decide where each of this rank's particles (n, 3) goes; returns their records on this rank
         (m, 3): the positions of every particle that reaches this rank's box, by source rank."""
         x = np.ascontiguousarray(x, float).reshape(-1, 3)
+        self.n_own = len(x)
         if self.size == 1:
-            self._plan = None
-            self.n_own = len(x)
             self.records = len(x)
             return x.copy()
         send = [np.flatnonzero(self.reaches(x, r)) for r in range(self.size)]
-        self.n_own = len(x)
-        self.send_index = np.concatenate(send) if send else np.empty(0, np.int64)
+        self.send_index = np.concatenate(send)
         self.send_counts = np.array([len(s) for s in send], np.int64)
         self.recv_counts = np.empty(self.size, np.int64)
         self.comm.Alltoall(self.send_counts, self.recv_counts)
-        self._plan = True
         self.records = int(self.recv_counts.sum())
         self.bytes_sent += 8 * (self.size - 1)
         return self.forward(x)
@@ -79,7 +73,7 @@ class Router:
     def forward(self, values):
         """Per-particle values (n, ...) -> per-record values (m, ...) along the last route."""
         values = np.ascontiguousarray(values, float)
-        if self._plan is None:
+        if self.size == 1:
             return values.copy()
         width = int(np.prod(values.shape[1:], dtype=np.int64))
         out = self._alltoallv(values.reshape(self.n_own, width)[self.send_index], self.send_counts,
@@ -89,7 +83,7 @@ class Router:
     def backward(self, partials):
         """Per-record values (m, ...) -> per-particle sums (n, ...), added in rank order."""
         partials = np.ascontiguousarray(partials, float)
-        if self._plan is None:
+        if self.size == 1:
             return partials.copy()
         width = int(np.prod(partials.shape[1:], dtype=np.int64))
         back = self._alltoallv(partials.reshape(self.records, width), self.recv_counts, self.send_counts, width)
