@@ -279,3 +279,42 @@ def cell_dofs(space):
 def _array(adjacency):
     """The links of a fixed-width AdjacencyList (0.5.2) or the 2-D array that replaced it (0.9)."""
     return np.asarray(getattr(adjacency, "array", adjacency))
+
+
+def cell_kernel(form):
+    """The address of the float64 tabulate_tensor of ``form``'s one cell integral over every
+    cell, or None where the form has any other integral. The ufcx layout differs: 0.5.2 lists a
+    type's integrals through functions, 0.9 through offsets into one array."""
+    import cffi
+
+    ufcx = form.ufcx_form
+    if NEW:
+        offsets = [ufcx.form_integral_offsets[k] for k in range(4)]
+        counts = [offsets[k + 1] - offsets[k] for k in range(3)]
+        ids = [ufcx.form_integral_ids[i] for i in range(offsets[0], offsets[1])]
+        integral = ufcx.form_integrals[offsets[0]] if counts[0] else None
+    else:
+        counts = [ufcx.num_integrals(k) for k in range(3)]
+        ids = [ufcx.integral_ids(0)[i] for i in range(counts[0])]
+        integral = ufcx.integrals(0)[0] if counts[0] else None
+    if counts != [1, 0, 0] or ids != [-1]:
+        return None
+    return int(cffi.FFI().cast("uintptr_t", integral.tabulate_tensor_float64))
+
+
+def cell_data(form):
+    """(coefficients packed per owned cell, shape (cells, values); constants) of a form with
+    one cell integral (:func:`cell_kernel`), as its kernel reads them."""
+    from dolfinx import cpp
+
+    cpp_form = form._cpp_object if NEW else form
+    coefficients = cpp.fem.pack_coefficients(cpp_form)
+    (key,) = coefficients
+    return (np.ascontiguousarray(coefficients[key], dtype=np.float64),
+            np.ascontiguousarray(cpp.fem.pack_constants(cpp_form), dtype=np.float64))
+
+
+def geometry_dofs(mesh):
+    """(local cells, nodes per cell) array of the mesh geometry's nodes, owned and ghost cells."""
+    imap = mesh.topology.index_map(mesh.topology.dim)
+    return _array(mesh.geometry.dofmap).reshape(imap.size_local + imap.num_ghosts, -1)

@@ -52,6 +52,7 @@ import time
 
 import numpy as np
 
+from fesed.fem.assembly import PatternAssembler
 from fesed.fem.compat import cell_dofs, petsc_vector, scalar_space, taylor_hood_space, vector_space
 from fesed.fem.mesh import FACETS
 from fesed.fem.periodic import periodic_constraint
@@ -68,9 +69,13 @@ SOLVERS = ("iterative", "mumps")
 #: the discrete continuity residual (relative to the largest velocity's flux through a cell face)
 #: is what binds, not the coupling: on a 10 tau_p step it was 1.9e-4 / 1.6e-5 / 9.6e-7 at rtol
 #: 1e-8 / 1e-9 / 1e-10 while the terminal velocity moved by 1e-7 (tests that compare solvers to
-#: 1e-7 ask for 1e-12). BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one
-#: aggressive level) on the velocity block of a steady solve; a time step uses
-#: :data:`TIME_STEP_VELOCITY_PC` instead. ``pc_use_amat false`` on the pressure block: its
+#: 1e-7 ask for 1e-12). The Krylov solve starts from the last solution (the test stays
+#: relative to the right-hand side, so a step converges to the same accuracy in fewer
+#: iterations: 27 -> 16 at 135k dofs). BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one
+#: aggressive level) on the pressure block and on the velocity block of a steady solve (a time
+#: step uses :data:`TIME_STEP_VELOCITY_PC` there): hypre's defaults (Falgout, classical
+#: interpolation, threshold 0.25) gave the pressure block of a 135k-dof step 20 ms a V-cycle
+#: and the whole solve 1.15 s, against 0.75 s with these. ``pc_use_amat false`` on the pressure block: its
 #: multigrid smooths with the assembled Sp, not with the Schur complement S itself (the fieldsplit
 #: hands the block (S, Sp); with S each smoothing step applied the velocity block's inverse
 #: again: 6 SOR sweeps per outer iteration instead of 2, the solve 2.4x slower on the main job).
@@ -88,6 +93,11 @@ ITERATIVE = {
     "fieldsplit_u_pc_hypre_boomeramg_strong_threshold": 0.5,
     "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "hypre",
     "fieldsplit_p_pc_hypre_type": "boomeramg",
+    "fieldsplit_p_pc_hypre_boomeramg_coarsen_type": "HMIS",
+    "fieldsplit_p_pc_hypre_boomeramg_interp_type": "ext+i",
+    "fieldsplit_p_pc_hypre_boomeramg_P_max": 4,
+    "fieldsplit_p_pc_hypre_boomeramg_agg_nl": 1,
+    "fieldsplit_p_pc_hypre_boomeramg_strong_threshold": 0.5,
     "fieldsplit_p_pc_use_amat": "false",
 }
 
@@ -100,6 +110,10 @@ ITERATIVE = {
 #: full one's second velocity sweep: the main job took 23.4 s instead of 27.4 s (2 ranks, 40 against
 #: 34 iterations a step, continuity residual 5.9e-5 against 4.1e-5, terminal velocity 1e-8 apart).
 TIME_STEP_VELOCITY_PC = {"fieldsplit_u_pc_type": "sor", "pc_fieldsplit_schur_fact_type": "upper"}
+
+#: Which field pairs of the operator have entries (fields 0-2: the velocity components, 3: the
+#: pressure): every pair but two different velocity components (see _component_pattern).
+COMPONENTS_KEPT = np.array([[i == j or 3 in (i, j) for j in range(4)] for i in range(4)])
 
 #: The spaces of eps, beta and m: (family, degree).
 COUPLING_SPACES = {"P1": ("Lagrange", 1), "DG0": ("DG", 0)}
@@ -364,6 +378,8 @@ class VANSSolver:
         if self.inlet is not None:          # Dirichlet rows on the scale of the others (see _row_scale)
             self._diagval = self._row_scale()
             dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, diagval=self._diagval, A=self.A)
+        # the operator's own assembler (fem/assembly.py) where it applies; dolfinx_mpc's otherwise
+        self._fast = PatternAssembler.build(self._a, self.mpc, self.bcs, self.A, self._field_labels(), COMPONENTS_KEPT)
         self.b = dolfinx_mpc.assemble_vector(self._L, self.mpc)
         self._w = fem.Function(self.mpc.function_space)
         mode = fem.Function(self.mpc.function_space)
@@ -485,6 +501,7 @@ class VANSSolver:
                     "mat_mumps_icntl_24": 1, "mat_mumps_icntl_25": 0}  # null pivots: the constant pressure
         else:
             base = {**ITERATIVE, **(TIME_STEP_VELOCITY_PC if self.terms.inertia else {})}
+            ksp.setInitialGuessNonzero(True)             # the last solution (see ITERATIVE)
             fs = ksp.getPC()
             fs.setType("fieldsplit")
             fs.setFieldSplitIS(("u", self._owned_is(self._v_map)), ("p", self._owned_is(self._q_map)))
@@ -771,6 +788,7 @@ class VANSSolver:
             self.nullspace.remove(self.b)
         t1 = time.perf_counter()
         self.ksp.setOperators(self.A)
+        self._w.x.array[self.mpc.slaves] = 0.0       # the condensed system's guess: 0 on the slaves
         x = petsc_vector(self._w)
         self.ksp.solve(self.b, x)
         if self._set_options:
@@ -823,7 +841,10 @@ class VANSSolver:
             if self.comm.allreduce(owned) > self.INCREMENT_SHARE * n_cells:
                 inc = None
         if inc is None:
-            dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, diagval=self._diagval, A=self.A)
+            if self._fast is not None:
+                self._fast.assemble(self.A)
+            else:
+                dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, diagval=self._diagval, A=self.A)
             return
         same = PETSc.Mat.Structure.SAME_NONZERO_PATTERN
         key = tuple(float(c.value) for c in self._c) + (float(self._inv_dt.value),)
