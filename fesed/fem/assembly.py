@@ -55,38 +55,43 @@ def _pointer(typingctx, array):
     return _P(array.dtype)(array), codegen
 
 
+@numba.njit(cache=True, inline="always")
+def _entry(dofs, kept, target, is_bc, k, e):
+    """(row, col) of kept entry e of cell k after the constraint; (-1, -1) where it is dropped."""
+    n_dofs = dofs.shape[1]
+    i, j = dofs[k, kept[e] // n_dofs], dofs[k, kept[e] % n_dofs]
+    if is_bc[i] or is_bc[j]:
+        return -1, -1
+    return target[i], target[j]
+
+
 @numba.njit(cache=True)
-def _targets(dofs, kept, target, is_bc):
-    """(rows, cols) of each kept entry of each cell after the constraint (-1: dropped)."""
-    n_cells, n_dofs = dofs.shape
-    rows = np.empty((n_cells, len(kept)), np.int32)
-    cols = np.empty((n_cells, len(kept)), np.int32)
+def _pattern(dofs, kept, target, is_bc, diagonal, n_rows):
+    """CSR (indptr, sorted unique column indices) of the cells' kept entries and of the
+    diagonal entries of the rows ``diagonal``; and the index into it of each cell's kept entry
+    (-1 where dropped). Two passes over the cells (count, fill), so that no list of all
+    (row, col) pairs is held."""
+    n_cells = dofs.shape[0]
+    counts = np.zeros(n_rows + 1, np.int64)
     for k in range(n_cells):
         for e in range(len(kept)):
-            i, j = dofs[k, kept[e] // n_dofs], dofs[k, kept[e] % n_dofs]
-            if is_bc[i] or is_bc[j]:
-                rows[k, e] = -1
-                cols[k, e] = -1
-            else:
-                rows[k, e] = target[i]
-                cols[k, e] = target[j]
-    return rows, cols
-
-
-@numba.njit(cache=True)
-def _pattern(rows, cols, n_rows):
-    """CSR (indptr, sorted unique column indices) of the (row, col) pairs with row >= 0."""
-    counts = np.zeros(n_rows + 1, np.int64)
-    for r in rows:
-        if r >= 0:
-            counts[r + 1] += 1
+            r, c = _entry(dofs, kept, target, is_bc, k, e)
+            if r >= 0:
+                counts[r + 1] += 1
+    for r in diagonal:
+        counts[r + 1] += 1
     start = np.cumsum(counts)
     fill = np.empty(start[-1], np.int32)
     at = start[:-1].copy()
-    for n in range(len(rows)):
-        if rows[n] >= 0:
-            fill[at[rows[n]]] = cols[n]
-            at[rows[n]] += 1
+    for k in range(n_cells):
+        for e in range(len(kept)):
+            r, c = _entry(dofs, kept, target, is_bc, k, e)
+            if r >= 0:
+                fill[at[r]] = c
+                at[r] += 1
+    for r in diagonal:
+        fill[at[r]] = r
+        at[r] += 1
     indptr = np.zeros(n_rows + 1, np.int32)
     out = 0
     for r in range(n_rows):
@@ -96,22 +101,13 @@ def _pattern(rows, cols, n_rows):
                 fill[out] = seg[n]
                 out += 1
         indptr[r + 1] = out
-    return indptr, fill[:out].copy()
-
-
-@numba.njit(cache=True)
-def _positions(rows, cols, indptr, indices):
-    """The index into the CSR arrays of each (row, col) pair (-1 where row < 0)."""
-    pos = np.empty(rows.shape, np.int32)
-    flat_r, flat_c, flat_p = rows.ravel(), cols.ravel(), pos.ravel()
-    for n in range(len(flat_r)):
-        r = flat_r[n]
-        if r < 0:
-            flat_p[n] = -1
-        else:
-            a = indptr[r]
-            flat_p[n] = a + np.searchsorted(indices[a:indptr[r + 1]], flat_c[n])
-    return pos
+    indices = fill[:out].copy()
+    pos = np.empty((n_cells, len(kept)), np.int32)
+    for k in range(n_cells):
+        for e in range(len(kept)):
+            r, c = _entry(dofs, kept, target, is_bc, k, e)
+            pos[k, e] = -1 if r < 0 else indptr[r] + np.searchsorted(indices[indptr[r]:indptr[r + 1]], c)
+    return indptr, indices, pos
 
 
 @numba.njit(cache=True)
@@ -190,19 +186,24 @@ class PatternAssembler:
         is_bc = np.zeros(n_local, dtype=np.bool_)
         for bc in bcs:
             is_bc[bc.dof_indices()[0]] = True
-        rows, cols = _targets(dofs, kept, target, is_bc)
         is_slave = np.zeros(n_local, dtype=np.bool_)
         is_slave[slaves] = True
         fixed_rows = np.flatnonzero((is_slave | is_bc)[:imap.size_local]).astype(np.int32)
-        all_rows = np.concatenate([rows.ravel(), fixed_rows])
-        all_cols = np.concatenate([cols.ravel(), fixed_rows])
-        indptr, indices = _pattern(all_rows, all_cols, n_local)
-        pos = _positions(rows, cols, indptr, indices)
-        del rows, cols, all_rows, all_cols
-        diagonal = reference.getDiagonal().array
-        fixed_pos = _positions(fixed_rows[None, :], fixed_rows[None, :], indptr, indices)[0]
-        fixed = (fixed_pos, diagonal[fixed_rows].copy())
+        indptr, indices, pos = _pattern(dofs, kept, target, is_bc, fixed_rows, n_local)
+        fixed_pos = np.array([indptr[r] + np.searchsorted(indices[indptr[r]:indptr[r + 1]], r) for r in fixed_rows],
+                             dtype=np.int32)
+        fixed = (fixed_pos, reference.getDiagonal().array[fixed_rows].copy())
         return cls(form, kernel, dofs.shape[1], kept, pos, indptr, indices, fixed, mesh)
+
+    def mark(self, A):
+        """Zero ``A`` and put a positive number at each entry the pattern holds on any rank
+        (the count of contributions), 0 elsewhere. Collective."""
+        from petsc4py import PETSc
+
+        A.zeroEntries()
+        A.setValuesLocalCSR(self._indptr, self._indices, np.ones(len(self._indices)),
+                            addv=PETSc.InsertMode.ADD_VALUES)
+        A.assemble()
 
     def assemble(self, A):
         """Zero ``A`` and assemble the form at its current coefficients into it. Collective."""

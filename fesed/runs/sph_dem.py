@@ -75,11 +75,12 @@ class SPHDEM(Stepper):
         top = d.size[2]
         hydro = (lambda z: f.density * g * (top - z)) if solved else None
         fluid = SPHFluid(comm, config, hydrostatic=hydro)
-        ex = DEMExchange(fluid, effects["drag"], vol, diam, pressure,
-                         porosity_floor=case.effect("two_way").porosity_floor)
+        ex = DEMExchange(fluid, effects["drag"], pressure, porosity_floor=case.effect("two_way").porosity_floor)
         # porosity of eq 4 at the start; superficial density eps rho_f (x hydrostatic factor),
-        # masses eps rho_f dx^3: the fluid starts at rest with P = p_h (seed)
-        ex.locate(pos)
+        # masses eps rho_f dx^3: the fluid starts at rest with P = p_h (seed). Each rank hands
+        # the exchange the particles of its slab, as the DEM will own them.
+        own = np.flatnonzero(fluid.slabs.owner(pos[:, 0]) == comm.Get_rank())
+        ex.locate(own, pos[own], vel[own], diam[own])
         p0 = fluid.p[: fluid.nf]                   # owned and ghost rows, from the same values
         fluid.rho[: fluid.nf] = eos_density(p0, fluid.eps[: fluid.nf], f.density, fluid.B, fluid.gam, fluid.pbg)
         fluid.m[: fluid.nf] = fluid.rho[: fluid.nf] * fluid.volume0
@@ -97,7 +98,7 @@ class SPHDEM(Stepper):
         ex.mean_gradient = G
         self.mean_gradient = G
         self.fluid, self.ex = fluid, ex
-        self.exchange(vel)
+        first = self.exchange()
         # time steps
         limits = fluid.time_step_limits(extra_rate=ex.max_rate())
         if num.dt is not None:
@@ -112,7 +113,7 @@ class SPHDEM(Stepper):
         self.sampled = SampledFluid(pressure)
         self.sim = build_dem(case, comm, effects, self.dt_dem, fluid=self.sampled,
                              particles=(pos, vel, blocks), setup=False)
-        self.sampled.assign(self.sim.state, *self._sampled)
+        self.sampled.assign(self.sim.state, *self._by_id(own, first, n))     # set-up only: O(N)
         self.sim.setup()
         self.imbalance = 0.0
         self._check_balance()
@@ -127,13 +128,27 @@ class SPHDEM(Stepper):
             self.columns = self.columns + BED_COLUMNS
         self.setup_s = time.perf_counter() - t0
 
-    def exchange(self, velocities):
-        """Step 3 of the module docstring at the fluid's current state and the given particle
-        velocities (positions from the last :meth:`locate`)."""
-        fl, ex = self.fluid, self.ex
-        fl.pressures()
-        self._sampled = ex.sample(velocities)
-        ex.react()
+    def exchange(self):
+        """Step 3 of the module docstring at the fluid's current state, for the particles of the
+        last :meth:`DEMExchange.locate`; returns their (u, eps, pressure force or None)."""
+        self.fluid.pressures()
+        sampled = self.ex.sample()
+        self.ex.react()
+        return sampled
+
+    def _by_id(self, ids, sampled, n):
+        """Every rank's sampled fluid at the particles ``ids`` as arrays of all n particles by id."""
+        parts = self.comm.allgather((ids, sampled))
+        out = []
+        for k, value in enumerate(sampled):
+            if value is None:
+                out.append(None)
+                continue
+            full = np.zeros((n, *value.shape[1:]))
+            for i, values in parts:
+                full[i] = values[k]
+            out.append(full)
+        return out
 
     def _check_balance(self):
         resid, scale = self.ex.balance()
@@ -141,13 +156,10 @@ class SPHDEM(Stepper):
             self.imbalance = max(self.imbalance, float(np.abs(resid).max() / scale))
 
     def checkpoint_state(self):
-        """The parts of a checkpoint (fesed/output/checkpoint.py): fluid, exchange, DEM, sampled fluid."""
-        u, eps, pressure = self._sampled
-        sampled = {"u": np.array(u), "eps": np.array(eps)}
-        if pressure is not None:
-            sampled["pressure"] = np.array(pressure)
+        """The parts of a checkpoint (fesed/output/checkpoint.py): fluid, exchange, DEM (with the
+        fluid sampled at its particles)."""
         return {"sph": self.fluid.checkpoint_state(), "exchange": self.ex.checkpoint_state(),
-                "dem": self.sim.checkpoint_state(), "sampled": sampled,
+                "dem": self.sim.checkpoint_state(),
                 "coupled": {"imbalance": self.imbalance,
                             "suspension": self.suspension.state() if self.suspension is not None else SuspensionSamples.empty(),
                             "bed": np.asarray(self.bed_rows, float).reshape(-1, BED_ROW),
@@ -158,8 +170,6 @@ class SPHDEM(Stepper):
         self.fluid.restore_state(parts["sph"])
         self.ex.restore_state(parts["exchange"])
         self.sim.restore_state(parts["dem"])
-        s = parts["sampled"]
-        self._sampled = (s["u"], s["eps"], s.get("pressure"))
         self.imbalance = float(parts["coupled"]["imbalance"])
         coupled = parts["coupled"]
         if self.suspension is not None and "suspension" in coupled:
@@ -181,12 +191,11 @@ class SPHDEM(Stepper):
             self._drive()
         fl.advance(self.dt)
         b = time.perf_counter()
-        self.sampled.assign(self.sim.state, *self._sampled)
         self.sim.step(self.substeps)
         c = time.perf_counter()
-        g = self.sim.gather(("pid", "x", "v"))
-        ex.locate(g["x"])                          # the fluid's lists too
-        self.exchange(g["v"])
+        st, n = self.sim.state, self.sim.state.n_real
+        ex.locate(st.pid[:n], st.x[:n], st.v[:n], 2.0 * st.radius[:n])     # the fluid's lists too
+        self.sampled.update(st, *self.exchange())
         if check:
             self._check_balance()
         d = time.perf_counter()
@@ -308,4 +317,15 @@ class SPHDEM(Stepper):
             "density_deviation_max": loop["deviation"],
             "fluid_particle_steps_per_second": fl.n_fluid * n_steps / loop["sph_s"] if loop["sph_s"] > 0 else None,
             "sph_s": loop["sph_s"], "dem_s": loop["dem_s"], "coupling_s": loop["coupling_s"],
+            **self.exchange_volume(n_steps),
         }
+
+    def exchange_volume(self, n_steps):
+        """What the SPH-DEM exchange moves (fesed/sph/coupling.py), on the busiest rank: bytes
+        sent per fluid step, particles held (the roster), real particles owned. Collective."""
+        from mpi4py import MPI
+
+        per_step = self.ex.bytes_sent / max(n_steps, 1)
+        return {"exchange_bytes_per_step_max": self.comm.allreduce(per_step, op=MPI.MAX),
+                "exchange_records_max": self.comm.allreduce(len(self.ex.pid), op=MPI.MAX),
+                "particles_per_rank_max": self.comm.allreduce(self.sim.state.n_real, op=MPI.MAX)}

@@ -14,17 +14,25 @@ r"""SPH <-> DEM exchange of SPH-DEM (seed eqs 4 and 8; Robinson et al. 2014, sec
   :math:`\sum_a f_a = -\sum_j f_j` to round-off (the same weights, kernel and h in both sums).
 
 The work is split like the fluid's (fesed/sph/slabs.py): each rank evaluates its owned fluid
-particles, and the DEM particles in its slab when the lists were built; the DEM state is
-gathered on every rank each fluid step, and the fluid at the particles shared by
-``Allgatherv``. The lists are rebuilt with the fluid's (one trigger for both: the fluid's and
-the particles' displacements add), and sorted by index, so any number of ranks gives bitwise
-the same sums as one.
+particles, and samples the DEM particles that were in its slab when the lists were built. No
+rank holds every DEM particle: each DEM rank routes its own particles (fesed/coupling/routing.py)
+to the fluid ranks whose slab they reach, so a rank holds its *roster* (the particles within
+the lists' cut-off of its slab when they were built) and the fluid at a particle comes back to
+the particle's owner. Per fluid step: one ``Alltoall`` of counts and three ``Alltoallv``
+(particles out; the sampled fluid and the coupling force per kernel sum back to the owner; that
+force out again to every roster that holds the particle, for eq 8). The lists are rebuilt with
+the fluid's (one trigger for both: the fluid's and the particles' displacements add), and
+sorted by particle id, so any number of ranks gives bitwise the same sums as one.
 """
 
 import numba
 import numpy as np
 
+from fesed.coupling.routing import Router
+from fesed.parallel import all_agree
+from fesed.physics.settling import particle_volume
 from fesed.sph import kernel
+from fesed.sph.fluid import LIST_SKIN
 from fesed.sph.neighbours import max_displacement, neighbour_lists, sort_lists, wrap
 
 
@@ -179,166 +187,238 @@ def _reaction(lo, start, index, x, m, rho, h, X, f_over_s, g_over_s, box, per, e
 
 
 class DEMExchange:
-    """The exchange between one :class:`~fesed.sph.fluid.SPHFluid` and a set of DEM spheres.
+    """The exchange between one :class:`~fesed.sph.fluid.SPHFluid` and the DEM spheres of every rank.
 
     ``drag``: the case's drag effect (``coefficient(slip, eps, d)`` -> gamma [kg/s]);
-    ``volume``, ``diameter``: per DEM particle (pid order); ``pressure_force``: whether the
-    particles feel -V grad P; ``mean_gradient``: the analytically carried part of grad p
-    [Pa/m] (the hydrostatic pressure of fesed/runs/sph_dem.py), added to the particles' pressure
-    force only (the fluid carries it in its body force).
+    ``pressure_force``: whether the particles feel -V grad P; ``mean_gradient``: the
+    analytically carried part of grad p [Pa/m] (the hydrostatic pressure of
+    fesed/runs/sph_dem.py), added to the particles' pressure force only (the fluid carries it
+    in its body force). Arrays of the roster (this rank's particles, sorted by id): ``pid``,
+    ``X``, ``V``, ``diam``, ``vol``; of the particles sampled here (``pid[mine]``): ``S``,
+    ``U``, ``E``, ``G``, ``gamma``, ``on_particles`` [N].
     """
 
-    def __init__(self, fluid, drag, volume, diameter, pressure_force, mean_gradient=(0.0, 0.0, 0.0),
-                 porosity_floor=0.05):
+    #: per particle out to the fluid ranks: id, position, velocity, diameter
+    _OUT = 8
+
+    def __init__(self, fluid, drag, pressure_force, mean_gradient=(0.0, 0.0, 0.0), porosity_floor=0.05):
         self.fluid = fluid
         self.drag = drag
-        self.vol = np.ascontiguousarray(volume, float)
-        self.diam = np.ascontiguousarray(diameter, float)
-        self.n = len(self.vol)
         self.pressure_force = pressure_force
         self.mean_gradient = np.asarray(mean_gradient, float)
         self.floor = porosity_floor
-        self.S = np.zeros(self.n)
-        self.U = np.zeros((self.n, 3))
-        self.E = np.ones(self.n)
-        self.G = np.zeros((self.n, 3))
-        self.gamma = np.zeros(self.n)
-        self.on_particles = np.zeros((self.n, 3))    # coupling force on each particle [N]
+        self.pid = np.zeros(0, np.int64)
+        self.X = self.V = self._X_ref = np.zeros((0, 3))
+        self.diam = self.vol = np.zeros(0)
+        self.mine = np.zeros(0, np.int64)
+        self._sampled(0)
         self.rate = np.zeros(fluid.n_own)            # drag relaxation rate of owned fluid particles [1/s]
-        self.V = np.zeros((self.n, 3))
-        self.X = np.zeros((self.n, 3))
         self.floored = 0
         self.rebuilds = 0
+        self.bytes_sent = 0                          # to other ranks, over the run
         self._layout = None
+        self._route = self._step_router = None
 
-    def locate(self, X):
-        """The fluid's lists (fesed/sph/fluid.py ``update_lists``, with the particles' displacement
-        since the last rebuild), the lists between the fluid and the DEM particles at X (n, 3)
-        when the fluid's were rebuilt, and the porosity of the fluid particles (eq 4). Collective."""
+    def _sampled(self, k):
+        self.S, self.E, self.gamma = np.zeros(k), np.ones(k), np.zeros(k)
+        self.U, self.G, self.on_particles = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3))
+        self._fs, self._gs = np.zeros((len(self.pid), 3)), np.zeros(len(self.pid))
+
+    def _router(self, reach):
+        """A router to this rank's slab (every y and z) with ``reach`` [m] along x. Collective."""
         fl = self.fluid
-        self.X = np.ascontiguousarray(X, float)
-        moved = 0.0
-        if self._layout is not None and self.n:
-            moved = max_displacement(self.X, self._X_ref, fl.box, fl.per)   # the same on every rank
+        lo, hi = fl.slabs.bounds[fl.rank]
+        box = np.asarray(fl.box, float)
+        return Router(fl.comm, (lo, 0.0, 0.0), (hi, box[1], box[2]), (reach, box[1], box[2]), box, fl.per)
+
+    def locate(self, pid, x, v, diameter):
+        """This rank's DEM particles (ids, positions (n, 3), velocities, diameters) to the fluid
+        ranks they reach; the fluid's lists (fesed/sph/fluid.py ``update_lists``, with the
+        particles' displacement since the last rebuild); the lists between the fluid and the
+        roster when the fluid's were rebuilt; the porosity of the fluid particles (eq 4).
+        :meth:`sample` answers for the same particles in the same order. Collective."""
+        fl = self.fluid
+        own = np.empty((len(pid), self._OUT))
+        own[:, 0], own[:, 1:4], own[:, 4:7], own[:, 7] = pid, x, v, diameter
+        moved = np.inf
+        if self._step_router is not None:
+            records = self._forward(self._step_router, own)
+            if self._match(records) and len(self.pid):
+                moved = max_displacement(self.X, self._X_ref, fl.box, fl.per)
+            elif self._match(records):
+                moved = 0.0
+        moved = fl._max(moved)                               # the same on every rank
         fl.update_lists(moved)
         if self._layout != fl.layout:
-            self._build(self.X.copy())
-            self.rebuilds += 1
+            self._rebuild(own)
         s, i = self._fluid_lists
         floored = _porosity(0, s, i, fl.x, fl.h, self.X, self.vol, fl.box, fl.per, self.floor, fl.eps)
         fl.refresh(("eps",))
         self.floored = fl.comm.allreduce(floored)
 
-    def _build(self, X_ref):
-        """Lists at the fluid's layout positions and the particles' ``X_ref``: owned fluid ->
-        particles, and this slab's particles -> fluid (owned and ghost); who samples which
-        particle. Collective."""
+    def _forward(self, router, own):
+        before = router.bytes_sent
+        router.route(own[:, 1:4])
+        self._route = router
+        self.records = router.forward(own)
+        self.bytes_sent += router.bytes_sent - before
+        return self.records
+
+    def _match(self, records):
+        """Positions and velocities of the roster from this step's records; False (the lists
+        must be rebuilt) when one of its particles did not come (it moved out of reach)."""
+        ids = records[:, 0].astype(np.int64)
+        at = np.searchsorted(self.pid, ids)
+        hit = (at < len(self.pid)) & (self.pid[np.minimum(at, max(len(self.pid) - 1, 0))] == ids) \
+            if len(self.pid) else np.zeros(len(ids), bool)
+        self._slot = np.where(hit, at, -1)
+        found = np.zeros(len(self.pid), bool)
+        found[at[hit]] = True
+        self.X[at[hit]] = records[hit, 1:4]
+        self.V[at[hit]] = records[hit, 4:7]
+        self._mine_slot = np.full(len(ids), -1, np.int64)
+        where = np.full(len(self.pid), -1, np.int64)
+        where[self.mine] = np.arange(len(self.mine))
+        self._mine_slot[hit] = where[at[hit]]
+        return bool(np.all(found))
+
+    def _rebuild(self, own):
+        """The roster (the particles within the lists' cut-off of this slab), its lists at the
+        fluid's layout positions and the particles' current ones, who samples which particle.
+        Collective."""
         fl = self.fluid
+        cut = fl._list_cut
+        records = self._forward(self._router(cut), own)
+        order = np.argsort(records[:, 0], kind="stable")
+        self._set_roster(records[order, 0].astype(np.int64), records[order, 1:4], records[order, 4:7],
+                         records[order, 7])
+        self._match(records)
+        self._step_router = self._router(cut * (1.0 + LIST_SKIN))
+        self.rebuilds += 1
+
+    def _set_roster(self, pid, X, V, diam):
+        fl = self.fluid
+        self.pid, self.X, self.V = pid, np.ascontiguousarray(X, float), np.ascontiguousarray(V, float)
+        self.diam = np.ascontiguousarray(diam, float)
+        sizes, inverse = np.unique(self.diam, return_inverse=True)
+        self.vol = np.array([particle_volume(float(d)) for d in sizes])[inverse] if len(sizes) else np.zeros(0)
+        self._X_ref = self.X.copy()
         xl = fl.x_layout[: fl.nf]
         cut = fl._list_cut
-        self._fluid_lists = sort_lists(neighbour_lists(xl, X_ref, fl.box, fl.per, cut, 0, fl.n_own),
-                                       np.arange(self.n))
-        mine = np.flatnonzero(fl.slabs.owner(X_ref[:, 0]) == fl.rank) if self.n else np.empty(0, np.int64)
-        self._mine = mine
-        self._dem_lists = sort_lists(neighbour_lists(X_ref[mine], xl, fl.box, fl.per, cut), fl.gid[: fl.nf])
-        parts = fl.comm.allgather(mine) if fl.size > 1 else [mine]
-        self._order = np.concatenate(parts)
-        self._counts = np.array([len(m) for m in parts])
-        self._X_ref = X_ref
+        self._fluid_lists = sort_lists(neighbour_lists(xl, self.X, fl.box, fl.per, cut, 0, fl.n_own), self.pid)
+        self.mine = np.flatnonzero(fl.slabs.owner(self.X[:, 0]) == fl.rank) if len(pid) else np.zeros(0, np.int64)
+        self._dem_lists = sort_lists(neighbour_lists(self.X[self.mine], xl, fl.box, fl.per, cut), fl.gid[: fl.nf])
         self._layout = fl.layout
+        self._sampled(len(self.mine))
         self.rate = np.zeros(fl.n_own)
 
-    #: Arrays an exchange carries to the next step (the same on every rank).
-    STATE = ("X", "S", "U", "E", "G", "gamma", "on_particles", "V")
+    #: Arrays an exchange carries to the next step (this rank's roster and samples).
+    STATE = ("pid", "X", "V", "diam", "S", "U", "E", "G", "gamma", "on_particles")
 
     def checkpoint_state(self):
-        """The exchange's arrays and the particle positions its lists were built at."""
+        """The roster, the positions its lists were built at and the last samples."""
         out = {name: np.array(getattr(self, name)) for name in self.STATE}
-        out.update(floored=self.floored, rebuilds=self.rebuilds)
-        if self._layout is not None:
-            out.update(X_ref=self._X_ref)
+        out.update(X_ref=self._X_ref, fs=self._fs, gs=self._gs, floored=self.floored, rebuilds=self.rebuilds,
+                   built=self._layout is not None, bytes_sent=self.bytes_sent)
         return out
 
     def restore_state(self, data):
-        """Take back :meth:`checkpoint_state` (after the fluid's own restore). Collective."""
-        for name in self.STATE:
-            setattr(self, name, np.array(data[name]))
+        """Take back :meth:`checkpoint_state` (after the fluid's own restore, same ranks). Collective."""
+        if "pid" not in data:
+            raise ValueError("this SPH-DEM checkpoint holds the exchange of every particle on every rank "
+                             "(written before the exchange was routed); it cannot be resumed: rerun the case")
         self.floored, self.rebuilds = int(data["floored"]), int(data["rebuilds"])
-        self._layout = None
-        if "X_ref" in data:
-            self._build(np.ascontiguousarray(data["X_ref"], float))
+        self.bytes_sent = int(data["bytes_sent"])
+        self._layout = self._step_router = None
+        if bool(data["built"]):
+            X = np.array(data["X"])
+            self._set_roster(np.array(data["pid"], np.int64), np.array(data["X_ref"]), np.array(data["V"]),
+                             np.array(data["diam"]))
+            self.X = X
+            self._step_router = self._router(self.fluid._list_cut * (1.0 + LIST_SKIN))
+        for name in ("S", "U", "E", "G", "gamma", "on_particles"):
+            setattr(self, name, np.array(data[name]))
+        self._fs, self._gs = np.array(data["fs"]), np.array(data["gs"])
 
-    def sample(self, V):
-        """Fluid at the particles (after the fluid's pressures), the drag coefficients and the
-        coupling forces on the particles; returns (u, eps, pressure force or None) per particle.
-        Collective."""
+    def sample(self):
+        """Fluid at the particles sampled here (after the fluid's pressures), their drag
+        coefficients and coupling forces; returns (u, eps, pressure force or None) for the
+        particles of the last :meth:`locate`, in its order. Collective."""
         fl = self.fluid
         s, i = self._dem_lists
-        mine = self._mine
+        mine = self.mine
         k = len(mine)
         S, U, E, G = np.zeros(k), np.zeros((k, 3)), np.zeros(k), np.zeros((k, 3))
         _sample(0, s, i, np.ascontiguousarray(self.X[mine]), fl.x, fl.m, fl.rho, fl.h, fl.u, fl.eps, fl.p,
                 fl.box, fl.per, S, U, E, G)
-        self._share(mine, (S, U, E, G), (self.S, self.U, self.E, self.G))
-        if self.n and np.any(self.S <= 0.0):
-            raise RuntimeError(f"{int(np.sum(self.S <= 0))} DEM particle(s) have no SPH fluid particle "
-                               "within their kernel (outside the fluid?)")
-        self.V = np.ascontiguousarray(V, float)
-        slip = np.linalg.norm(self.V - self.U, axis=1)
-        self.gamma = self.drag.coefficient(slip, self.E, self.diam)
-        self.on_particles = self.gamma[:, None] * (self.U - self.V)
-        pressure = None
+        lost = fl.comm.allreduce(int(np.sum(S <= 0.0)))
+        if lost:
+            raise RuntimeError(f"{lost} DEM particle(s) have no SPH fluid particle within their kernel "
+                               "(outside the fluid?)")
+        self.S, self.U, self.E, self.G = S, U, E, G
+        V = self.V[mine]
+        slip = np.linalg.norm(V - U, axis=1)
+        self.gamma = self.drag.coefficient(slip, E, self.diam[mine])
+        self.on_particles = self.gamma[:, None] * (U - V)
+        pressure = np.zeros((k, 3))
         if self.pressure_force:
-            disturbance = -self.vol[:, None] * self.G
-            self.on_particles += disturbance
-            pressure = disturbance - self.vol[:, None] * self.mean_gradient
-        return self.U, self.E, pressure
-
-    def _share(self, mine, parts, targets):
-        """Every rank's rows ``mine`` of ``parts`` into ``targets`` (all particles), Allgatherv."""
-        fl = self.fluid
-        if fl.size == 1:
-            for p, t in zip(parts, targets):
-                t[mine] = p
-            return
-        from mpi4py import MPI
-
-        flat = np.ascontiguousarray(np.concatenate([p.reshape(len(mine), int(np.prod(p.shape[1:])))
-                                                    for p in parts], axis=1))
-        width = flat.shape[1]
-        counts = self._counts * width
-        displs = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        out = np.empty((self.n, width))
-        fl.comm.Allgatherv(flat, [out, counts, displs, MPI.DOUBLE])
-        c = 0
-        for t in targets:
-            w = int(np.prod(t.shape[1:]))
-            t[self._order] = out[:, c:c + w].reshape((self.n, *t.shape[1:]))
-            c += w
+            disturbance = -self.vol[mine, None] * G
+            self.on_particles = self.on_particles + disturbance
+            pressure = disturbance - self.vol[mine, None] * self.mean_gradient
+        # to the owners: u, eps, pressure force, -f/S, gamma/S (eq 8) and a count
+        reply = np.zeros((len(self.records), 12))
+        sel = self._mine_slot >= 0
+        m = self._mine_slot[sel]
+        reply[sel, 0:3], reply[sel, 3], reply[sel, 4:7] = U[m], E[m], pressure[m]
+        reply[sel, 7:10] = -self.on_particles[m] / S[m, None]
+        reply[sel, 10] = self.gamma[m] / S[m]
+        reply[sel, 11] = 1.0
+        before = self._route.bytes_sent
+        back = self._route.backward(reply)
+        if not all_agree(np.all(back[:, 11] == 1.0), fl.comm):
+            raise RuntimeError("SPH-DEM exchange: a DEM particle was sampled by no fluid rank, or by two")
+        # and -f/S, gamma/S out again to every roster that holds the particle
+        forces = self._route.forward(back[:, 7:11])
+        hit = self._slot >= 0
+        self._fs[self._slot[hit]] = forces[hit, 0:3]
+        self._gs[self._slot[hit]] = forces[hit, 3]
+        self.bytes_sent += self._route.bytes_sent - before
+        return back[:, 0:3], back[:, 3], back[:, 4:7] if self.pressure_force else None
 
     def react(self):
         """Eq 8: the opposite of the particles' coupling forces onto owned fluid particles."""
         fl = self.fluid
         s, i = self._fluid_lists
-        with np.errstate(divide="ignore", invalid="ignore"):
-            f_over_s = np.where(self.S[:, None] > 0, -self.on_particles / self.S[:, None], 0.0)
-            g_over_s = np.where(self.S > 0, self.gamma / self.S, 0.0)
-        _reaction(0, s, i, fl.x, fl.m, fl.rho, fl.h, self.X, np.ascontiguousarray(f_over_s),
-                  np.ascontiguousarray(g_over_s), fl.box, fl.per, fl.extra, self.rate)
+        _reaction(0, s, i, fl.x, fl.m, fl.rho, fl.h, self.X, self._fs, self._gs, fl.box, fl.per, fl.extra, self.rate)
 
     def balance(self):
         """(sum of the forces on owned fluid + on all particles, scale) [N], collective."""
         fl = self.fluid
+        from mpi4py import MPI
+
         on_fluid = fl.comm.allreduce(np.sum(fl.extra[: fl.n_own], axis=0))
-        total = np.sum(self.on_particles, axis=0)
-        return on_fluid + total, float(np.abs(self.on_particles).sum(axis=0).max())
+        total = fl.comm.allreduce(np.sum(self.on_particles, axis=0))
+        scale = fl.comm.allreduce(np.abs(self.on_particles).sum(axis=0), op=MPI.SUM)
+        return on_fluid + total, float(np.max(scale))
 
     def fluid_particle_force(self):
         """[N] the fluid's whole force on all particles at the last sample: the drag sum
         gamma (u - v) and the pressure force sum -V (grad P + G) (whether or not the particles
-        are moved by it), as :meth:`fesed.coupling.exchange.Exchange.fluid_particle_force`."""
-        drag = np.sum(self.gamma[:, None] * (self.U - self.V), axis=0)
-        return drag - np.sum(self.vol[:, None] * (self.G + self.mean_gradient), axis=0)
+        are moved by it), as :meth:`fesed.coupling.exchange.Exchange.fluid_particle_force`.
+        Collective."""
+        mine = self.mine
+        drag = np.sum(self.gamma[:, None] * (self.U - self.V[mine]), axis=0)
+        return self.fluid.comm.allreduce(drag - np.sum(self.vol[mine, None] * (self.G + self.mean_gradient), axis=0))
+
+    def gathered(self, name):
+        """The sampled array ``name`` (S, U, E, G, gamma, on_particles) of every particle in id
+        order, on every rank (tests and diagnostics; O(N) per rank). Collective."""
+        parts = self.fluid.comm.allgather((self.pid[self.mine], getattr(self, name)))
+        n = sum(len(p) for p, _ in parts)
+        out = np.zeros((n, *getattr(self, name).shape[1:]))
+        for p, values in parts:
+            out[p] = values
+        return out
 
     def max_rate(self):
         """The largest drag relaxation rate of a fluid particle [1/s]. Collective."""

@@ -76,11 +76,38 @@ def test_block_exchange_is_equal_and_opposite(comm):
     # the block spans both slabs: one rank's result to round-off (the fluid alone is bitwise the
     # same on any ranks, tests/sph/test_fluid.py; the DEM's contact sums are not: its particle
     # velocities differ from one rank's by 3e-18 m/s after one step and 2e-17 after seven, measured)
-    for a, b in ((r.ex.S, alone.ex.S), (r.ex.U, alone.ex.U), (r.fluid.gather("eps"), alone.fluid.gather("eps")),
-                 (r.fluid.gather("u"), alone.fluid.gather("u"))):
+    for a, b in ((r.ex.gathered("S"), alone.ex.gathered("S")), (r.ex.gathered("U"), alone.ex.gathered("U")),
+                 (r.fluid.gather("eps"), alone.fluid.gather("eps")), (r.fluid.gather("u"), alone.fluid.gather("u"))):
         assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+    assert comm.allreduce(len(r.ex.mine)) == r.n_particles     # each particle sampled by one rank
+
+
+def test_each_rank_holds_only_the_particles_its_slab_reaches(comm):
+    """The routed exchange (fesed/sph/coupling.py): a rank's roster is exactly the particles whose
+    position at the last rebuild lies within the lists' cut-off of its slab (brute force over
+    every particle), in a column wide enough that it is not all of them on 2 ranks; the sampled
+    fluid equals one rank's."""
+    case = load_case_collective(CASES / "cpb_080.toml", [
+        "numerics.method=sph-dem", *QUIET, "domain.size=[6e-3, 2e-3, 3e-3]",
+        "particles.arrangement.center=[3e-3, 1e-3, 1.5e-3]", "particles.arrangement.extent=[6e-3, 2e-3, 0.5e-3]",
+        "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5"], comm)
+    r, alone = (SPHDEM(case, c, build_effects(case)) for c in (comm, MPI.COMM_SELF))
+    for _ in range(5):
+        r.step()
+        alone.step()
+    ex, fl = r.ex, r.fluid
+    parts = comm.allgather((ex.pid, ex._X_ref))
+    ref = np.zeros((r.n_particles, 3))
+    for pid, x in parts:
+        ref[pid] = x
+    cut = fl._list_cut * (1.0 + 1e-9)
+    expected = np.flatnonzero(fl.slabs.distance(ref[:, 0], fl.rank) <= cut)
+    assert np.array_equal(ex.pid, expected)
     if comm.Get_size() > 1:
-        assert 0 < len(r.ex._mine) < r.ex.n
+        assert len(ex.pid) < 0.8 * r.n_particles
+    for name in ("S", "U", "E", "G"):
+        a, b = ex.gathered(name), alone.ex.gathered(name)
+        assert np.abs(a - b).max() <= 1e-10 * max(np.abs(b).max(), 1e-300), name
 
 
 def test_background_pressure_reaches_the_equation_of_state(comm):
