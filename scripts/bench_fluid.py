@@ -15,8 +15,11 @@ averaging is a ratio; the steady Stokes solve (no mass term, the hardest case fo
 preconditioner) is reported beside it. The VANS step is the one
 the coupled runs take: model A, BDF2, Oseen convection, a variable porosity field (0.5-0.9),
 momentum exchange beta = 1e5 kg/(m^3 s) with a particle velocity field, gravity, dt = 1e-3 s.
-Each (size, ranks) point is its own mpirun process, so peak memory is that point's.
-Writes results/bench/bench_fluid.{json,md}; the targets are checked at the end.
+Each (size, ranks) point is its own mpirun process, so peak memory is that point's. Also per
+point: the assembly's cost per cell (core-microseconds) and the step's memory-bandwidth floor
+(:func:`bandwidth_floor`, against STREAM's "add" measured on every rank at once) and the
+step's fraction of it. Writes results/bench/bench_fluid.{json,md}; the targets are checked at
+the end.
 """
 
 import argparse
@@ -63,6 +66,8 @@ def worker(h, steps, solver, steady_max_dofs):
     vans.set_particle_velocity((0.0, 0.0, -1e-3))
     infos = [vans.step(1e-3) for _ in range(steps + 1)][1:]
     dofs = vans.dofs
+    floor = bandwidth_floor(comm, vans, statistics.median(i.iterations for i in infos))
+    cells = mesh.topology.index_map(3).size_global
     vans.destroy()
 
     plain = VANSSolver(mesh, facets, BOX, FluidTerms(density=1000.0, viscosity=8.9e-4, inertia=True),
@@ -87,11 +92,52 @@ def worker(h, steps, solver, steady_max_dofs):
            "stokes_iterations": med(i.iterations for i in stokes),
            "steady_stokes_s": still.assemble_s + still.solve_s if still else float("nan"),
            "steady_stokes_iterations": still.iterations if still else -1,
-           "peak_mb_per_rank": peak, "peak_mb_total": total}
+           "peak_mb_per_rank": peak, "peak_mb_total": total, "cells": cells,
+           "floor_s": floor[0], "bandwidth_gb_s": floor[1] / 1e9, "nonzeros": floor[2]}
     row["step_s"] = row["assemble_s"] + row["solve_s"]
+    row["floor_fraction"] = row["floor_s"] / row["step_s"]
+    row["assemble_us_per_cell"] = row["assemble_s"] * comm.Get_size() / cells * 1e6     # core-us
     row["ratio_vs_stokes"] = row["step_s"] / (row["stokes_assemble_s"] + row["stokes_solve_s"])
     if comm.Get_rank() == 0:
         print("RESULT " + json.dumps(row), flush=True)
+
+
+def stream_bandwidth(n=1 << 24, repeat=5):
+    """[B/s] this core's memory bandwidth by STREAM's "add" (a = b + c, 24 B per element), best of
+    ``repeat``; every rank measures at once, so ranks that share a memory bus share it here too."""
+    import numpy as np
+
+    b, c = np.random.rand(n), np.random.rand(n)
+    a = np.empty(n)
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        np.add(b, c, out=a)
+        best = min(best, time.perf_counter() - t)
+    return 24.0 * n / best
+
+
+def bandwidth_floor(comm, vans, iterations):
+    """(floor [s], bandwidth [B/s], matrix non-zeros) of one VANS step on the busiest rank: the
+    bytes no implementation of this algorithm can avoid streaming, over the measured bandwidth.
+    They are the matrix written once by the assembly (8 B a non-zero, plus the 4 B position of
+    each element entry), and per Krylov iteration one product with the whole operator (12 B a
+    non-zero: value and column) and one symmetric SOR sweep of the velocity block (read twice).
+    Vectors, the pressure block's multigrid and the preconditioner set-up are left out, so the
+    floor is below anything reachable."""
+    from mpi4py import MPI
+    from petsc4py import PETSc
+
+    local = PETSc.Mat.InfoType.LOCAL
+    nnz = vans.A.getInfo(local)["nz_used"]
+    velocity = vans.ksp.getPC().getFieldSplitSubKSP()[0].getOperators()[0]
+    nnz_uu = velocity.getInfo(local)["nz_used"]
+    entries = vans._fast._pos.size if vans._fast is not None else 0
+    comm.Barrier()
+    bw = stream_bandwidth()
+    bytes_ = 8.0 * nnz + 4.0 * entries + iterations * (12.0 * nnz + 24.0 * nnz_uu)
+    return (comm.allreduce(bytes_ / bw, op=MPI.MAX), comm.allreduce(bw, op=MPI.MIN),
+            comm.allreduce(nnz))
 
 
 def run_point(h, ranks, steps, solver, timeout, steady_max_dofs):
@@ -165,12 +211,16 @@ def main():
     checks = []
     one = by.get((1, 2.5e-4))
     if one:
-        checks.append((f"step at {one['dofs']} dofs on 1 core <= 5 s", f"{one['step_s']:.2f} s", one["step_s"] <= 5.0))
+        checks.append((f"step at {one['dofs']} dofs on 1 core <= 1.5 s", f"{one['step_s']:.2f} s", one["step_s"] <= 1.5))
+        checks.append(("assembly per cell (1 core)", f"{one['assemble_us_per_cell']:.1f} us", None))
+        checks.append(("bandwidth floor / step (1 core)",
+                       f"{one['floor_s']:.3f} s / {one['step_s']:.3f} s = {one['floor_fraction']:.2f} "
+                       f"at {one['bandwidth_gb_s']:.1f} GB/s", None))
     two = by.get((2, 2.5e-4))
     if one and two:
         s = statistics.median(two["speedup_pairs"])
-        checks.append(("2-rank speed-up at 135k dofs >= 1.6 (median of back-to-back pairs)",
-                       f"{s:.2f} (pairs {', '.join(f'{x:.2f}' for x in two['speedup_pairs'])})", s >= 1.6))
+        checks.append(("2-rank speed-up at 135k dofs >= 1.7 (median of back-to-back pairs)",
+                       f"{s:.2f} (pairs {', '.join(f'{x:.2f}' for x in two['speedup_pairs'])})", s >= 1.7))
     two_rows = sorted((r for r in rows if r["ranks"] == 2), key=lambda r: r["dofs"])
     small = [r for r in two_rows if r["dofs"] >= 15000]
     if len(small) >= 2:
@@ -191,11 +241,14 @@ def main():
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "bench_fluid.json").write_text(json.dumps({"rows": rows, "checks": checks, "solver": args.solver,
                                                       "date": time.strftime("%Y-%m-%d %H:%M")}, indent=1))
-    lines = ["| ranks | h [m] | dofs | assemble [s] | solve [s] | step [s] | iterations | Stokes step [s] | "
-             "VANS/Stokes | peak MB/rank | steady Stokes [s] (iterations) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| ranks | h [m] | dofs | assemble [s] | solve [s] | step [s] | iterations | assembly [core-us/cell] | "
+             "floor [s] | floor/step | Stokes step [s] | VANS/Stokes | peak MB/rank | steady Stokes [s] (iterations) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['ranks']} | {r['h']:.2e} | {r['dofs']} | {r['assemble_s']:.2f} | {r['solve_s']:.2f} | "
-                     f"{r['step_s']:.2f} | {r['iterations']:.0f} | {r['stokes_assemble_s'] + r['stokes_solve_s']:.2f} | "
+                     f"{r['step_s']:.2f} | {r['iterations']:.0f} | {r['assemble_us_per_cell']:.1f} | "
+                     f"{r['floor_s']:.3f} | {r['floor_fraction']:.2f} | "
+                     f"{r['stokes_assemble_s'] + r['stokes_solve_s']:.2f} | "
                      f"{r['ratio_vs_stokes']:.2f} | {r['peak_mb_per_rank']:.0f} | "
                      f"{steady(r, '{:.2f} ({})', '{} {}')} |")
     (OUT / "bench_fluid.md").write_text("\n".join(lines) + "\n")
