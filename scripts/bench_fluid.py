@@ -84,6 +84,7 @@ def worker(h, steps, solver, steady_max_dofs):
         steady.destroy()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     peak, total = comm.allreduce(rss, op=MPI.MAX), comm.allreduce(rss)
+    floor_s, bandwidth = floor_seconds(comm, floor[0])        # after the peak memory: its arrays are large
     med = statistics.median
     row = {"h": h, "ranks": comm.Get_size(), "dofs": dofs, "mesh_s": t_mesh,
            "assemble_s": med(i.assemble_s for i in infos), "solve_s": med(i.solve_s for i in infos),
@@ -93,7 +94,7 @@ def worker(h, steps, solver, steady_max_dofs):
            "steady_stokes_s": still.assemble_s + still.solve_s if still else float("nan"),
            "steady_stokes_iterations": still.iterations if still else -1,
            "peak_mb_per_rank": peak, "peak_mb_total": total, "cells": cells,
-           "floor_s": floor[0], "bandwidth_gb_s": floor[1] / 1e9, "nonzeros": floor[2]}
+           "floor_s": floor_s, "bandwidth_gb_s": bandwidth / 1e9, "nonzeros": floor[1]}
     row["step_s"] = row["assemble_s"] + row["solve_s"]
     row["floor_fraction"] = row["floor_s"] / row["step_s"]
     row["assemble_us_per_cell"] = row["assemble_s"] * comm.Get_size() / cells * 1e6     # core-us
@@ -118,14 +119,13 @@ def stream_bandwidth(n=1 << 24, repeat=5):
 
 
 def bandwidth_floor(comm, vans, iterations):
-    """(floor [s], bandwidth [B/s], matrix non-zeros) of one VANS step on the busiest rank: the
-    bytes no implementation of this algorithm can avoid streaming, over the measured bandwidth.
+    """(bytes on this rank, matrix non-zeros) of one VANS step: the bytes no implementation of
+    this algorithm can avoid streaming (:func:`floor_seconds` divides them by the bandwidth).
     They are the matrix written once by the assembly (8 B a non-zero, plus the 4 B position of
     each element entry), and per Krylov iteration one product with the whole operator (12 B a
     non-zero: value and column) and one symmetric SOR sweep of the velocity block (read twice).
     Vectors, the pressure block's multigrid and the preconditioner set-up are left out, so the
     floor is below anything reachable."""
-    from mpi4py import MPI
     from petsc4py import PETSc
 
     local = PETSc.Mat.InfoType.LOCAL
@@ -133,11 +133,17 @@ def bandwidth_floor(comm, vans, iterations):
     velocity = vans.ksp.getPC().getFieldSplitSubKSP()[0].getOperators()[0]
     nnz_uu = velocity.getInfo(local)["nz_used"]
     entries = vans._fast._pos.size if vans._fast is not None else 0
+    bytes_ = 8.0 * nnz + 4.0 * entries + iterations * (12.0 * nnz + 24.0 * nnz_uu)
+    return bytes_, comm.allreduce(nnz)
+
+
+def floor_seconds(comm, bytes_):
+    """(the busiest rank's bytes over its measured bandwidth [s], the lowest bandwidth [B/s])."""
+    from mpi4py import MPI
+
     comm.Barrier()
     bw = stream_bandwidth()
-    bytes_ = 8.0 * nnz + 4.0 * entries + iterations * (12.0 * nnz + 24.0 * nnz_uu)
-    return (comm.allreduce(bytes_ / bw, op=MPI.MAX), comm.allreduce(bw, op=MPI.MIN),
-            comm.allreduce(nnz))
+    return comm.allreduce(bytes_ / bw, op=MPI.MAX), comm.allreduce(bw, op=MPI.MIN)
 
 
 def run_point(h, ranks, steps, solver, timeout, steady_max_dofs):

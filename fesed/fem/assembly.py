@@ -195,16 +195,6 @@ class PatternAssembler:
         fixed = (fixed_pos, reference.getDiagonal().array[fixed_rows].copy())
         return cls(form, kernel, dofs.shape[1], kept, pos, indptr, indices, fixed, mesh)
 
-    def mark(self, A):
-        """Zero ``A`` and put a positive number at each entry the pattern holds on any rank
-        (the count of contributions), 0 elsewhere. Collective."""
-        from petsc4py import PETSc
-
-        A.zeroEntries()
-        A.setValuesLocalCSR(self._indptr, self._indices, np.ones(len(self._indices)),
-                            addv=PETSc.InsertMode.ADD_VALUES)
-        A.assemble()
-
     def assemble(self, A):
         """Zero ``A`` and assemble the form at its current coefficients into it. Collective."""
         from petsc4py import PETSc

@@ -380,7 +380,7 @@ class VANSSolver:
             dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, diagval=self._diagval, A=full)
         # the operator's own assembler (fem/assembly.py) where it applies; dolfinx_mpc's otherwise
         self._fast = PatternAssembler.build(self._a, self.mpc, self.bcs, full, self._field_labels(), COMPONENTS_KEPT)
-        self.A = self._component_pattern(full, self._fast)
+        self.A = self._component_pattern(full)
         self.b = dolfinx_mpc.assemble_vector(self._L, self.mpc)
         self._w = fem.Function(self.mpc.function_space)
         mode = fem.Function(self.mpc.function_space)
@@ -409,16 +409,14 @@ class VANSSolver:
         labels.x.scatter_forward()
         return np.rint(labels.x.array).astype(np.int64)
 
-    def _component_pattern(self, A, fast=None):
+    def _component_pattern(self, A):
         r"""The operator ``A`` (assembled once) without the couplings between different
         velocity components, which no term of the equations has (viscous
         :math:`\varepsilon\mu\nabla u:\nabla v`, mass, convection :math:`(\nabla u)\,u_{adv}\cdot v`
         and drag act on each component alone): dolfinx's cell-wise sparsity couples every pair of
         dofs of a cell, so two thirds of the velocity block's entries are structural zeros
-        that every assembly inserts and every smoother sweep and product reads. With the
-        pattern assembler ``fast`` the pattern is its own, which also leaves out the zeros of
-        the Dirichlet and constrained rows and columns (a fifth of what is left at 135k dofs). The
-        copy keeps A's local-to-global map and ignores later insertions outside its pattern (PETSc
+        that every assembly inserts and every smoother sweep and product reads. The copy keeps
+        A's local-to-global map and ignores later insertions outside its pattern (PETSc
         MAT_NEW_NONZERO_LOCATIONS). Refuses (RuntimeError) if a dropped entry is not zero.
         Collective."""
         from mpi4py import MPI
@@ -437,9 +435,6 @@ class VANSSolver:
         row_label = labels[rows]
         rstart = A.getOwnershipRange()[0]
         keep = ~known | (row_label == 3) | (col_label == 3) | (row_label == col_label) | (cols == rows + rstart)
-        if fast is not None:                # the assembler's own entries (any rank's) and the diagonal
-            fast.mark(A)                    # A's values are read: it holds the marks from here on
-            keep = (cols == rows + rstart) | (A.getValuesCSR()[2] != 0.0)
         dropped = self.comm.allreduce(float(np.abs(vals[~keep]).max(initial=0.0)), op=MPI.MAX)
         if dropped > 0.0:
             scale = self.comm.allreduce(float(np.abs(vals).max(initial=0.0)), op=MPI.MAX)
