@@ -132,7 +132,7 @@ def bandwidth_floor(comm, vans, iterations):
     nnz = vans.A.getInfo(local)["nz_used"]
     velocity = vans.ksp.getPC().getFieldSplitSubKSP()[0].getOperators()[0]
     nnz_uu = velocity.getInfo(local)["nz_used"]
-    entries = vans._fast._pos.size if vans._fast is not None else 0
+    entries = vans._fast.entries if vans._fast is not None else 0
     bytes_ = 8.0 * nnz + 4.0 * entries + iterations * (12.0 * nnz + 24.0 * nnz_uu)
     return bytes_, comm.allreduce(nnz)
 

@@ -14,9 +14,9 @@ The result is dolfinx_mpc's ``assemble_matrix(form, mpc, bcs, diagval)`` (:math:
 the Dirichlet rows and columns of A zeroed, the constrained and Dirichlet rows holding only their
 diagonal) restricted to the entries the pattern keeps, for a constraint that gives each slave
 one master with coefficient 1 (the periodic one; dolfinx_mpc finds its coefficients by
-evaluating basis functions, 1 to within 1e-15, and they are taken as 1). :meth:`PatternAssembler.build` returns None
-where that does not hold, or where the form has facet integrals, and the caller keeps using
-dolfinx_mpc.
+evaluating basis functions, 1 to within 1e-15, and they are taken as 1).
+:meth:`PatternAssembler.build` returns None where that does not hold, or where the form has
+facet integrals, and the caller keeps using dolfinx_mpc.
 """
 
 import numba
@@ -142,8 +142,11 @@ class PatternAssembler:
         self._values = np.zeros(len(indices))
         self._x = mesh.geometry.x
         self._geometry = geometry_dofs(mesh)[:pos.shape[0]].astype(np.int32)
-        #: entries of the local CSR pattern (owned and ghost rows)
-        self.nonzeros = len(indices)
+
+    @property
+    def entries(self):
+        """How many element entries an assembly adds (owned cells x kept entries per cell)."""
+        return self._pos.size
 
     @classmethod
     def build(cls, form, mpc, bcs, reference, labels, keep):

@@ -75,10 +75,11 @@ SOLVERS = ("iterative", "mumps")
 #: aggressive level) on the pressure block and on the velocity block of a steady solve (a time
 #: step uses :data:`TIME_STEP_VELOCITY_PC` there): hypre's defaults (Falgout, classical
 #: interpolation, threshold 0.25) gave the pressure block of a 135k-dof step 20 ms a V-cycle
-#: and the whole solve 1.15 s, against 0.75 s with these. ``pc_use_amat false`` on the pressure block: its
-#: multigrid smooths with the assembled Sp, not with the Schur complement S itself (the fieldsplit
-#: hands the block (S, Sp); with S each smoothing step applied the velocity block's inverse
-#: again: 6 SOR sweeps per outer iteration instead of 2, the solve 2.4x slower on the main job).
+#: and the whole solve 1.15 s, against 0.75 s with these. ``pc_use_amat false`` on the
+#: pressure block: its multigrid smooths with the assembled Sp, not with the Schur complement S
+#: itself (the fieldsplit hands the block (S, Sp); with S each smoothing step applied the
+#: velocity block's inverse again: 6 SOR sweeps per outer iteration instead of 2, the solve
+#: 2.4x slower on the main job).
 ITERATIVE = {
     "ksp_type": "fgmres", "ksp_rtol": 1e-9, "ksp_atol": 0.0, "ksp_max_it": 500,
     "ksp_gmres_restart": 200,
@@ -379,8 +380,9 @@ class VANSSolver:
             self._diagval = self._row_scale(full)
             dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs, diagval=self._diagval, A=full)
         # the operator's own assembler (fem/assembly.py) where it applies; dolfinx_mpc's otherwise
-        self._fast = PatternAssembler.build(self._a, self.mpc, self.bcs, full, self._field_labels(), COMPONENTS_KEPT)
-        self.A = self._component_pattern(full)
+        labels = self._field_labels()
+        self._fast = PatternAssembler.build(self._a, self.mpc, self.bcs, full, labels, COMPONENTS_KEPT)
+        self.A = self._component_pattern(full, labels)
         self.b = dolfinx_mpc.assemble_vector(self._L, self.mpc)
         self._w = fem.Function(self.mpc.function_space)
         mode = fem.Function(self.mpc.function_space)
@@ -409,7 +411,7 @@ class VANSSolver:
         labels.x.scatter_forward()
         return np.rint(labels.x.array).astype(np.int64)
 
-    def _component_pattern(self, A):
+    def _component_pattern(self, A, labels=None):
         r"""The operator ``A`` (assembled once) without the couplings between different
         velocity components, which no term of the equations has (viscous
         :math:`\varepsilon\mu\nabla u:\nabla v`, mass, convection :math:`(\nabla u)\,u_{adv}\cdot v`
@@ -418,12 +420,12 @@ class VANSSolver:
         that every assembly inserts and every smoother sweep and product reads. The copy keeps
         A's local-to-global map and ignores later insertions outside its pattern (PETSc
         MAT_NEW_NONZERO_LOCATIONS). Refuses (RuntimeError) if a dropped entry is not zero.
-        Collective."""
+        ``labels``: :meth:`_field_labels`, if the caller has them. Collective."""
         from mpi4py import MPI
         from petsc4py import PETSc
 
         imap = self.mpc.function_space.dofmap.index_map
-        labels = self._field_labels()
+        labels = self._field_labels() if labels is None else labels
         n_local = imap.size_local + imap.num_ghosts
         glob = np.asarray(imap.local_to_global(np.arange(n_local, dtype=np.int32)), dtype=np.int64)
         order = np.argsort(glob)
@@ -434,7 +436,7 @@ class VANSSolver:
         rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
         row_label = labels[rows]
         rstart = A.getOwnershipRange()[0]
-        keep = ~known | (row_label == 3) | (col_label == 3) | (row_label == col_label) | (cols == rows + rstart)
+        keep = ~known | COMPONENTS_KEPT[row_label, col_label] | (cols == rows + rstart)
         dropped = self.comm.allreduce(float(np.abs(vals[~keep]).max(initial=0.0)), op=MPI.MAX)
         if dropped > 0.0:
             scale = self.comm.allreduce(float(np.abs(vals).max(initial=0.0)), op=MPI.MAX)

@@ -138,17 +138,7 @@ class SPHDEM(Stepper):
 
     def _by_id(self, ids, sampled, n):
         """Every rank's sampled fluid at the particles ``ids`` as arrays of all n particles by id."""
-        parts = self.comm.allgather((ids, sampled))
-        out = []
-        for k, value in enumerate(sampled):
-            if value is None:
-                out.append(None)
-                continue
-            full = np.zeros((n, *value.shape[1:]))
-            for i, values in parts:
-                full[i] = values[k]
-            out.append(full)
-        return out
+        return [None if value is None else self.fluid.slabs.gather(ids, value, n) for value in sampled]
 
     def _check_balance(self):
         resid, scale = self.ex.balance()

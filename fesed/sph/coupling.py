@@ -211,7 +211,7 @@ class DEMExchange:
         self.X = self.V = self._X_ref = np.zeros((0, 3))
         self.diam = self.vol = np.zeros(0)
         self.mine = np.zeros(0, np.int64)
-        self._sampled(0)
+        self._reset_samples(0)
         self.rate = np.zeros(fluid.n_own)            # drag relaxation rate of owned fluid particles [1/s]
         self.floored = 0
         self.rebuilds = 0
@@ -219,7 +219,7 @@ class DEMExchange:
         self._layout = None
         self._route = self._step_router = None
 
-    def _sampled(self, k):
+    def _reset_samples(self, k):
         self.S, self.E, self.gamma = np.zeros(k), np.ones(k), np.zeros(k)
         self.U, self.G, self.on_particles = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3))
         self._fs, self._gs = np.zeros((len(self.pid), 3)), np.zeros(len(self.pid))
@@ -240,13 +240,9 @@ class DEMExchange:
         fl = self.fluid
         own = np.empty((len(pid), self._OUT))
         own[:, 0], own[:, 1:4], own[:, 4:7], own[:, 7] = pid, x, v, diameter
-        moved = np.inf
-        if self._step_router is not None:
-            records = self._forward(self._step_router, own)
-            if self._match(records) and len(self.pid):
-                moved = max_displacement(self.X, self._X_ref, fl.box, fl.per)
-            elif self._match(records):
-                moved = 0.0
+        moved = np.inf                                       # no roster yet, or one that moved out of reach
+        if self._step_router is not None and self._match(self._forward(self._step_router, own)):
+            moved = max_displacement(self.X, self._X_ref, fl.box, fl.per) if len(self.pid) else 0.0
         moved = fl._max(moved)                               # the same on every rank
         fl.update_lists(moved)
         if self._layout != fl.layout:
@@ -309,7 +305,7 @@ class DEMExchange:
         self.mine = np.flatnonzero(fl.slabs.owner(self.X[:, 0]) == fl.rank) if len(pid) else np.zeros(0, np.int64)
         self._dem_lists = sort_lists(neighbour_lists(self.X[self.mine], xl, fl.box, fl.per, cut), fl.gid[: fl.nf])
         self._layout = fl.layout
-        self._sampled(len(self.mine))
+        self._reset_samples(len(self.mine))
         self.rate = np.zeros(fl.n_own)
 
     #: Arrays an exchange carries to the next step (this rank's roster and samples).
@@ -413,12 +409,8 @@ class DEMExchange:
     def gathered(self, name):
         """The sampled array ``name`` (S, U, E, G, gamma, on_particles) of every particle in id
         order, on every rank (tests and diagnostics; O(N) per rank). Collective."""
-        parts = self.fluid.comm.allgather((self.pid[self.mine], getattr(self, name)))
-        n = sum(len(p) for p, _ in parts)
-        out = np.zeros((n, *getattr(self, name).shape[1:]))
-        for p, values in parts:
-            out[p] = values
-        return out
+        fl = self.fluid
+        return fl.slabs.gather(self.pid[self.mine], getattr(self, name), fl.comm.allreduce(len(self.mine)))
 
     def max_rate(self):
         """The largest drag relaxation rate of a fluid particle [1/s]. Collective."""

@@ -58,14 +58,20 @@ def test_two_ranks_equal_one(comm):
     assert a.imbalance <= 1e-10
 
 
+def coarse_block_runs(comm, size, extent):
+    """The eps = 0.8 block (extent [m]) centred in a coarse column of ``size`` [m] (SPH spacing
+    0.25 mm, c = 5 m/s), by SPH-DEM on ``comm`` and on this rank alone."""
+    centre = [0.5 * v for v in size]
+    case = load_case_collective(CASES / "cpb_080.toml", [
+        "numerics.method=sph-dem", *QUIET, f"domain.size={list(size)}", f"particles.arrangement.center={centre}",
+        f"particles.arrangement.extent={list(extent)}", "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5"], comm)
+    return tuple(SPHDEM(case, c, build_effects(case)) for c in (comm, MPI.COMM_SELF))
+
+
 def test_block_exchange_is_equal_and_opposite(comm):
     """A block of 384 particles in a coarse column: sum of eq 8 on the fluid = - sum on particles,
     and 2 ranks = 1 rank."""
-    case = load_case_collective(CASES / "cpb_080.toml", [
-        "numerics.method=sph-dem", *QUIET, "domain.size=[2e-3, 2e-3, 3e-3]",
-        "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.extent=[2e-3, 2e-3, 1e-3]",
-        "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5"], comm)
-    r, alone = (SPHDEM(case, c, build_effects(case)) for c in (comm, MPI.COMM_SELF))
+    r, alone = coarse_block_runs(comm, size=(2e-3, 2e-3, 3e-3), extent=(2e-3, 2e-3, 1e-3))
     for _ in range(20):
         r.step(check=True)
         alone.step()
@@ -87,11 +93,7 @@ def test_each_rank_holds_only_the_particles_its_slab_reaches(comm):
     position at the last rebuild lies within the lists' cut-off of its slab (brute force over
     every particle), in a column wide enough that it is not all of them on 2 ranks; the sampled
     fluid equals one rank's."""
-    case = load_case_collective(CASES / "cpb_080.toml", [
-        "numerics.method=sph-dem", *QUIET, "domain.size=[6e-3, 2e-3, 3e-3]",
-        "particles.arrangement.center=[3e-3, 1e-3, 1.5e-3]", "particles.arrangement.extent=[6e-3, 2e-3, 0.5e-3]",
-        "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5"], comm)
-    r, alone = (SPHDEM(case, c, build_effects(case)) for c in (comm, MPI.COMM_SELF))
+    r, alone = coarse_block_runs(comm, size=(6e-3, 2e-3, 3e-3), extent=(6e-3, 2e-3, 0.5e-3))
     for _ in range(5):
         r.step()
         alone.step()
