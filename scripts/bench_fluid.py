@@ -6,7 +6,8 @@
 
 For each cell size of the seed's 4 x 4 x 6 mm column (periodic x, y) on 1 and 2 ranks (the
 ``--big`` size on 2 ranks only): Taylor-Hood dofs, assembly and solve wall time per step
-(median of ``--steps`` timed steps after one warm-up step; with ``--repeat`` the fastest of
+(mean of ``--steps`` timed steps after one warm-up step, the porosity wave moving by SHIFT of
+the column a step, so the preconditioner is kept and set up again as in a run; with ``--repeat`` the fastest of
 that many runs, since this machine's speed drifts by tens of percent; a size's 1- and 2-rank
 points run back to back and the 2-rank speed-up is the median of those pairs), Krylov iterations per step,
 peak memory, and the same mesh solved as a plain Taylor-Hood Stokes time step (eps = 1, no
@@ -35,6 +36,7 @@ import time
 REPO = pathlib.Path(__file__).resolve().parents[1]
 OUT = REPO / "results" / "bench"
 BOX = (4e-3, 4e-3, 6e-3)
+SHIFT = 0.02          # the porosity wave's move per step, as a fraction of the column height
 
 
 def worker(h, steps, solver, steady_max_dofs):
@@ -52,9 +54,9 @@ def worker(h, steps, solver, steady_max_dofs):
     mesh, _, facets = column_mesh(comm, BOX, h, path=path)
     t_mesh = time.perf_counter() - t0
 
-    def porosity(X):
+    def porosity(X, shift=0.0):
         return 0.7 + 0.2 * np.sin(2 * np.pi * X[0] / BOX[0]) * np.cos(2 * np.pi * X[1] / BOX[1]) \
-            * np.cos(np.pi * X[2] / BOX[2])
+            * np.cos(np.pi * (X[2] / BOX[2] - shift))
 
     terms = FluidTerms(density=1000.0, viscosity=8.9e-4, inertia=True, bdf_order=2, convection="oseen",
                        porosity=True, exchange=True)
@@ -64,7 +66,12 @@ def worker(h, steps, solver, steady_max_dofs):
     vans.start_porosity()
     vans.beta.x.array[:] = 1e5
     vans.set_particle_velocity((0.0, 0.0, -1e-3))
-    infos = [vans.step(1e-3) for _ in range(steps + 1)][1:]
+
+    def moved(k):                     # the porosity wave moves by 1/50 of the column a step
+        vans.eps.interpolate(lambda X: porosity(X, SHIFT * k))
+        return vans.step(1e-3)
+
+    infos = [moved(k) for k in range(steps + 1)][1:]
     dofs = vans.dofs
     floor = bandwidth_floor(comm, vans, statistics.median(i.iterations for i in infos))
     cells = mesh.topology.index_map(3).size_global
@@ -85,7 +92,7 @@ def worker(h, steps, solver, steady_max_dofs):
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     peak, total = comm.allreduce(rss, op=MPI.MAX), comm.allreduce(rss)
     floor_s, bandwidth = floor_seconds(comm, floor[0])        # after the peak memory: its arrays are large
-    med = statistics.median
+    med = statistics.mean
     row = {"h": h, "ranks": comm.Get_size(), "dofs": dofs, "mesh_s": t_mesh,
            "assemble_s": med(i.assemble_s for i in infos), "solve_s": med(i.solve_s for i in infos),
            "iterations": med(i.iterations for i in infos),
@@ -123,17 +130,20 @@ def bandwidth_floor(comm, vans, iterations):
     this algorithm can avoid streaming (:func:`floor_seconds` divides them by the bandwidth).
     They are the matrix written once by the assembly (8 B a non-zero, plus the 4 B position of
     each element entry), and per Krylov iteration one product with the whole operator (12 B a
-    non-zero: value and column) and one symmetric SOR sweep of the velocity block (read twice).
+    non-zero: value and column) and the velocity block's symmetric SOR sweeps (each reads it twice).
     Vectors, the pressure block's multigrid and the preconditioner set-up are left out, so the
     floor is below anything reachable."""
     from petsc4py import PETSc
+
+    from fesed.fem.vans import TIME_STEP_VELOCITY_PC
 
     local = PETSc.Mat.InfoType.LOCAL
     nnz = vans.A.getInfo(local)["nz_used"]
     velocity = vans.ksp.getPC().getFieldSplitSubKSP()[0].getOperators()[0]
     nnz_uu = velocity.getInfo(local)["nz_used"]
     entries = vans._fast.entries if vans._fast is not None else 0
-    bytes_ = 8.0 * nnz + 4.0 * entries + iterations * (12.0 * nnz + 24.0 * nnz_uu)
+    sweeps = TIME_STEP_VELOCITY_PC["fieldsplit_u_pc_sor_its"]
+    bytes_ = 8.0 * nnz + 4.0 * entries + iterations * (12.0 * nnz + sweeps * 24.0 * nnz_uu)
     return bytes_, comm.allreduce(nnz)
 
 
@@ -177,7 +187,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="1e-3,5e-4,2.5e-4", help="cell sizes [m] for 1 and 2 ranks")
     ap.add_argument("--big", default="1.6e-4", help="cell sizes [m] for 2 ranks only ('' for none)")
-    ap.add_argument("--steps", type=int, default=3, help="timed steps per point (after one warm-up)")
+    ap.add_argument("--steps", type=int, default=10,
+                    help="timed steps per point (after one warm-up); a multiple of PC_REUSE's age")
     ap.add_argument("--solver", default="iterative", choices=("iterative", "mumps"))
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per point")
     ap.add_argument("--repeat", type=int, default=1,

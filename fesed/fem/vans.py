@@ -65,11 +65,12 @@ BOTTOMS, TOPS = WALLS + ("inlet",), WALLS + ("outlet",)
 SOLVERS = ("iterative", "mumps")
 
 #: FGMRES + full Schur fieldsplit (selfp) + one BoomerAMG V-cycle per block (docs/platform.md).
-#: ksp_atol 0: SI residuals are ~1e-9, so an absolute tolerance would stop at once. rtol 1e-9:
+#: ksp_atol 0: SI residuals are ~1e-9, so an absolute tolerance would stop at once. rtol 1e-10:
 #: the discrete continuity residual (relative to the largest velocity's flux through a cell face)
-#: is what binds, not the coupling: on a 10 tau_p step it was 1.9e-4 / 1.6e-5 / 9.6e-7 at rtol
-#: 1e-8 / 1e-9 / 1e-10 while the terminal velocity moved by 1e-7 (tests that compare solvers to
-#: 1e-7 ask for 1e-12). The Krylov solve starts from the last solution (the test stays
+#: is what binds, not the coupling: the test is relative to |b|, which momentum dominates. On a
+#: 10 tau_p step it was 1.9e-4 / 1.6e-5 / 9.6e-7 at rtol 1e-8 / 1e-9 / 1e-10 with one SSOR
+#: sweep on the velocity block, and 6.2e-5 / 3.2e-6 at 1e-9 / 1e-10 with two, while the
+#: terminal velocity moved by 1e-7 (tests that compare solvers to 1e-7 ask for 1e-12). The Krylov solve starts from the last solution (the test stays
 #: relative to the right-hand side, so a step converges to the same accuracy in fewer
 #: iterations: 27 -> 16 at 135k dofs). BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one
 #: aggressive level) on the pressure block and on the velocity block of a steady solve (a time
@@ -81,7 +82,7 @@ SOLVERS = ("iterative", "mumps")
 #: velocity block's inverse again: 6 SOR sweeps per outer iteration instead of 2, the solve
 #: 2.4x slower on the main job).
 ITERATIVE = {
-    "ksp_type": "fgmres", "ksp_rtol": 1e-9, "ksp_atol": 0.0, "ksp_max_it": 500,
+    "ksp_type": "fgmres", "ksp_rtol": 1e-10, "ksp_atol": 0.0, "ksp_max_it": 500,
     "ksp_gmres_restart": 200,
     "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur", "pc_fieldsplit_schur_fact_type": "full",
     "pc_fieldsplit_schur_precondition": "selfp",
@@ -102,15 +103,29 @@ ITERATIVE = {
     "fieldsplit_p_pc_use_amat": "false",
 }
 
-#: Velocity block of a time step: one SSOR sweep (PETSc "sor", block Jacobi across ranks). With
-#: the mass term rho eps c0/dt on the diagonal, the FGMRES iteration count is set by the Schur
-#: approximation rather than by this block, and a sweep costs far less than a BoomerAMG
-#: V-cycle: at 135k dofs (1 core) 19 iterations and 2.4 s of solve against 24 and 3.9 s.
+#: Velocity block of a time step: two SSOR sweeps (PETSc "sor", block Jacobi across ranks). With
+#: the mass term rho eps c0/dt on the diagonal a sweep costs far less than a BoomerAMG
+#: V-cycle: at 135k dofs (1 core) 19 iterations and 2.4 s of solve against 24 and 3.9 s. A
+#: second sweep makes the block nearly rank-independent: at 135k dofs and rtol 1e-9 one sweep
+#: took 19 iterations on 1 rank and 22 on 2, two sweeps 13 and 14 (three: 11 and 12), and the
+#: solve 0.36 / 0.22 s against 0.34 / 0.18 s.
 #: (Point Jacobi was cheaper still, 1.7 s, but broke down with strong Oseen convection:
 #: hypre then failed on the pressure block of one rank.) The upper factorization skips the
 #: full one's second velocity sweep: the main job took 23.4 s instead of 27.4 s (2 ranks, 40 against
 #: 34 iterations a step, continuity residual 5.9e-5 against 4.1e-5, terminal velocity 1e-8 apart).
-TIME_STEP_VELOCITY_PC = {"fieldsplit_u_pc_type": "sor", "pc_fieldsplit_schur_fact_type": "upper"}
+TIME_STEP_VELOCITY_PC = {"fieldsplit_u_pc_type": "sor", "fieldsplit_u_pc_sor_its": 2,
+                         "pc_fieldsplit_schur_fact_type": "upper"}
+
+#: When the iterative solver's preconditioner is set up again (PCSetUp: the fieldsplit's
+#: sub-matrices, the selfp product and both blocks' set-up, 0.18 s of a 0.5 s solve at 135k dofs
+#: on 1 core). Otherwise a solve keeps the last one (the operator itself is always the current
+#: one, so the solution still meets ksp_rtol): after ``age`` solves, when a solve took more than
+#: ``growth`` times the iterations of the one that set it up, when dt or the BDF order changed,
+#: after a checkpoint or a restart (so a resumed run repeats the uninterrupted one), and once
+#: more if a solve with the kept one did not converge within ``limit`` times the set-up solve's
+#: iterations + 5 (a kept block preconditioner after a 1000-fold jump of the drag took 437
+#: iterations where a fresh one took 20).
+PC_REUSE = {"age": 10, "growth": 1.25, "limit": 2.0}
 
 #: Which field pairs of the operator have entries (fields 0-2: the velocity components, 3: the
 #: pressure): every pair but two different velocity components (see _component_pattern).
@@ -214,12 +229,14 @@ class FluidTerms:
 @dataclasses.dataclass(frozen=True)
 class StepInfo:
     """What one solve cost: Krylov iterations (summed over Picard sweeps), Picard sweeps,
-    assembly and solve wall time [s]."""
+    assembly and solve wall time [s], and how many times the preconditioner was set up
+    (:data:`PC_REUSE`; 0 where the last one was kept)."""
 
     iterations: int
     picard: int
     assemble_s: float
     solve_s: float
+    setups: int = 0
 
 
 def _mpi_land():
@@ -395,6 +412,7 @@ class VANSSolver:
         if self.nullspace is not None:
             self.A.setNullSpace(self.nullspace)
         self.ksp = self._make_ksp(solver, options_prefix, petsc_options or {})
+        self._pc = dict(key=None, age=0, iterations=0, last=0, fresh=True, max_it=None)    # see PC_REUSE
         self.dofs = W.dofmap.index_map.size_global * W.dofmap.index_map_bs
 
     # ------------------------------------------------------------------ set-up helpers
@@ -750,10 +768,11 @@ class VANSSolver:
         from mpi4py import MPI
 
         sweeps = self.terms.picard_iterations if self.terms.convection == "picard" else 1
-        total = dict(iterations=0, picard=0, assemble_s=0.0, solve_s=0.0)
+        total = dict(iterations=0, picard=0, assemble_s=0.0, solve_s=0.0, setups=0)
         for sweep in range(sweeps):
-            its, t_as, t_so = self._linear_solve()
+            its, t_as, t_so, setups = self._linear_solve()
             total["iterations"] += its
+            total["setups"] += setups
             total["assemble_s"] += t_as
             total["solve_s"] += t_so
             total["picard"] = sweep + 1
@@ -792,15 +811,29 @@ class VANSSolver:
         t1 = time.perf_counter()
         self.ksp.setOperators(self.A)
         self._w.x.array[self.mpc.slaves] = 0.0       # the condensed system's guess: 0 on the slaves
+        guess = self._w.x.array.copy()
         x = petsc_vector(self._w)
+        rebuilt = setups = int(self._reuse_preconditioner())
         self.ksp.solve(self.b, x)
         if self._set_options:
             opts = PETSc.Options()
             for key in self._set_options:
                 opts.delValue(key)
             self._set_options = []
+        wasted = 0
+        if self.ksp.getConvergedReason() < 0 and not rebuilt:      # the kept one was too old: once more
+            wasted = self.ksp.getIterationNumber()
+            self._w.x.array[:] = guess
+            self._pc["fresh"] = True
+            rebuilt = self._reuse_preconditioner()
+            setups += 1
+            self.ksp.solve(self.b, x)
         self._check_converged()
-        its = self.ksp.getIterationNumber()
+        its = self._pc["last"] = self.ksp.getIterationNumber()
+        if rebuilt:
+            self._pc["iterations"] = its
+        its += wasted
+        self.ksp.setTolerances(max_it=self._pc["max_it"])
         if self._flux_target is not None:
             its += self._hold_flux(x)
         self._w.x.scatter_forward()
@@ -811,7 +844,26 @@ class VANSSolver:
         self.p.x.array[:] = self._w.x.array[self._q_map]
         self.u.x.scatter_forward()
         self.p.x.scatter_forward()
-        return its, t1 - t0, time.perf_counter() - t1
+        return its, t1 - t0, time.perf_counter() - t1, setups
+
+    def _reuse_preconditioner(self):
+        """Decide by :data:`PC_REUSE` whether the next solve sets the preconditioner up again
+        (True) or keeps the last one; the same on every rank (iteration counts are global)."""
+        pc = self._pc
+        if self.solver != "iterative":
+            return True
+        key = tuple(float(c.value) for c in self._c) + (float(self._inv_dt.value),)
+        rebuild = (pc["fresh"] or key != pc["key"] or pc["age"] >= PC_REUSE["age"]
+                   or pc["last"] > PC_REUSE["growth"] * pc["iterations"])
+        self.ksp.getPC().setReusePreconditioner(not rebuild)
+        if pc["max_it"] is None:
+            pc["max_it"] = self.ksp.getTolerances()[3]
+        limit = pc["max_it"] if rebuild else min(pc["max_it"], int(PC_REUSE["limit"] * pc["iterations"]) + 5)
+        self.ksp.setTolerances(max_it=limit)
+        if rebuild:
+            pc.update(key=key, age=0, fresh=False)
+        pc["age"] += 1
+        return rebuild
 
     #: Largest share of the cells over which the operator is assembled as base + increment.
     INCREMENT_SHARE = 0.5
@@ -887,6 +939,7 @@ class VANSSolver:
     def checkpoint_state(self):
         """This rank's dof values (ghosts included) of :attr:`STATE`, time and step count,
         and the rank's dof coordinates, so a restart can check it has the same partition."""
+        self._pc["fresh"] = True          # a run resumed here sets it up again: so does this one
         out = {name: getattr(self, name).x.array.copy() for name in self.STATE}
         out.update(t=self.t, steps=self.steps, dof_coordinates=self._dof_fingerprint())
         if self._G is not None:
@@ -900,6 +953,7 @@ class VANSSolver:
         for name in self.STATE:
             getattr(self, name).x.array[:] = data[name]
         self.t, self.steps = float(data["t"]), int(data["steps"])
+        self._pc["fresh"] = True
         if self._G is not None and "mean_pressure_gradient" in data:
             self._G.value = np.asarray(data["mean_pressure_gradient"], dtype=float)
             self.mean_pressure_gradient = np.array(self._G.value, dtype=float)

@@ -100,7 +100,7 @@ class DEMCFD(Stepper):
         self.ex.read_back()
         self.sim.setup()       # once, with the sampled fluid: each force call advances contact springs
         self.solid = float(comm.allreduce(float(np.sum(self.ex.own()[2]))))
-        self.loop = {"iterations": 0, "last_its": 0, "dem_s": 0.0, "coupling_s": 0.0, "fluid_s": 0.0,
+        self.loop = {"iterations": 0, "setups": 0, "last_its": 0, "dem_s": 0.0, "coupling_s": 0.0, "fluid_s": 0.0,
                      "assemble_s": 0.0, "solve_s": 0.0, "continuity_residual": 0.0, "solid_volume_error": 0.0,
                      "exchange_bytes": 0, "exchange_steps": 0}
         self.resid = (0.0, 0.0)                # continuity residual (absolute, relative) of the last sample
@@ -149,6 +149,7 @@ class DEMCFD(Stepper):
             loop["coupling_s"] += (c - b) + (e - d)
             loop["fluid_s"] += d - c
             loop["iterations"] += info.iterations
+            loop["setups"] += info.setups
             loop["last_its"] = info.iterations
             loop["assemble_s"] += info.assemble_s
             loop["solve_s"] += info.solve_s
@@ -257,6 +258,7 @@ class DEMCFD(Stepper):
             "kernel_radius": None if self.cells else case.kernel_radius,
             "pic_cells": list(self.grid.shape) if self.cells else None,
             "steps": self.sim.counters["steps"], "fluid_krylov_iterations": loop["iterations"],
+            "fluid_preconditioner_setups": loop["setups"],
             "momentum_exchange_imbalance": self.ex.imbalance, "porosity_floored_nodes": self.ex.floored_max,
             "solid_volume_on_mesh": self.volume, "solid_volume_error_max": loop["solid_volume_error"],
             "continuity_residual_max": loop["continuity_residual"],

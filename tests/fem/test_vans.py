@@ -218,6 +218,69 @@ def test_iterations_stay_level_under_refinement(comm, mesh_dir):
     assert max(its) <= 1.3 * min(its) + 1
 
 
+def kept_preconditioner_run(comm, mesh_dir, n, options=None, change=None):
+    """(StepInfos, u, p) of n BDF2 + Oseen steps through a moving porous layer with exchange;
+    ``change(s, k)`` may alter the solver before step k."""
+    mesh, _, facets = load(comm, 1e-3, mesh_dir)
+    terms = FluidTerms(density=RHO, viscosity=MU, inertia=True, bdf_order=2, convection="oseen",
+                       porosity=True, exchange=True, porosity_source=True)
+    s = VANSSolver(mesh, facets, BOX, terms, gravity=(0, 0, -9.81), solver="iterative",
+                   petsc_options=options or TIGHT)
+    moving_layer(mesh, s, 0.0, -1e-2)
+    s.start_porosity()
+    s.beta.x.array[:] = 1e4
+    s.set_particle_velocity((0.0, 0.0, -1e-3))
+    infos = []
+    for k in range(n):
+        if change is not None:
+            change(s, k)
+        moving_layer(mesh, s, (k + 1) * 2e-3, -1e-2)
+        infos.append(s.step(2e-3))
+    out = infos, s.u.x.array.copy(), s.p.x.array.copy()
+    s.destroy()
+    return out
+
+
+def test_a_kept_preconditioner_gives_the_solution_of_a_fresh_one(comm, mesh_dir, monkeypatch):
+    """PC_REUSE: the steps that keep the last preconditioner converge to the same tolerance, so
+    the run equals one that sets it up at every solve (both at rtol 1e-12: 1e-9 apart)."""
+    from fesed.fem import vans
+
+    kept, u, p = kept_preconditioner_run(comm, mesh_dir, 12)
+    monkeypatch.setitem(vans.PC_REUSE, "age", 0)
+    fresh, u0, p0 = kept_preconditioner_run(comm, mesh_dir, 12)
+    setups = [i.setups for i in kept]
+    if comm.Get_rank() == 0:
+        print(f"\nset-ups per step {setups}, iterations kept {[i.iterations for i in kept]}, "
+              f"fresh {[i.iterations for i in fresh]}")
+    assert [i.setups for i in fresh] == [1] * 12
+    assert setups[:2] == [1, 1] and sum(setups) <= 4          # BDF1, BDF2, then at most age 10
+    scale = comm.allreduce(np.abs(u0).max(), op=MPI.MAX)
+    assert comm.allreduce(np.abs(u - u0).max(), op=MPI.MAX) <= 1e-9 * scale
+    dp, dp0 = p - p.mean(), p0 - p0.mean()
+    assert comm.allreduce(np.abs(dp - dp0).max(), op=MPI.MAX) <= 1e-9 * comm.allreduce(np.abs(dp0).max(), op=MPI.MAX)
+
+
+def test_the_preconditioner_is_set_up_after_a_checkpoint_and_when_a_kept_one_fails(comm, mesh_dir):
+    """A checkpoint makes the next solve set it up (as a resumed run does); a kept one that does
+    not converge within PC_REUSE's limit is set up again and the solve repeated."""
+    from fesed.fem.vans import PC_REUSE
+
+    def change(s, k):
+        if k == 4:
+            s.checkpoint_state()
+        if k == 7:                          # the drag 1000x: the kept one took 437 iterations
+            s.beta.x.array[:] = 1e7
+    infos, _, _ = kept_preconditioner_run(comm, mesh_dir, 9, {"ksp_rtol": 1e-10}, change)
+    setups, its = [i.setups for i in infos], [i.iterations for i in infos]
+    if comm.Get_rank() == 0:
+        print(f"\nset-ups per step {setups}, iterations {its}")
+    assert setups[:7] == [1, 1, 0, 0, 1, 0, 0]
+    tried = int(PC_REUSE["limit"] * its[4]) + 5         # the kept one's try, counted in the step's
+    assert setups[7] == 1 and setups[8] == 0 and its[7] > tried
+    assert its[7] - tried <= 2 * its[6]                  # then a fresh set-up solves as usual
+
+
 def test_vans_two_ranks_equal_one_rank(comm, mesh_dir):
     def solve(c):
         mesh, _, facets = load(c, 1e-3, mesh_dir)
