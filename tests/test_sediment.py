@@ -70,7 +70,7 @@ def test_closed_column_samples_carry_the_kynch_columns():
     assert len(row) == len(samples.columns) and samples.state().shape == (1, SuspensionSamples.WIDTH)
 
 
-@pytest.mark.slow   # 1.5 s of a 1528-particle suspension settling: about 10 minutes on 2 ranks
+@pytest.mark.slow   # 1.5 s of a 1528-particle suspension settling: about 3 minutes on 2 ranks
 def test_sediment_settles_to_rest_at_the_hindered_velocity(comm, shared_tmp):
     """cases/sediment_bed.toml: the interface falls at the Richardson-Zaki velocity at solid
     fraction 0.2 within 10 %, the sediment comes to rest (kinetic energy below 1e-6 of its peak)
@@ -86,5 +86,5 @@ def test_sediment_settles_to_rest_at_the_hindered_velocity(comm, shared_tmp):
     assert abs(sediment["contact_load_over_buoyant_weight"] - 1) < 0.02
     assert 0.35 < sediment["bed_porosity"] < 0.5
     assert d["porosity_floored_nodes"] == 0
-    # relative to the largest fluid velocity, which falls 1e4-fold as the bed comes to rest (1.07e-4)
-    assert d["continuity_residual_max"] < 2e-4
+    # relative to the largest fluid velocity, which falls 1e4-fold as the bed comes to rest (2.5e-6)
+    assert d["continuity_residual_max"] < 1e-4

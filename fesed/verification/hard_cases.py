@@ -69,7 +69,6 @@ class HardCase:
     refused: str = ""              # a setting known to fail: the advisor must refuse it (the quantity it names)
     terminal_error: float | None = None   # where the scene reaches its plateau: the bound on its error
     slow_ranks: bool = False       # the 1-vs-2-rank comparison is slow-marked
-    continuity_limit: float | None = None   # where not the suite's: a scene that comes to rest
 
     @property
     def overrides(self):
@@ -153,8 +152,7 @@ HARD_CASES = (
              slow=True),
     HardCase("sediment_bed", "sediment_bed.toml", ("output.xdmf=false",),
              "a suspension of 1528 spheres (solid fraction 0.2) settling into a sediment on the bottom wall, "
-             "1.5 s, fluid step tau_p/2.5", slow=True,
-             continuity_limit=2e-4),   # relative to the largest velocity, which falls 1e4-fold at rest (1.07e-4)
+             "1.5 s, fluid step tau_p/2.5", slow=True),
     HardCase("granular_gas_crossing", "pour_bed.toml", _GAS,
              "10^3 colliding spheres in air crossing periodic and rank boundaries continuously",
              compare_ranks=True),

@@ -20,7 +20,7 @@ from fesed.verification.hard_cases import GROWTH_LIMIT, HARD_CASES, OSCILLATION_
 from tests.conftest import CASES
 
 #: The discrete continuity residual, relative to its terms: the Krylov solve stops at rtol
-#: 1e-8 of the whole residual, of which continuity is a small part.
+#: 1e-10 of the whole residual (fesed/fem/vans.py ITERATIVE), of which continuity is a small part.
 CONTINUITY_LIMIT = 1e-4
 
 PARAMS = [pytest.param(c, id=c.name, marks=[pytest.mark.slow] if c.slow else []) for c in HARD_CASES]
@@ -56,7 +56,7 @@ def test_hard_case_stays_stable(comm, tmp_path_factory, hc):
     if "solid_volume_error_max" in m and not m.get("porosity_floored_nodes"):
         assert m["solid_volume_error_max"] <= 1e-10, m
     if "continuity_residual_max" in m:
-        assert m["continuity_residual_max"] <= (hc.continuity_limit or CONTINUITY_LIMIT), m
+        assert m["continuity_residual_max"] <= CONTINUITY_LIMIT, m
     if "momentum_exchange_imbalance" in m:
         assert m["momentum_exchange_imbalance"] <= 1e-10, m
     for key in ("pressure_growth", "density_growth"):
