@@ -18,7 +18,7 @@ import time
 from fesed.config import CaseError
 from fesed.parallel import load_case_collective, world
 from fesed.runs.case import run_case
-from fesed.verification.hard_cases import GROWTH_LIMIT, HARD_CASES, OSCILLATION_LIMIT, measure
+from fesed.verification.hard_cases import GROWTH_LIMIT, HARD_CASES, OSCILLATION_LIMIT, hard_case, measure
 
 CASES = pathlib.Path(__file__).resolve().parents[1] / "cases"
 
@@ -31,10 +31,19 @@ def _fmt(v):
     return str(v)
 
 
+def _drift(record, m):
+    """The plateau drift, with its bound where the case has one."""
+    if "plateau_drift" not in m:
+        return "–"
+    bound = hard_case(record["name"]).drift if record["name"] in {c.name for c in HARD_CASES} else None
+    return _fmt(m["plateau_drift"]) + ("" if bound is None else f" / {bound:g}")
+
+
 def table(records):
     lines = ["| case | particles | ranks | wall [s] | finite | max speed / bound [m/s] | KE max / bound [J] | "
-             "solid volume err | continuity resid | growth (p or rho) | oscillation (p or rho) | momentum decay err | why |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "solid volume err | continuity resid | growth (p or rho) | oscillation (p or rho) | plateau drift | "
+             "momentum decay err | why |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     refused = []
     for r in records:
         if "refused" in r:
@@ -48,7 +57,8 @@ def table(records):
             f"{m['max_speed']:.3g} / {m['speed_bound']:.3g} | {m['kinetic_energy_max']:.3g} / "
             f"{m['kinetic_energy_bound']:.3g} | {_fmt(m.get('solid_volume_error_max', '–'))} | "
             f"{_fmt(m.get('continuity_residual_max', '–'))} | {_fmt('–' if growth is None else growth)} | "
-            f"{_fmt('–' if oscillation is None else oscillation)} | {_fmt(m.get('momentum_decay_error', '–'))} | "
+            f"{_fmt('–' if oscillation is None else oscillation)} | {_drift(r, m)} | "
+            f"{_fmt(m.get('momentum_decay_error', '–'))} | "
             f"{r['why']} |")
     return "\n".join(lines) + (f"\n\nGrowth: the disturbance per unit particle speed, largest over the last third of "
                                f"the run / over the middle third (bound {GROWTH_LIMIT}); oscillation: its largest "
@@ -87,7 +97,7 @@ def main():
         summary = run_case(case, comm, out=out / hc.name, log=lambda *a, **kw: None)
         comm.Barrier()
         if rank == 0:
-            m = measure(summary, out / hc.name, case)
+            m = measure(summary, out / hc.name, case, hc.plateau)
             records.append({"name": hc.name, "case": hc.case, "sets": list(hc.sets), "why": hc.why, "measured": m,
                             "particles": summary["diagnostics"]["particles"]})
             print(f"[hard cases] {hc.name} done in {time.perf_counter() - start:.1f} s: {m}", flush=True)

@@ -33,6 +33,10 @@ quantities the suite bounds:
   series, the largest second difference :math:`|d_{k+1} - 2 d_k + d_{k-1}|` over the last
   third of the run (after the start-up) relative to the largest :math:`|d|`: a smooth series gives a small number,
   a 2-step (checkerboard-in-time) oscillation one near 4; bounded by ``OSCILLATION_LIMIT``;
+- ``plateau_drift``: where a case names the fraction of its run after which it is on its
+  plateau (``plateau``), the spread of the mean settling velocity from there to the end,
+  (max - min) / |mean over the last 10 %|: a plateau that drifts or swings shows it, bounded by
+  ``drift`` where the case gives one;
 - ``momentum_decay_error`` (the granular gas): with equal spheres, linear (Stokes) drag
   against still fluid and collisions that conserve momentum, the total momentum decays as
   :math:`P_0 e^{-t/\tau_p}` exactly; the largest relative deviation from it.
@@ -69,6 +73,8 @@ class HardCase:
     refused: str = ""              # a setting known to fail: the advisor must refuse it (the quantity it names)
     terminal_error: float | None = None   # where the scene reaches its plateau: the bound on its error
     slow_ranks: bool = False       # the 1-vs-2-rank comparison is slow-marked
+    plateau: float | None = None   # the fraction of the run after which it is on its plateau
+    drift: float | None = None     # the bound on the plateau's drift (plateau_drift)
 
     @property
     def overrides(self):
@@ -124,14 +130,17 @@ HARD_CASES = (
              refused="block_coupling_multiplier"),
     HardCase("block_eps_050_tau_p_10", "cpb_060.toml", _SLAB_BLOCK + ("particles.arrangement.porosity=0.5",),
              "porous block eps = 0.5 (cell porosity, 1 x 1 x 4 mm, 3.8k particles) at the seed's fluid step "
-             "tau_p/10, implicit counter-flow: settles on eq 20 in 21 steps", terminal_error=0.03, slow=True),
+             "tau_p/10, implicit counter-flow: settles on eq 20 in 21 steps", terminal_error=0.03, slow=True,
+             plateau=0.8, drift=1e-3),
     HardCase("block_eps_050_tau_p", "cpb_060.toml",
              _SLAB_BLOCK + ("particles.arrangement.porosity=0.5", "numerics.dt=1.56e-3", "numerics.t_end=1.56e-2",
                             "output.sample_interval=1.56e-3"),
-             "porous block eps = 0.5 at a fluid step of tau_p, implicit counter-flow", terminal_error=0.03, slow=True),
+             "porous block eps = 0.5 at a fluid step of tau_p, implicit counter-flow", terminal_error=0.03, slow=True,
+             plateau=0.8, drift=1e-3),
     HardCase("block_eps_060_tau_p", "cpb_060.toml",
              _SLAB_BLOCK + ("numerics.dt=1.56e-3", "numerics.t_end=1.56e-2", "output.sample_interval=1.56e-3"),
-             "porous block eps = 0.6 at a fluid step of tau_p, implicit counter-flow", terminal_error=0.03, slow=True),
+             "porous block eps = 0.6 at a fluid step of tau_p, implicit counter-flow", terminal_error=0.03, slow=True,
+             plateau=0.8, drift=1e-3),
     HardCase("cell_equals_diameter", "sps_water.toml",
              ("domain.size=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.position=[5e-4, 5e-4, 1e-3]",
               "numerics.cell_size=1e-4", "numerics.kernel_width=2e-4", "numerics.t_end=1.56e-3", "output.xdmf=false"),
@@ -141,6 +150,9 @@ HARD_CASES = (
                         "output.sample_interval=1.56e-2"),
              "fluid step of 10 tau_p (the DEM sub-step is tau_p): exact drag integration",
              compare_ranks=True, rank_sets=("numerics.petsc={ksp_rtol='1e-13'}",), terminal_error=0.01),
+    HardCase("main_job_10x", "sps_water.toml", ("numerics.t_end=0.2", "output.xdmf=false"),
+             "the main job for 10 times its run (0.2 s, 130 tau_p; the sphere settles 1.9 mm, to 23 d "
+             "from the bottom wall)", slow=True, plateau=0.1),
     HardCase("settling_bed_1000", "pour_bed.toml", _BED + ("particles.arrangement.count=1000",),
              "10^3 spheres settling onto the bottom wall, contacts and two-way coupling",
              compare_ranks=True, rank_sets=_TIGHT_SHORT, slow_ranks=True),
@@ -224,8 +236,9 @@ def settling_speed(case):
                                       case.effect("gravity").g)
 
 
-def measure(summary, folder, case):
-    """The quantities of the module docstring for a finished run of ``case`` in ``folder``."""
+def measure(summary, folder, case, plateau=None):
+    """The quantities of the module docstring for a finished run of ``case`` in ``folder``
+    (``plateau``: the hard case's)."""
     d = summary["diagnostics"]
     s = _series(pathlib.Path(folder) / "timeseries.csv")
     t = s["t [s]"]
@@ -264,6 +277,11 @@ def measure(summary, folder, case):
         out["density_growth"] = _growth(t, s["sph_density_deviation [-]"], speed)
         out["density_oscillation"] = _oscillation(s["sph_density_deviation [-]"])
         out["density_deviation_max"] = float(s["sph_density_deviation [-]"].max())
+    if plateau is not None:
+        on = t >= plateau * t[-1]
+        v = np.abs(s["v_mean_z [m/s]"])
+        end = v[t >= 0.9 * t[-1]].mean()
+        out["plateau_drift"] = float((v[on].max() - v[on].min()) / end)
     if outputs and not case.has("gravity") and case.has("drag"):
         from fesed.physics.settling import relaxation_time
 

@@ -34,7 +34,7 @@ def run_hard(comm, tmp_path_factory, hc, extra=(), tag=""):
     case = load_case_collective(CASES / hc.case, [*hc.overrides, *extra], comm)
     summary = run_case(case, comm, out=out, log=lambda *a, **k: None)
     comm.Barrier()
-    m = measure(summary, out, case) if comm.Get_rank() == 0 else None
+    m = measure(summary, out, case, hc.plateau) if comm.Get_rank() == 0 else None
     return comm.bcast(m, root=0), summary, out
 
 
@@ -67,6 +67,8 @@ def test_hard_case_stays_stable(comm, tmp_path_factory, hc):
             assert m[key] <= OSCILLATION_LIMIT, (key, m)
     if hc.terminal_error is not None:
         assert m["terminal_velocity_error"] <= hc.terminal_error, m
+    if hc.drift is not None:
+        assert m["plateau_drift"] <= hc.drift, m
     if "momentum_decay_error" in m:
         assert m["momentum_decay_error"] <= 1e-10, m
         assert m["kinetic_energy_ratio_end"] < 1.0
