@@ -151,7 +151,7 @@ HARD_CASES = (
              "fluid step of 10 tau_p (the DEM sub-step is tau_p): exact drag integration",
              compare_ranks=True, rank_sets=("numerics.petsc={ksp_rtol='1e-13'}",), terminal_error=0.01),
     HardCase("main_job_10x", "sps_water.toml", ("numerics.t_end=0.2", "output.xdmf=false"),
-             "the main job for 10 times its run (0.2 s, 130 tau_p; the sphere settles 1.9 mm, to 23 d "
+             "the main job for 10 times its run (0.2 s, 130 tau_p; the sphere settles 1.9 mm, to 11 d "
              "from the bottom wall)", slow=True, plateau=0.1),
     HardCase("settling_bed_1000", "pour_bed.toml", _BED + ("particles.arrangement.count=1000",),
              "10^3 spheres settling onto the bottom wall, contacts and two-way coupling",
