@@ -70,11 +70,12 @@ SOLVERS = ("iterative", "mumps")
 #: is what binds, not the coupling: the test is relative to |b|, which momentum dominates. On a
 #: 10 tau_p step it was 1.9e-4 / 1.6e-5 / 9.6e-7 at rtol 1e-8 / 1e-9 / 1e-10 with one SSOR
 #: sweep on the velocity block, and 6.2e-5 / 3.2e-6 at 1e-9 / 1e-10 with two, while the
-#: terminal velocity moved by 1e-7 (tests that compare solvers to 1e-7 ask for 1e-12). The Krylov solve starts from the last solution (the test stays
-#: relative to the right-hand side, so a step converges to the same accuracy in fewer
-#: iterations: 27 -> 16 at 135k dofs). BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one
-#: aggressive level) on the pressure block and on the velocity block of a steady solve (a time
-#: step uses :data:`TIME_STEP_VELOCITY_PC` there): hypre's defaults (Falgout, classical
+#: terminal velocity moved by 1e-7 (tests that compare solvers to 1e-7 ask for 1e-12). The
+#: Krylov solve starts from the last solution (the test stays relative to the right-hand side,
+#: so a step converges to the same accuracy in fewer iterations: 27 -> 16 at 135k dofs).
+#: BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one aggressive level) on the pressure block
+#: and on the velocity block of a steady solve (a time step uses :data:`TIME_STEP_VELOCITY_PC`
+#: there): hypre's defaults (Falgout, classical
 #: interpolation, threshold 0.25) gave the pressure block of a 135k-dof step 20 ms a V-cycle
 #: and the whole solve 1.15 s, against 0.75 s with these. ``pc_use_amat false`` on the
 #: pressure block: its multigrid smooths with the assembled Sp, not with the Schur complement S
