@@ -92,12 +92,12 @@ def worker(h, steps, solver, steady_max_dofs):
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     peak, total = comm.allreduce(rss, op=MPI.MAX), comm.allreduce(rss)
     floor_s, bandwidth = floor_seconds(comm, floor[0])        # after the peak memory: its arrays are large
-    med = statistics.mean
+    mean = statistics.mean
     row = {"h": h, "ranks": comm.Get_size(), "dofs": dofs, "mesh_s": t_mesh,
-           "assemble_s": med(i.assemble_s for i in infos), "solve_s": med(i.solve_s for i in infos),
-           "iterations": med(i.iterations for i in infos),
-           "stokes_assemble_s": med(i.assemble_s for i in stokes), "stokes_solve_s": med(i.solve_s for i in stokes),
-           "stokes_iterations": med(i.iterations for i in stokes),
+           "assemble_s": mean(i.assemble_s for i in infos), "solve_s": mean(i.solve_s for i in infos),
+           "iterations": mean(i.iterations for i in infos),
+           "stokes_assemble_s": mean(i.assemble_s for i in stokes), "stokes_solve_s": mean(i.solve_s for i in stokes),
+           "stokes_iterations": mean(i.iterations for i in stokes),
            "steady_stokes_s": still.assemble_s + still.solve_s if still else float("nan"),
            "steady_stokes_iterations": still.iterations if still else -1,
            "peak_mb_per_rank": peak, "peak_mb_total": total, "cells": cells,

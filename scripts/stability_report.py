@@ -35,7 +35,7 @@ def _drift(record, m):
     """The plateau drift, with its bound where the case has one."""
     if "plateau_drift" not in m:
         return "–"
-    bound = hard_case(record["name"]).drift if record["name"] in {c.name for c in HARD_CASES} else None
+    bound = hard_case(record["name"]).drift       # every record is of a case in HARD_CASES (main)
     return _fmt(m["plateau_drift"]) + ("" if bound is None else f" / {bound:g}")
 
 

@@ -75,13 +75,12 @@ SOLVERS = ("iterative", "mumps")
 #: so a step converges to the same accuracy in fewer iterations: 27 -> 16 at 135k dofs).
 #: BoomerAMG's 3-D settings (HMIS, ext+i, P_max 4, one aggressive level) on the pressure block
 #: and on the velocity block of a steady solve (a time step uses :data:`TIME_STEP_VELOCITY_PC`
-#: there): hypre's defaults (Falgout, classical
-#: interpolation, threshold 0.25) gave the pressure block of a 135k-dof step 20 ms a V-cycle
-#: and the whole solve 1.15 s, against 0.75 s with these. ``pc_use_amat false`` on the
-#: pressure block: its multigrid smooths with the assembled Sp, not with the Schur complement S
-#: itself (the fieldsplit hands the block (S, Sp); with S each smoothing step applied the
-#: velocity block's inverse again: 6 SOR sweeps per outer iteration instead of 2, the solve
-#: 2.4x slower on the main job).
+#: there): hypre's defaults (Falgout, classical interpolation, threshold 0.25) gave the pressure
+#: block of a 135k-dof step 20 ms a V-cycle and the whole solve 1.15 s, against 0.75 s with these.
+#: ``pc_use_amat false`` on the pressure block: its multigrid smooths with the assembled Sp, not
+#: with the Schur complement S itself (the fieldsplit hands the block (S, Sp); with S each
+#: smoothing step applied the velocity block's inverse again: 6 SOR sweeps per outer iteration
+#: instead of 2, the solve 2.4x slower on the main job).
 ITERATIVE = {
     "ksp_type": "fgmres", "ksp_rtol": 1e-10, "ksp_atol": 0.0, "ksp_max_it": 500,
     "ksp_gmres_restart": 200,
@@ -413,7 +412,8 @@ class VANSSolver:
         if self.nullspace is not None:
             self.A.setNullSpace(self.nullspace)
         self.ksp = self._make_ksp(solver, options_prefix, petsc_options or {})
-        self._pc = dict(key=None, age=0, iterations=0, last=0, fresh=True, max_it=None)    # see PC_REUSE
+        # see PC_REUSE; max_it: the KSP's own limit (ITERATIVE, or the caller's), which a kept one lowers
+        self._pc = dict(key=None, age=0, iterations=0, last=0, fresh=True, max_it=self.ksp.getTolerances()[3])
         self.dofs = W.dofmap.index_map.size_global * W.dofmap.index_map_bs
 
     # ------------------------------------------------------------------ set-up helpers
@@ -857,8 +857,6 @@ class VANSSolver:
         rebuild = (pc["fresh"] or key != pc["key"] or pc["age"] >= PC_REUSE["age"]
                    or pc["last"] > PC_REUSE["growth"] * pc["iterations"])
         self.ksp.getPC().setReusePreconditioner(not rebuild)
-        if pc["max_it"] is None:
-            pc["max_it"] = self.ksp.getTolerances()[3]
         limit = pc["max_it"] if rebuild else min(pc["max_it"], int(PC_REUSE["limit"] * pc["iterations"]) + 5)
         self.ksp.setTolerances(max_it=limit)
         if rebuild:
