@@ -97,7 +97,7 @@ def main():
         summary = run_case(case, comm, out=out / hc.name, log=lambda *a, **kw: None)
         comm.Barrier()
         if rank == 0:
-            m = measure(summary, out / hc.name, case, hc.plateau)
+            m = measure(summary, out / hc.name, case, hc.plateau, hc.plateau_of)
             records.append({"name": hc.name, "case": hc.case, "sets": list(hc.sets), "why": hc.why, "measured": m,
                             "particles": summary["diagnostics"]["particles"]})
             print(f"[hard cases] {hc.name} done in {time.perf_counter() - start:.1f} s: {m}", flush=True)

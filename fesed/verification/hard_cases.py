@@ -25,7 +25,8 @@ quantities the suite bounds:
 - ``pressure_growth`` / ``density_growth``: the pressure disturbance from hydrostatic
   (DEM-CFD) or the SPH density deviation, per unit mean particle speed (a disturbance that
   a particle causes scales with its speed, which is still rising in a run shorter than its
-  relaxation time), its largest value over the last third of the run divided by that over
+  relaxation time; in a scene held by a flow, ``domain.flow_velocity`` or ``flow_schedule``, the
+  flow drives it and the particles' mean speed is near zero, so it is taken as it is), its largest value over the last third of the run divided by that over
   the middle third: a transient that is still developing (the column's viscous time is
   seconds) grows slowly, an instability grows by orders of magnitude, so the bound is
   ``GROWTH_LIMIT`` = 2;
@@ -34,7 +35,8 @@ quantities the suite bounds:
   third of the run (after the start-up) relative to the largest :math:`|d|`: a smooth series gives a small number,
   a 2-step (checkerboard-in-time) oscillation one near 4; bounded by ``OSCILLATION_LIMIT``;
 - ``plateau_drift``: where a case names the fraction of its run after which it is on its
-  plateau (``plateau``), the spread of the mean settling velocity from there to the end,
+  plateau (``plateau``), the spread of the mean settling velocity (or the series the case
+  names, ``plateau_of``: a held bed's pressure drop) from there to the end,
   (max - min) / |mean over the last 10 %|: a plateau that drifts or swings shows it, bounded by
   ``drift`` where the case gives one;
 - ``momentum_decay_error`` (the granular gas): with equal spheres, linear (Stokes) drag
@@ -75,6 +77,7 @@ class HardCase:
     slow_ranks: bool = False       # the 1-vs-2-rank comparison is slow-marked
     plateau: float | None = None   # the fraction of the run after which it is on its plateau
     drift: float | None = None     # the bound on the plateau's drift (plateau_drift)
+    plateau_of: str = "v_mean_z [m/s]"   # the time-series column whose plateau drift is measured
 
     @property
     def overrides(self):
@@ -165,6 +168,12 @@ HARD_CASES = (
     HardCase("sediment_bed", "sediment_bed.toml", ("output.xdmf=false",),
              "a suspension of 1528 spheres (solid fraction 0.2) settling into a sediment on the bottom wall, "
              "1.5 s, fluid step tau_p/2.5", slow=True),
+    HardCase("fluidised_bed_1s", "fluidised_bed_driven.toml",
+             ("numerics.dt=6.24e-4", "numerics.t_end=1.0", "output.sample_interval=3.12e-3", "output.xdmf=false"),
+             "765 spheres fluidised by water in a driven column for 1 s (640 tau_p, 1603 fluid steps of "
+             "tau_p/2.5), contacts: the pressure drop holds the bed's buoyant weight", slow=True, plateau=0.1,
+             drift=1e-2, plateau_of="pressure_drop [Pa]", compare_ranks=True,
+             rank_sets=("numerics.petsc={ksp_rtol='1e-13'}", "numerics.t_end=6.24e-3")),
     HardCase("granular_gas_crossing", "pour_bed.toml", _GAS,
              "10^3 colliding spheres in air crossing periodic and rank boundaries continuously",
              compare_ranks=True),
@@ -236,9 +245,9 @@ def settling_speed(case):
                                       case.effect("gravity").g)
 
 
-def measure(summary, folder, case, plateau=None):
+def measure(summary, folder, case, plateau=None, plateau_of="v_mean_z [m/s]"):
     """The quantities of the module docstring for a finished run of ``case`` in ``folder``
-    (``plateau``: the hard case's)."""
+    (``plateau``, ``plateau_of``: the hard case's)."""
     d = summary["diagnostics"]
     s = _series(pathlib.Path(folder) / "timeseries.csv")
     t = s["t [s]"]
@@ -268,7 +277,8 @@ def measure(summary, folder, case, plateau=None):
                 "porosity_floored_particles", "momentum_exchange_imbalance", "terminal_velocity_error"):
         if key in d:
             out[key] = d[key]
-    speed = s["v_mean_z [m/s]"] if case.has("gravity") else None
+    held = case.domain.flow_velocity is not None or case.domain.flow_schedule is not None
+    speed = s["v_mean_z [m/s]"] if case.has("gravity") and not held else None
     if "pressure_disturbance [Pa]" in s:
         out["pressure_growth"] = _growth(t, s["pressure_disturbance [Pa]"], speed)
         out["pressure_oscillation"] = _oscillation(s["pressure_disturbance [Pa]"])
@@ -279,7 +289,7 @@ def measure(summary, folder, case, plateau=None):
         out["density_deviation_max"] = float(s["sph_density_deviation [-]"].max())
     if plateau is not None:
         on = t >= plateau * t[-1]
-        v = np.abs(s["v_mean_z [m/s]"])
+        v = np.abs(s[plateau_of])
         end = v[t >= 0.9 * t[-1]].mean()
         out["plateau_drift"] = float((v[on].max() - v[on].min()) / end)
     if outputs and not case.has("gravity") and case.has("drag"):

@@ -34,7 +34,7 @@ def run_hard(comm, tmp_path_factory, hc, extra=(), tag=""):
     case = load_case_collective(CASES / hc.case, [*hc.overrides, *extra], comm)
     summary = run_case(case, comm, out=out, log=lambda *a, **k: None)
     comm.Barrier()
-    m = measure(summary, out, case, hc.plateau) if comm.Get_rank() == 0 else None
+    m = measure(summary, out, case, hc.plateau, hc.plateau_of) if comm.Get_rank() == 0 else None
     return comm.bcast(m, root=0), summary, out
 
 
