@@ -401,7 +401,7 @@ def _sph(case, v):
     if rebound is not None:
         out.append(_sph_block_rebound(c, rebound, need))
         dt = min([*limits.values()] + ([case.numerics.dt] if case.numerics.dt else []))
-        out.append(_sph_block_steps(case.numerics.t_end, dt))
+        out.append(_sph_block_steps(case.numerics.t_end, dt, s.continuity))
     if isinstance(p.arrangement, Block) and not block_spans_z(p.arrangement, case.domain):
         out.append(_sph_block_edges(p.arrangement, h, s.smoothing_factor))
     if isinstance(p.arrangement, Block) and s.density_diffusion == 0.0:
@@ -456,25 +456,33 @@ def _sph_block_edges(block, h, factor):
 
 
 #: Most fluid steps of an SPH-DEM block run that stayed stable and within 3 % of eq 20 at every
-#: measured porosity (fesed/advisor.py _sph_block_steps).
-MAX_SPH_BLOCK_STEPS = 2500
+#: measured porosity, by continuity form (fesed/advisor.py _sph_block_steps).
+MAX_SPH_BLOCK_STEPS = {"superficial": 2500, "mixture": 8000}
 
 
-def _sph_block_steps(t_end, dt):
-    """Long SPH-DEM block runs go wrong, after a number of steps more than a time: the block at
-    eps = 0.6 (1 x 1 x 6 mm column, dx = 4 mm / 30) blew up after 2950 steps at c = 20.2 m/s (7 ms),
-    2770 at 32.4 m/s (4.1 ms) and 3650 at 32.4 m/s with half the step (2.7 ms); at eps = 0.7 v
-    drifted to 0.94-0.95 of eq 20 by 3210 steps (12.8 m/s, 12 ms) and 4060 steps (32.4 m/s, 6 ms).
-    The mode grows at the block's porosity jumps (its bottom face first; README "Where a long block
-    run goes wrong"), its cause there not found (fesed/sph/acoustics.py BLOCK_DAMPING). The seed's 4 ms
-    take 1026-1619 steps."""
+def _sph_block_steps(t_end, dt, continuity="superficial"):
+    """Long SPH-DEM block runs go wrong after a number of steps (1 x 1 x 6 mm column, dx = 4 mm / 30;
+    docs/sph_dem.md "Long block runs"). Seed eq 5 (``superficial``): the block at eps = 0.6 blew
+    up after 2950 steps at c = 20.2 m/s (7 ms), 2770 at 32.4 m/s and 3650 at 32.4 m/s with half
+    the step; at eps = 0.7 v drifted to 0.94 of eq 20 by 3210 steps (12 ms): the superficial
+    density at the block's faces drifts away from the porosity the particles give it. The
+    ``mixture`` continuity ran every seed block for 50 ms (13 380-21 126 steps) without blowing up,
+    within 3 % of eq 20 at eps 0.8 and 0.9; its density deviation grew (x 2.8 at eps 0.9, x 3.0
+    at eps 0.6) after about 30 ms, 8000 steps at eps 0.9. The seed's 4 ms take 1026-1619 steps."""
     steps = t_end / dt
+    limit = MAX_SPH_BLOCK_STEPS[continuity]
     msg = f"about {steps:.0f} fluid steps of {dt:.3g} s to t_end = {t_end:g} s"
-    if steps > MAX_SPH_BLOCK_STEPS:
-        return _warn("sph_block_steps", steps, msg + ": an SPH-DEM block blew up after 2770-3650 steps at eps 0.6 "
-                     "and drifted 5-6 % low by 3200-4100 steps at eps 0.7 (measured: a mode at the block's faces)",
-                     MAX_SPH_BLOCK_STEPS, f"numerics.t_end <= {MAX_SPH_BLOCK_STEPS * dt:.3g} s")
-    return _info("sph_block_steps", steps, msg)
+    if steps <= limit:
+        return _info("sph_block_steps", steps, msg)
+    if continuity == "mixture":
+        return _warn("sph_block_steps", steps, msg + ": with the mixture continuity an SPH-DEM block's density "
+                     "deviation grew from about 8000 steps (eps 0.9, 30 ms; measured to 50 ms at eps 0.6-0.9)",
+                     limit, f"numerics.t_end <= {limit * dt:.3g} s")
+    return _warn("sph_block_steps", steps, msg + ": under seed eq 5 an SPH-DEM block blew up after 2770-3650 "
+                 "steps at eps 0.6 and drifted 5-6 % low by 3200-4100 steps at eps 0.7 (measured: the density at "
+                 "the block's faces drifts from the porosity)", limit,
+                 f"numerics.t_end <= {limit * dt:.3g} s, or numerics.sph.continuity = 'mixture' (stable to "
+                 f"{MAX_SPH_BLOCK_STEPS['mixture']} steps)")
 
 
 def _sph_block_rebound(c, rebound, need):

@@ -76,6 +76,8 @@ def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
     ("cpb_060", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=7.69"], "block_rebound_damping"),  # 0.48
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.spacing=2.5e-4"], "block_edge_smoothing"),  # 2h/H = 0.19
     ("cpb_060", ["numerics.method='sph-dem'", "numerics.t_end=12e-3"], "sph_block_steps"),   # 4850 steps
+    ("cpb_090", ["numerics.method='sph-dem'", "numerics.t_end=40e-3", "numerics.sph.continuity='mixture'"],
+     "sph_block_steps"),                                                                  # 10 700 steps
 ])
 def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
     findings = advise(case(name, *sets))
@@ -172,3 +174,13 @@ def test_explicit_convection_is_checked_against_its_courant_limit():
                             "numerics.t_end=0.3")))
     f = bad["explicit_convection_courant"][0]
     assert f.level == "warning" and f.value > EXPLICIT_COURANT and "oseen" in f.remedy
+
+
+def test_the_mixture_continuity_moves_the_block_step_limit():
+    """12 ms of the eps = 0.6 block (4850 steps) is past seed eq 5's measured limit (a warning
+    naming the mixture continuity) and within the mixture form's (info)."""
+    seed = by(advise(case("cpb_060", "numerics.method='sph-dem'", "numerics.t_end=12e-3")))["sph_block_steps"][0]
+    assert seed.level == "warning" and "continuity = 'mixture'" in seed.remedy
+    mixed = by(advise(case("cpb_060", "numerics.method='sph-dem'", "numerics.t_end=12e-3",
+                           "numerics.sph.continuity='mixture'")))["sph_block_steps"][0]
+    assert mixed.level == "info" and 2500 < mixed.value < 8000

@@ -132,8 +132,11 @@ def test_dem_cfd_restart_equals_uninterrupted_run(comm, shared_tmp):
         assert_same_results(whole, resumed, a, b, fluid=True)
 
 
-def test_sph_dem_restart_equals_uninterrupted_run(comm, shared_tmp):
-    whole, resumed, a, b = stop_and_resume(comm, shared_tmp, "sps_water", SPH_DEM)
+@pytest.mark.parametrize("continuity", ["superficial", "mixture"])
+def test_sph_dem_restart_equals_uninterrupted_run(comm, shared_tmp, continuity):
+    """Both continuity forms (the mixture form carries the intrinsic density)."""
+    whole, resumed, a, b = stop_and_resume(comm, shared_tmp, "sps_water",
+                                           SPH_DEM + [f"numerics.sph.continuity='{continuity}'"])
     if comm.Get_rank() == 0:
         assert_same_results(whole, resumed, a, b, cloud="sph")
 

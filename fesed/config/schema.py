@@ -228,6 +228,16 @@ class SPHNumerics:
     density_diffusion: float = param(0.1, unit="-", rule=Interval(0.0, 1.0, lo_closed=True, hi_closed=True),
                                      doc="delta of delta-SPH density diffusion (Molteni & Colagrossi 2009) "
                                          "on rho/eps; 0 turns it off")
+    continuity: str = param("superficial", rule=OneOf(("superficial", "mixture")),
+                            doc="'superficial': the superficial density eps rho by seed eq 5, the porosity "
+                                "taken from the particles at each step; 'mixture': the intrinsic density by the "
+                                "divergence of the mixture's volume flux eps u + (1 - eps) v, which is smooth "
+                                "across a porosity jump (fesed/sph/fluid.py)")
+    diffusion_form: str = param("molteni", rule=OneOf(("molteni", "antuono")),
+                                doc="'molteni': the diffusion acts on the intrinsic density's differences "
+                                    "(Molteni & Colagrossi 2009); 'antuono': on what is left of them after "
+                                    "their linear part, by a renormalised gradient (Antuono et al. 2012), so a "
+                                    "pressure gradient (a block's, hydrostatics) drives no mass flux")
     scheme: str = param("seed", rule=OneOf(("seed", "transport")),
                         doc="'seed': the background pressure P_0 acts in the momentum equation (seed eq 7); "
                             "'transport': only in the particles' transport velocity (Adami, Hu & Adams 2013), "

@@ -70,7 +70,9 @@ class SPHDEM(Stepper):
                            density=f.density, viscosity=f.viscosity, sound_speed=c,
                            body=tuple(gvec) if solved else (0.0, 0.0, 0.0), walls=(d.bottom, d.top),
                            h_factor=num.sph.smoothing_factor, cfl=num.sph.cfl,
-                           density_diffusion=num.sph.density_diffusion, scheme=num.sph.scheme,
+                           density_diffusion=num.sph.density_diffusion, diffusion_form=num.sph.diffusion_form,
+                           continuity=num.sph.continuity,
+                           scheme=num.sph.scheme,
                            background_pressure=background_pressure(case, n, g))
         top = d.size[2]
         hydro = (lambda z: f.density * g * (top - z)) if solved else None
@@ -84,6 +86,7 @@ class SPHDEM(Stepper):
         p0 = fluid.p[: fluid.nf]                   # owned and ghost rows, from the same values
         fluid.rho[: fluid.nf] = eos_density(p0, fluid.eps[: fluid.nf], f.density, fluid.B, fluid.gam, fluid.pbg)
         fluid.m[: fluid.nf] = fluid.rho[: fluid.nf] * fluid.volume0
+        fluid.rhoi[: fluid.nf] = fluid.rho[: fluid.nf] / fluid.eps[: fluid.nf]
         # the analytically carried hydrostatic gradient G and the fluid's body acceleration
         if solved or g == 0.0:
             G = np.zeros(3)

@@ -51,16 +51,23 @@ def _within(xa, xb, box, per, h):
 
 
 @numba.njit(cache=True)
-def _porosity(lo, start, index, x, h, X, vol, box, per, floor, eps):
+def _porosity(lo, start, index, x, h, X, V, vol, box, per, floor, eps, flux):
+    """Eq 4 at fluid particles, and the solids' volume flux sum_j V_j v_j W there (the mixture
+    continuity of fesed/sph/fluid.py)."""
     floored = 0
     for i in range(start.shape[0] - 1):
         a = lo + i
-        s = 0.0
+        s = f0 = f1 = f2 = 0.0
         for n in range(start[i], start[i + 1]):
             j = index[n]
             inside, r = _within(x[a], X[j], box, per, h[a])
             if inside:
-                s += vol[j] * kernel.w(r, h[a])
+                wt = vol[j] * kernel.w(r, h[a])
+                s += wt
+                f0 += wt * V[j, 0]
+                f1 += wt * V[j, 1]
+                f2 += wt * V[j, 2]
+        flux[a, 0], flux[a, 1], flux[a, 2] = f0, f1, f2
         e = 1.0 - s
         if e < floor:
             e = floor
@@ -248,8 +255,9 @@ class DEMExchange:
         if self._layout != fl.layout:
             self._rebuild(own)
         s, i = self._fluid_lists
-        floored = _porosity(0, s, i, fl.x, fl.h, self.X, self.vol, fl.box, fl.per, self.floor, fl.eps)
-        fl.refresh(("eps",))
+        floored = _porosity(0, s, i, fl.x, fl.h, self.X, self.V, self.vol, fl.box, fl.per, self.floor, fl.eps,
+                            fl.solid_flux)
+        fl.refresh(("eps", "solid_flux"))
         self.floored = fl.comm.allreduce(floored)
 
     def _forward(self, router, own):

@@ -74,6 +74,8 @@ from fesed.sph.slabs import Slabs
 NO_SLIP, FREE_SLIP = 1, 2
 WALL_KINDS = {"no-slip": NO_SLIP, "free-slip": FREE_SLIP}
 SCHEMES = ("seed", "transport")
+DIFFUSION_FORMS = ("molteni", "antuono")
+CONTINUITY_FORMS = ("superficial", "mixture")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,6 +95,8 @@ class SPHConfig:
     wall_layers: int = 4          # boundary layers (support 2h = 3 spacings at h = 1.5 dx)
     cfl: float = 0.25             # dt <= cfl h / (c + |u|max)
     density_diffusion: float = 0.0  # delta of delta-SPH (Molteni & Colagrossi 2009); 0: none
+    diffusion_form: str = "molteni"   # "molteni": on the density difference; "antuono": less its linear part
+    continuity: str = "superficial"   # "superficial": seed eq 5; "mixture": the intrinsic density by the mixture's flux
     background_pressure: float = 0.0  # P_0 added to eq 9 [Pa], applied in the volume form (above)
     scheme: str = "seed"          # "seed": P_0 in the momentum; "transport": in the transport velocity only
 
@@ -150,14 +154,20 @@ def eos_density(p, eps, rho0, stiffness, exponent, background=0.0):
 
 
 @numba.njit(cache=True, fastmath=True)
-def _omega_continuity(lo, start, index, nf, x, u, m, rho, h, ih, eps, intrinsic, vol, box, per, diffusion,
-                      omega, drho):
-    """Variable-h correction Omega_a (seed eq 6) and D rho_a/Dt (eq 5, with delta-SPH if
-    ``diffusion`` > 0) of fluid particles, at the positions and velocities given.
+def _omega_continuity(lo, start, index, nf, x, u, w, scale, m, rho, h, ih, dscale, intrinsic, vol, box, per,
+                      diffusion, grad, omega, drho):
+    """Variable-h correction Omega_a (seed eq 6) and a density rate of fluid particles, at the
+    positions and velocities given: ``scale_a sum_b w_b (u_a - u_b) . grad_a W_ab / Omega_a``
+    plus delta-SPH (``diffusion`` > 0) on the intrinsic density, times ``dscale_a``. Seed eq 5
+    (D rho_a/Dt of the superficial density): ``w`` = m, ``scale`` = 1, ``dscale`` = eps; the
+    mixture form (D of the intrinsic density): ``u`` the mixture's volume flux, ``w`` = m/rho,
+    ``scale`` = (rho/eps)/eps, ``dscale`` = 1.
 
     (``fastmath``: each particle's sum runs in its list's order on any rank, so ranks still
     agree bitwise; the kernels take 1/h and x_ab (dW/dr)/r, so a pair costs one square root;
-    ``ih`` = 1/h, ``intrinsic`` = rho/eps and ``vol`` = m/rho per particle, to save divisions.)"""
+    ``ih`` = 1/h, ``intrinsic`` = rho/eps and ``vol`` = m/rho per particle, to save divisions;
+    ``grad``: the intrinsic density's gradient, whose linear part the diffusion leaves out, or
+    zeros for Molteni & Colagrossi's form.)"""
     for i in range(start.shape[0] - 1):
         a = lo + i
         s = 0.0
@@ -166,7 +176,7 @@ def _omega_continuity(lo, start, index, nf, x, u, m, rho, h, ih, eps, intrinsic,
         ra = intrinsic[a]
         ua0, ua1, ua2 = u[a, 0], u[a, 1], u[a, 2]
         xa0, xa1, xa2 = x[a, 0], x[a, 1], x[a, 2]
-        dcoef = diffusion * h[a] * 2.0 * eps[a]
+        dcoef = diffusion * h[a] * 2.0 * dscale[a]
         soft = 0.01 * h[a] * h[a]
         for n in range(start[i], start[i + 1]):
             b = index[n]
@@ -182,14 +192,67 @@ def _omega_continuity(lo, start, index, nf, x, u, m, rho, h, ih, eps, intrinsic,
                 continue
             fa = kernel.grad_factor(r, iha)
             if b < nf:
-                dr += m[b] * ((ua0 - u[b, 0]) * d0 + (ua1 - u[b, 1]) * d1 + (ua2 - u[b, 2]) * d2) * fa
+                dr += scale[a] * w[b] * ((ua0 - u[b, 0]) * d0 + (ua1 - u[b, 1]) * d1 + (ua2 - u[b, 2]) * d2) * fa
             else:                                   # walls: at rest for continuity
-                dr += m[b] * (ua0 * d0 + ua1 * d1 + ua2 * d2) * fa
+                dr += scale[a] * w[b] * (ua0 * d0 + ua1 * d1 + ua2 * d2) * fa
             if diffusion > 0.0:                     # delta-SPH on the intrinsic density rho / eps (walls too)
-                dr -= dcoef * (intrinsic[b] - ra) * vol[b] * r2 * fa / (r2 + soft)
+                if b < nf:                          # x_b - x_a = -d: the linear part is -(g_a + g_b) . d / 2
+                    lin = 0.5 * ((grad[a, 0] + grad[b, 0]) * d0 + (grad[a, 1] + grad[b, 1]) * d1
+                                 + (grad[a, 2] + grad[b, 2]) * d2)
+                else:
+                    lin = grad[a, 0] * d0 + grad[a, 1] * d1 + grad[a, 2] * d2
+                dr -= dcoef * (intrinsic[b] - ra + lin) * vol[b] * r2 * fa / (r2 + soft)
         om = min(max(1.0 + h[a] / (3.0 * rho[a]) * s, 0.5), 2.0)
         omega[a] = om
         drho[a] = dr / om
+
+
+@numba.njit(cache=True, fastmath=True)
+def _intrinsic_gradient(lo, start, index, x, ih, intrinsic, vol, box, per, grad):
+    r"""Renormalised gradient of the intrinsic density rho/eps at fluid particles (Antuono,
+    Colagrossi & Marrone 2012, Comput. Phys. Commun. 183, eq 14):
+    :math:`\langle\nabla\hat\rho\rangle_a = -M_a^{-1}\sum_b V_b(\hat\rho_b - \hat\rho_a)\nabla_a W_{ab}`,
+    :math:`M_a = \sum_b V_b\,x_{ab}\otimes\nabla_a W_{ab}`, exact for a linear field on any
+    neighbourhood (walls included); zero where M_a is singular (too few neighbours)."""
+    for i in range(start.shape[0] - 1):
+        a = lo + i
+        iha = ih[a]
+        ra = intrinsic[a]
+        m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+        s0 = s1 = s2 = 0.0
+        for n in range(start[i], start[i + 1]):
+            b = index[n]
+            d0 = wrap(x[a, 0] - x[b, 0], box[0], per[0])
+            d1 = wrap(x[a, 1] - x[b, 1], box[1], per[1])
+            d2 = wrap(x[a, 2] - x[b, 2], box[2], per[2])
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if r2 == 0.0 or r2 * iha * iha >= 4.0:
+                continue
+            f = vol[b] * kernel.grad_factor(np.sqrt(r2), iha)
+            m00 += f * d0 * d0
+            m01 += f * d0 * d1
+            m02 += f * d0 * d2
+            m11 += f * d1 * d1
+            m12 += f * d1 * d2
+            m22 += f * d2 * d2
+            q = f * (intrinsic[b] - ra)
+            s0 += q * d0
+            s1 += q * d1
+            s2 += q * d2
+        c00 = m11 * m22 - m12 * m12
+        c01 = m02 * m12 - m01 * m22
+        c02 = m01 * m12 - m02 * m11
+        det = m00 * c00 + m01 * c01 + m02 * c02
+        scale = (m00 + m11 + m22) / 3.0
+        if not abs(det) > 1e-6 * abs(scale) ** 3:
+            grad[a, 0] = grad[a, 1] = grad[a, 2] = 0.0
+            continue
+        c11 = m00 * m22 - m02 * m02
+        c12 = m01 * m02 - m00 * m12
+        c22 = m00 * m11 - m01 * m01
+        grad[a, 0] = -(c00 * s0 + c01 * s1 + c02 * s2) / det
+        grad[a, 1] = -(c01 * s0 + c11 * s1 + c12 * s2) / det
+        grad[a, 2] = -(c02 * s0 + c12 * s1 + c22 * s2) / det
 
 
 @numba.njit(cache=True)
@@ -324,8 +387,8 @@ class SPHFluid:
     """
 
     #: Per-row arrays; the first ones (to ``_m_new``) carry a step to the next.
-    STATE = ("x", "u", "ut", "rho", "m", "h", "eps", "p", "omega", "uw", "drho", "acc", "shift", "extra",
-             "_m_new")
+    STATE = ("x", "u", "ut", "rho", "rhoi", "m", "h", "eps", "solid_flux", "p", "omega", "uw", "drho", "acc",
+             "shift", "extra", "_m_new")
     ROWS = STATE + ("x_layout", "gid", "kind", "axis")
 
     def __init__(self, comm, config, hydrostatic=None):
@@ -345,6 +408,12 @@ class SPHFluid:
         self.pbg = c.background_pressure
         if c.scheme not in SCHEMES:
             raise ValueError(f"SPH scheme {c.scheme!r}: one of {SCHEMES}")
+        if c.diffusion_form not in DIFFUSION_FORMS:
+            raise ValueError(f"SPH density diffusion form {c.diffusion_form!r}: one of {DIFFUSION_FORMS}")
+        self._renormalised = c.diffusion_form == "antuono" and c.density_diffusion > 0.0
+        if c.continuity not in CONTINUITY_FORMS:
+            raise ValueError(f"SPH continuity {c.continuity!r}: one of {CONTINUITY_FORMS}")
+        self.mixture = c.continuity == "mixture"
         self.transport = c.scheme == "transport"
         self.nu = c.kinematic_viscosity
         self.body = np.asarray(c.body, float)
@@ -358,7 +427,8 @@ class SPHFluid:
         h = c.h_factor * (m / rho) ** (1.0 / 3.0)
         h[nf:] = self.h_wall
         zeros, zeros3 = np.zeros(n), np.zeros((n, 3))
-        rows = {"x": pos, "u": zeros3, "ut": zeros3, "shift": zeros3, "rho": rho, "m": m, "h": h, "eps": np.ones(n),
+        rows = {"x": pos, "u": zeros3, "ut": zeros3, "shift": zeros3, "rho": rho, "rhoi": rho, "m": m,
+                "solid_flux": zeros3, "h": h, "eps": np.ones(n),
                 "p": p0, "omega": np.ones(n), "uw": zeros3, "drho": zeros, "acc": zeros3, "extra": zeros3,
                 "_m_new": m, "x_layout": pos, "gid": np.arange(n, dtype=np.int64),
                 "kind": np.concatenate([np.zeros(nf, np.int64), kind]),
@@ -418,6 +488,11 @@ class SPHFluid:
             self.slabs.refresh(self._plans[1], arrays, self.nf, self.nf + self.w_own)
         else:
             self.slabs.refresh(self._plans[0], arrays, 0, self.n_own)
+
+    def refresh_array(self, array):
+        """Ghost fluid rows of a per-row ``array`` (not a field of the state) from their owners. Collective."""
+        if self._plans is not None and self.size > 1:
+            self.slabs.refresh(self._plans[0], [array], 0, self.n_own)
 
     def gather(self, name, walls=False):
         """Field ``name`` of every fluid particle (or wall particle) in global id order, on every
@@ -508,11 +583,23 @@ class SPHFluid:
         (fs, fi), (ws, wi) = self._lists
         own, nf = self.n_own, self.nf
         moving = self.ut if self.transport else self.u      # the velocity the particles move with
-        _omega_continuity(0, fs, fi, nf, self.x, moving, self.m, self.rho, self.h, 1.0 / self.h, self.eps,
-                          self.rho / self.eps, self.m / self.rho, self.box, self.per,
-                          self.config.density_diffusion * self.config.sound_speed, self.omega, self.drho)
-        # after the loop: every sum above reads the old densities, owned or ghost
-        self.rho[:own] += self._pending * self.drho[:own]
+        intrinsic, vol, ih = self.rho / self.eps, self.m / self.rho, 1.0 / self.h
+        grad = np.zeros((self.n, 3))
+        if self._renormalised:
+            _intrinsic_gradient(0, fs, fi, self.x, ih, intrinsic, vol, self.box, self.per, grad)
+            self.refresh_array(grad)
+        delta = self.config.density_diffusion * self.config.sound_speed
+        if self.mixture:      # the mixture's volume flux eps u + sum_j V_j v_j W (walls: at rest)
+            flux = self.eps[:, None] * moving + self.solid_flux
+            _omega_continuity(0, fs, fi, nf, self.x, flux, vol, self.rhoi / self.eps, self.m, self.rho, self.h, ih,
+                              np.ones(self.n), intrinsic, vol, self.box, self.per, delta, grad, self.omega, self.drho)
+            self.rhoi[:own] += self._pending * self.drho[:own]
+            self.rho[:own] = self.eps[:own] * self.rhoi[:own]
+        else:
+            _omega_continuity(0, fs, fi, nf, self.x, moving, self.m, np.ones(self.n), self.m, self.rho, self.h, ih,
+                              self.eps, intrinsic, vol, self.box, self.per, delta, grad, self.omega, self.drho)
+            # after the loop: every sum above reads the old densities, owned or ghost
+            self.rho[:own] += self._pending * self.drho[:own]
         self._pending = 0.0
         self.p[:own] = self.B * ((self.rho[:own] / (self.eps[:own] * self.rho0)) ** self.gam - 1.0) + self.pbg
         rho = self.rho[:own]

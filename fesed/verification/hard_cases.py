@@ -97,6 +97,10 @@ _SMALL_BLOCK = ("domain.size=[2e-3, 2e-3, 3e-3]", "particles.arrangement.center=
 #: cell porosity; 30 fluid steps of tau_p/10 (it is on eq 20 within 0.1 % after 20)
 _SLAB_BLOCK = ("domain.size=[1e-3, 1e-3, 6e-3]", "particles.arrangement.center=[5e-4, 5e-4, 3e-3]",
                "particles.arrangement.extent=[1e-3, 1e-3, 4e-3]", "numerics.t_end=4.68e-3", "output.xdmf=false")
+#: a seed block by SPH-DEM in a 1 x 1 mm section of the seed's column (the same 1-D flow)
+_SPH_SLAB_BLOCK = ("numerics.method=sph-dem", "domain.size=[1e-3, 1e-3, 6e-3]",
+                   "particles.arrangement.center=[5e-4, 5e-4, 3e-3]", "particles.arrangement.extent=[1e-3, 1e-3, 4e-3]",
+                   "output.sample_interval=5e-4", "output.xdmf=false")
 _BED = ("domain.size=[1e-3, 1e-3, 3e-3]", "particles.arrangement.region_min=[0.0, 0.0, 5.2e-5]",
         "particles.arrangement.region_max=[1e-3, 1e-3, 2.8e-3]", "fluid.name=water",
         "effects.drag={law='di_felice'}", "effects.two_way={}", "effects.pressure_gradient={}",
@@ -177,6 +181,10 @@ HARD_CASES = (
     HardCase("granular_gas_crossing", "pour_bed.toml", _GAS,
              "10^3 colliding spheres in air crossing periodic and rank boundaries continuously",
              compare_ranks=True),
+    HardCase("sph_block_eps_060_mixture", "cpb_060.toml", _SPH_SLAB_BLOCK + ("numerics.t_end=12e-3",
+                                                                       "numerics.sph.continuity='mixture'"),
+             "SPH-DEM block eps = 0.6 (1 x 1 x 6 mm column) for 12 ms, 4860 fluid steps, with the mixture "
+             "continuity: seed eq 5 blew up after about 2960 steps", slow=True, plateau=0.25),
     HardCase("long_sph_water", "sps_water.toml", ("numerics.method=sph-dem", "numerics.t_end=0.1",
                                                   "output.xdmf=false"),
              "SPH-DEM for 5 times the seed's run (0.1 s, 64 tau_p)"),

@@ -207,3 +207,88 @@ def test_a_plain_fluid_with_random_velocities_stays_small_for_20000_steps(comm):
 
     rms = plain_fluid_rms(comm, "transport", TRANSPORT_FACTOR * RHO * 20.2**2, 20000, 6e-3, samples=20)
     assert np.all(np.diff(rms[:11]) < 0.0) and rms[10:].max() < 0.2 * rms[0], rms
+
+
+# -- density diffusion: Antuono et al. (2012) leave a smooth density field alone ---------------
+
+
+def _diffusion_rates(comm, form, delta, field):
+    """D rho/Dt of a water column at rest whose intrinsic density is ``field(z)`` (fluid and walls)."""
+    cfg = SPHConfig(box=(1e-3, 1e-3, 2e-3), periodic=(True, True, False), spacing=4e-3 / 30, density=RHO,
+                    viscosity=1e-3, sound_speed=20.0, density_diffusion=delta, diffusion_form=form)
+    fl = SPHFluid(comm, cfg)
+    fl.update_lists()
+    fl.rho[:] = field(fl.x[:, 2])
+    fl.pressures()
+    return fl
+
+
+@pytest.mark.parametrize("form", ["molteni", "antuono"])
+def test_density_diffusion_of_a_smooth_field(comm, form):
+    """At rest, D rho/Dt is the diffusion alone. For a quadratic intrinsic density
+    rho_f (1 + a (z - z_0)^2) it is zero under Antuono's form at every particle beyond the
+    kernel support 2h of the walls (its renormalised gradient is exact there, and the
+    difference less its linear part vanishes for a quadratic), while Molteni & Colagrossi's
+    form diffuses it like delta h c Lap(rho), 2 a rho_f delta h c, in the same direction
+    everywhere (the mass flux a pressure gradient drives at a block's faces). Antuono's is zero
+    up to the field's own variation, 1e-4 over the column (the volumes m/rho it weights by vary
+    with it: measured 1.2e-5 of the Laplacian rate, and 1.2e-3 at a hundred times the field)."""
+    a, z0 = 4e2, 1e-3                                 # 1 / m^2: rho varies by 1e-4 over the column
+    fl = _diffusion_rates(comm, form, 0.1, lambda z: RHO * (1 + a * (z - z0) ** 2))
+    own = fl.n_own
+    z = fl.x[:own, 2]
+    inner = (z > 2 * fl.h[:own].max()) & (z < 2e-3 - 2 * fl.h[:own].max())
+    laplacian = 2 * a * RHO * 0.1 * fl.h[:own] * 20.0  # delta h c Lap(rho) [kg/m^3/s]
+    rate = fl.drho[:own][inner] / laplacian[inner]
+    if form == "antuono":
+        assert np.abs(rate).max() <= 1e-4, np.abs(rate).max()
+    else:
+        assert rate.min() > 0.2, rate.min()             # diffuses: the curvature's sign, of order 1
+    assert inner.sum() > 0 or own == 0
+
+
+def test_renormalised_gradient_is_exact_for_a_linear_field(comm):
+    """The renormalised gradient of the intrinsic density (fesed/sph/fluid.py) is exact for a
+    linear field at every fluid particle, those next to the walls included."""
+    from fesed.sph.fluid import _intrinsic_gradient
+
+    g = 3e2                                            # kg/m^4
+    fl = _diffusion_rates(comm, "antuono", 0.1, lambda z: RHO + g * z)
+    fl.rho[:] = RHO + g * fl.x[:, 2]                  # the walls' too (pressures() set theirs from the fluid's)
+    (fs, fi), _ = fl._lists
+    grad = np.zeros((fl.n, 3))
+    _intrinsic_gradient(0, fs, fi, fl.x, 1.0 / fl.h, fl.rho / fl.eps, fl.m / fl.rho, fl.box, fl.per, grad)
+    own = fl.n_own
+    assert np.abs(grad[:own] - [0.0, 0.0, g]).max() <= 1e-9 * g
+
+
+def test_mixture_continuity_follows_the_mixture_flux(comm):
+    """The mixture form (``continuity = "mixture"``) changes the intrinsic density by the
+    divergence of the mixture's volume flux eps u + sum_j V_j v_j W alone: across a porosity
+    ramp (eps 1 -> 0.7 over 0.4 mm, solids settling at v) whose fluid counter-flows particle by
+    particle so that the flux is zero (eps u = -(1 - eps) v), the rate is zero to round-off,
+    while seed eq 5 (the superficial density) has a rate of the order of the flow's
+    divergence there, which it must then reconcile with the porosity's own change."""
+    v = -1.6e-3
+
+    def rates(form):
+        cfg = SPHConfig(box=(1e-3, 1e-3, 2e-3), periodic=(True, True, False), spacing=4e-3 / 30, density=RHO,
+                        viscosity=1e-3, sound_speed=12.8, density_diffusion=0.1, continuity=form)
+        fl = SPHFluid(comm, cfg)
+        fl.update_lists()
+        z = fl.x[:, 2]
+        eps = 1.0 - 0.3 * np.clip((z - 0.8e-3) / 0.4e-3, 0.0, 1.0)
+        fl.eps[:] = eps
+        fl.rho[:] = fl.rhoi[:] = RHO * eps
+        fl.solid_flux[:] = 0.0
+        fl.solid_flux[:, 2] = (1.0 - eps) * v
+        fl.u[:] = 0.0
+        fl.u[:, 2] = -(1.0 - eps) * v / eps
+        fl.pressures()
+        return fl
+
+    mixture, superficial = rates("mixture"), rates("superficial")
+    own = mixture.n_own
+    scale = RHO * 0.3 * abs(v) / 0.4e-3              # rho_f |d(eps u)/dz| across the ramp [kg/m^3/s]
+    assert np.abs(mixture.drho[:own]).max() <= 1e-9 * scale
+    assert own == 0 or np.abs(superficial.drho[:own]).max() >= 0.1 * scale
