@@ -445,6 +445,7 @@ class SPHFluid:
         self._pending = 0.0                       # the density step advance() left to pressures()
         self._lists = None
         self._plans = None
+        self._ones = self._zeros3 = np.empty(0)
 
     # -- the row layout (fesed/sph/slabs.py) --------------------------------------------------
     def _place(self, own_f, ghost_f, own_w, ghost_w):
@@ -584,7 +585,9 @@ class SPHFluid:
         own, nf = self.n_own, self.nf
         moving = self.ut if self.transport else self.u      # the velocity the particles move with
         intrinsic, vol, ih = self.rho / self.eps, self.m / self.rho, 1.0 / self.h
-        grad = np.zeros((self.n, 3))
+        if self._ones.shape[0] != self.n:                   # per-row constants of this layout
+            self._ones, self._zeros3 = np.ones(self.n), np.zeros((self.n, 3))
+        grad = np.zeros((self.n, 3)) if self._renormalised else self._zeros3
         if self._renormalised:
             _intrinsic_gradient(0, fs, fi, self.x, ih, intrinsic, vol, self.box, self.per, grad)
             self.refresh_array(grad)
@@ -592,11 +595,11 @@ class SPHFluid:
         if self.mixture:      # the mixture's volume flux eps u + sum_j V_j v_j W (walls: at rest)
             flux = self.eps[:, None] * moving + self.solid_flux
             _omega_continuity(0, fs, fi, nf, self.x, flux, vol, self.rhoi / self.eps, self.m, self.rho, self.h, ih,
-                              np.ones(self.n), intrinsic, vol, self.box, self.per, delta, grad, self.omega, self.drho)
+                              self._ones, intrinsic, vol, self.box, self.per, delta, grad, self.omega, self.drho)
             self.rhoi[:own] += self._pending * self.drho[:own]
             self.rho[:own] = self.eps[:own] * self.rhoi[:own]
         else:
-            _omega_continuity(0, fs, fi, nf, self.x, moving, self.m, np.ones(self.n), self.m, self.rho, self.h, ih,
+            _omega_continuity(0, fs, fi, nf, self.x, moving, self.m, self._ones, self.m, self.rho, self.h, ih,
                               self.eps, intrinsic, vol, self.box, self.per, delta, grad, self.omega, self.drho)
             # after the loop: every sum above reads the old densities, owned or ghost
             self.rho[:own] += self._pending * self.drho[:own]
