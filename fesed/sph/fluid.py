@@ -8,6 +8,17 @@ Each fluid particle a carries a constant mass :math:`m_a` [kg], velocity :math:`
 - Continuity, seed eqs 5-6: :math:`D\rho_a/Dt = \Omega_a^{-1}\sum_b m_b\,u_{ab}\cdot\nabla_a W_{ab}(h_a)`,
   :math:`\Omega_a = 1 + \frac{h_a}{3\rho_a}\sum_b m_b\,\partial W_{ab}(h_a)/\partial h` (since
   :math:`\partial h/\partial\rho = -h/(3\rho)`).
+- Mixture continuity (``continuity = "mixture"``): the intrinsic density :math:`\hat\rho = \rho/\varepsilon`
+  by the divergence of the mixture's volume flux, :math:`D\hat\rho_a/Dt = -(\hat\rho_a/\varepsilon_a)
+  \nabla\cdot(\varepsilon u + \textstyle\sum_j V_j v_j W)_a` (the fluid's continuity with the kernel
+  porosity's own, :math:`\partial\varepsilon/\partial t = \nabla\cdot\sum_j V_j v_j W`), and
+  :math:`\rho_a = \varepsilon_a\hat\rho_a`. The flux is smooth across a porosity jump where u and
+  :math:`\varepsilon` are not, so the SPH sum does not leave a density error at a block's faces
+  to accumulate, as eq 5 does with a porosity that comes from the particles (docs/sph_dem.md).
+- Density diffusion (delta-SPH) on :math:`\hat\rho`: Molteni & Colagrossi (2009), or
+  (``diffusion_form = "antuono"``) on each pair's difference less its linear part by a
+  renormalised gradient (Antuono, Colagrossi & Marrone 2012), which drives no mass flux down a
+  smooth gradient.
 - Momentum, seed eq 7 with the viscous term of Morris, Fox & Zhu (1997), J. Comput. Phys. 136:
 
   .. math:: \frac{Du_a}{Dt} = -\sum_b m_b\Big[\frac{P_a}{\Omega_a\rho_a^2}\nabla_a W_{ab}(h_a)
