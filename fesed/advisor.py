@@ -404,6 +404,10 @@ def _sph(case, v):
         out.append(_sph_block_steps(case.numerics.t_end, dt, s.continuity))
     if isinstance(p.arrangement, Block) and not block_spans_z(p.arrangement, case.domain):
         out.append(_sph_block_edges(p.arrangement, h, s.smoothing_factor))
+    if isinstance(p.arrangement, Block) and s.continuity == "mixture" and s.scheme == "transport":
+        out.append(_warn("sph_mixture_transport", 1.0, "a block under the mixture continuity with the transport "
+                         "scheme went wrong (eps 0.6 at 20 ms, then 1.4-1.6 times eq 20; measured)", 0.0,
+                         "numerics.sph.scheme = 'seed'"))
     if isinstance(p.arrangement, Block) and s.density_diffusion == 0.0:
         out.append(_refuse("density_diffusion", 0.0, "a porous block without density diffusion grew a layered "
                            "pressure mode and blew up (measured)", 0.1, "numerics.sph.density_diffusion >= 0.1",

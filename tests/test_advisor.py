@@ -78,6 +78,8 @@ def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
     ("cpb_060", ["numerics.method='sph-dem'", "numerics.t_end=12e-3"], "sph_block_steps"),   # 4850 steps
     ("cpb_090", ["numerics.method='sph-dem'", "numerics.t_end=40e-3", "numerics.sph.continuity='mixture'"],
      "sph_block_steps"),                                                                  # 10 700 steps
+    ("cpb_060", ["numerics.method='sph-dem'", "numerics.sph.continuity='mixture'", "numerics.sph.scheme='transport'"],
+     "sph_mixture_transport"),
 ])
 def test_marginal_settings_warn_and_name_the_remedy(name, sets, quantity):
     findings = advise(case(name, *sets))
