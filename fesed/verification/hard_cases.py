@@ -25,11 +25,11 @@ quantities the suite bounds:
 - ``pressure_growth`` / ``density_growth``: the pressure disturbance from hydrostatic
   (DEM-CFD) or the SPH density deviation, per unit mean particle speed (a disturbance that
   a particle causes scales with its speed, which is still rising in a run shorter than its
-  relaxation time; in a scene held by a flow, ``domain.flow_velocity`` or ``flow_schedule``, the
-  flow drives it and the particles' mean speed is near zero, so it is taken as it is), its largest value over the last third of the run divided by that over
-  the middle third: a transient that is still developing (the column's viscous time is
-  seconds) grows slowly, an instability grows by orders of magnitude, so the bound is
-  ``GROWTH_LIMIT`` = 2;
+  relaxation time; in a scene held by a flow, ``domain.flow_velocity`` or ``flow_schedule``,
+  the flow drives it and the particles' mean speed is near zero, so it is taken as it is), its
+  largest value over the last third of the run divided by that over the middle third: a
+  transient that is still developing (the column's viscous time is seconds) grows slowly, an
+  instability grows by orders of magnitude, so the bound is ``GROWTH_LIMIT`` = 2;
 - ``pressure_oscillation`` / ``density_oscillation``: the step-to-step oscillation of the same
   series, the largest second difference :math:`|d_{k+1} - 2 d_k + d_{k-1}|` over the last
   third of the run (after the start-up) relative to the largest :math:`|d|`: a smooth series gives a small number,
