@@ -472,7 +472,9 @@ def _sph_block_steps(t_end, dt, continuity="superficial"):
     density at the block's faces drifts away from the porosity the particles give it. The
     ``mixture`` continuity ran every seed block for 50 ms (13 380-21 126 steps) without blowing up,
     within 3 % of eq 20 at eps 0.8 and 0.9; its density deviation grew (x 2.8 at eps 0.9, x 3.0
-    at eps 0.6) after about 30 ms, 8000 steps at eps 0.9. The seed's 4 ms take 1026-1619 steps."""
+    at eps 0.6) after about 30 ms, 8000 steps at eps 0.9: the background pressure's (at eps 0.9
+    with P_0 = 0 it fell instead, but at eps 0.6-0.7 the start-up's layered mode came back). The
+    seed's 4 ms take 1026-1619 steps."""
     steps = t_end / dt
     limit = MAX_SPH_BLOCK_STEPS[continuity]
     msg = f"about {steps:.0f} fluid steps of {dt:.3g} s to t_end = {t_end:g} s"
