@@ -492,19 +492,15 @@ class SPHFluid:
         self.layout += 1
 
     def refresh(self, names, walls=False):
-        """Ghost rows of the fields ``names`` from their owners (fluid, or walls). Collective."""
+        """Ghost rows of the fields ``names`` (or of per-row arrays given instead of a name) from
+        their owners (fluid, or walls). Collective."""
         if self._plans is None or self.size == 1:
             return
-        arrays = [getattr(self, k) for k in names]
+        arrays = [getattr(self, k) if isinstance(k, str) else k for k in names]
         if walls:
             self.slabs.refresh(self._plans[1], arrays, self.nf, self.nf + self.w_own)
         else:
             self.slabs.refresh(self._plans[0], arrays, 0, self.n_own)
-
-    def refresh_array(self, array):
-        """Ghost fluid rows of a per-row ``array`` (not a field of the state) from their owners. Collective."""
-        if self._plans is not None and self.size > 1:
-            self.slabs.refresh(self._plans[0], [array], 0, self.n_own)
 
     def gather(self, name, walls=False):
         """Field ``name`` of every fluid particle (or wall particle) in global id order, on every
@@ -601,18 +597,19 @@ class SPHFluid:
         grad = np.zeros((self.n, 3)) if self._renormalised else self._zeros3
         if self._renormalised:
             _intrinsic_gradient(0, fs, fi, self.x, ih, intrinsic, vol, self.box, self.per, grad)
-            self.refresh_array(grad)
+            self.refresh((grad,))
         delta = self.config.density_diffusion * self.config.sound_speed
         if self.mixture:      # the mixture's volume flux eps u + sum_j V_j v_j W (walls: at rest)
-            flux = self.eps[:, None] * moving + self.solid_flux
-            _omega_continuity(0, fs, fi, nf, self.x, flux, vol, self.rhoi / self.eps, self.m, self.rho, self.h, ih,
-                              self._ones, intrinsic, vol, self.box, self.per, delta, grad, self.omega, self.drho)
+            u, w, scale, dscale = self.eps[:, None] * moving + self.solid_flux, vol, self.rhoi / self.eps, self._ones
+        else:                 # seed eq 5
+            u, w, scale, dscale = moving, self.m, self._ones, self.eps
+        _omega_continuity(0, fs, fi, nf, self.x, u, w, scale, self.m, self.rho, self.h, ih, dscale, intrinsic, vol,
+                          self.box, self.per, delta, grad, self.omega, self.drho)
+        # after the loop: every sum above reads the old densities, owned or ghost
+        if self.mixture:
             self.rhoi[:own] += self._pending * self.drho[:own]
             self.rho[:own] = self.eps[:own] * self.rhoi[:own]
         else:
-            _omega_continuity(0, fs, fi, nf, self.x, moving, self.m, self._ones, self.m, self.rho, self.h, ih,
-                              self.eps, intrinsic, vol, self.box, self.per, delta, grad, self.omega, self.drho)
-            # after the loop: every sum above reads the old densities, owned or ghost
             self.rho[:own] += self._pending * self.drho[:own]
         self._pending = 0.0
         self.p[:own] = self.B * ((self.rho[:own] / (self.eps[:own] * self.rho0)) ** self.gam - 1.0) + self.pbg

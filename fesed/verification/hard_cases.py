@@ -285,8 +285,7 @@ def measure(summary, folder, case, plateau=None, plateau_of="v_mean_z [m/s]"):
                 "porosity_floored_particles", "momentum_exchange_imbalance", "terminal_velocity_error"):
         if key in d:
             out[key] = d[key]
-    held = case.domain.flow_velocity is not None or case.domain.flow_schedule is not None
-    speed = s["v_mean_z [m/s]"] if case.has("gravity") and not held else None
+    speed = s["v_mean_z [m/s]"] if case.has("gravity") and not case.domain.has_flow else None
     if "pressure_disturbance [Pa]" in s:
         out["pressure_growth"] = _growth(t, s["pressure_disturbance [Pa]"], speed)
         out["pressure_oscillation"] = _oscillation(s["pressure_disturbance [Pa]"])
