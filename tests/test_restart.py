@@ -124,8 +124,9 @@ def assert_same_results(whole, resumed, a, b, fluid=False, cloud=None):
             assert close(fb[key], fa[key], rtol=1e-10), key
 
 
-def test_dem_cfd_restart_equals_uninterrupted_run(comm, shared_tmp):
-    whole, resumed, a, b = stop_and_resume(comm, shared_tmp, "sps_water", DEM_CFD)
+@pytest.mark.parametrize("own", ["none", "subtract"])
+def test_dem_cfd_restart_equals_uninterrupted_run(comm, shared_tmp, own):
+    whole, resumed, a, b = stop_and_resume(comm, shared_tmp, "sps_water", [*DEM_CFD, f"numerics.self_disturbance='{own}'"])
     assert whole["diagnostics"]["checkpoints_written"] == 4                 # steps 6, 12, 18, 24
     assert resumed["diagnostics"]["restarted_from_step"] == 12        # stopped at 18: the last is 12
     if comm.Get_rank() == 0:

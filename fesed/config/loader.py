@@ -204,6 +204,7 @@ def validate(case):
     if num.kernel_width is not None and num.kernel_width > 0.5 * min(size):
         raise CaseError(file, "numerics.kernel_width", num.kernel_width,
                         f"must be at most half the smallest box side ({0.5 * min(size):g} m)")
+    _validate_self_disturbance(case, file)
     if sph:
         return
     if case.has("two_way") and periodic[2] and not case.has("fluid_inertia"):
@@ -222,6 +223,27 @@ def validate(case):
         raise CaseError(file, "numerics.cell_size", num.cell_size,
                         f"gives the default kernel radius 2 max(d, cell_size) = {case.kernel_radius:g} m, more "
                         f"than half the smallest box side ({0.5 * min(size):g} m); refine or set numerics.kernel_width")
+
+
+def _validate_self_disturbance(case, file):
+    """``numerics.self_disturbance = 'subtract'`` (fesed/coupling/disturbance.py) needs a fluid
+    that is linear in u for a given porosity, the kernel coupling, and a closed column: the
+    disturbance of a point force has no steady state in a column periodic in z, and an inlet
+    belongs to the background flow."""
+    num = case.numerics
+    if num.self_disturbance == "none" or not case.has("two_way"):   # one-way: no disturbance to take out
+        return
+    key, value = "numerics.self_disturbance", num.self_disturbance
+    convection = case.effect("fluid_inertia").convection if case.has("fluid_inertia") else "none"
+    rules = ((num.method == "dem-cfd", f"needs numerics.method = 'dem-cfd', not {num.method!r}"),
+             (num.porosity_scheme == "kernel", f"needs numerics.porosity_scheme = 'kernel', not {num.porosity_scheme!r}"),
+             (convection in ("none", "explicit"),
+              f"needs a fluid linear in u: fluid_inertia.convection 'explicit' or 'none', not {convection!r}"),
+             (not case.domain.periodic[2] and case.domain.bottom != "inlet",
+              "needs a column closed by walls at z = 0 and z = Lz (not periodic in z, no inlet)"))
+    for ok, why in rules:
+        if not ok:
+            raise CaseError(file, key, value, why)
 
 
 #: The overlap with a wall (over d) a particle of a particles file may have: a bed at rest

@@ -287,6 +287,11 @@ class Numerics:
                                  "the last solve: dense blocks settle at any fluid step) or 'lagged' (held at the "
                                  "last solve: a block denser than eps 0.7 oscillates at large steps; "
                                  "fesed/dem/sampled_fluid.py)")
+    self_disturbance: str = param("none", rule=OneOf(("none", "subtract")),
+                                  doc="DEM-CFD kernel coupling: 'subtract' solves each particle's own disturbance of "
+                                      "the fluid apart and reads the fluid at the particle without it (the "
+                                      "undisturbed velocity its drag law assumes; one more fluid solve per particle "
+                                      "and step, fesed/coupling/disturbance.py), 'none' reads the fluid as solved")
     petsc: dict[str, str] = param(factory=dict, doc="extra PETSc options of the fluid solver (no prefix)")
     sph: SPHNumerics = param(factory=SPHNumerics, doc="SPH fluid settings (method sph-dem)")
 

@@ -47,6 +47,11 @@ class Exchange:
         self.sampled = sim.fluid
         self.imbalance = 0.0
         self.floored_max = 0
+        self.disturbance = None               # each particle's own disturbance (fesed/coupling/disturbance.py)
+        if case.numerics.self_disturbance == "subtract":
+            from fesed.coupling.disturbance import OwnDisturbance
+
+            self.disturbance = OwnDisturbance(fluid, self.coupling, int(fluid.comm.allreduce(sim.state.n_real)))
 
     def own(self):
         """This rank's real particles (x, v, volume, radius): views of the DEM state."""
@@ -62,7 +67,12 @@ class Exchange:
         gamma = self.drag.coefficient(np.linalg.norm(v - u, axis=1), eps, 2.0 * radius)
         self.coupling.locate(x)
         self._last = (gamma, v.copy(), volume.copy())
-        deposited = self.coupling.project(volume, gamma, v)
+        moving = v
+        if self.disturbance is not None:            # the fluid is pushed by the drag the particle feels
+            s = self.sim.state
+            moving = v + s.fluid_own[: s.n_real]
+            self.disturbance.deposit(s.pid[: s.n_real], gamma, moving)
+        deposited = self.coupling.project(volume, gamma, moving)
         self.floored_max = max(self.floored_max, self.coupling.floored)
         if first:
             self.fluid.start_porosity()
@@ -80,9 +90,20 @@ class Exchange:
         (gamma, v, volume), (u, gradp) = self._last, self._read
         return self._total(np.sum(gamma[:, None] * (u - v) - volume[:, None] * gradp, axis=0))
 
+    def advance_own(self, dt):
+        """After the fluid's step: each particle's own disturbance over it, into the particles'
+        ``fluid_own`` (nothing without ``numerics.self_disturbance``). Collective."""
+        if self.disturbance is not None:
+            s = self.sim.state
+            s.fluid_own[: s.n_real] = self.disturbance.step(dt, s.pid[: s.n_real])
+
     def read_back(self, check=False):
-        """Mesh -> particles (this rank's). ``check``: record the drag balance (costs 3 assemblies)."""
+        """Mesh -> particles (this rank's): the fluid less each particle's own disturbance
+        where it is solved. ``check``: record the drag balance (costs 3 assemblies)."""
         u, eps, gradp = self.coupling.sample()
+        if self.disturbance is not None:
+            s = self.sim.state
+            u = u - s.fluid_own[: s.n_real]
         gamma, v, volume = self._last
         if self.fluid.mean_pressure_gradient is not None:
             gradp = gradp + self.fluid.mean_pressure_gradient

@@ -36,6 +36,7 @@ FIELDS = {
     "fluid_eps": ((), np.float64, 1.0),    # porosity [-]
     "fluid_force": ((3,), np.float64, 0.0),   # pressure-gradient force [N]
     "fluid_v": ((3,), np.float64, 0.0),    # the particle's velocity at that exchange [m/s]
+    "fluid_own": ((3,), np.float64, 0.0),  # its own disturbance velocity, taken out of fluid_u [m/s]
 }
 #: What a ghost carries (the rest is the owner's business).
 GHOST_FIELDS = ("x", "v", "w", "radius", "mass", "pid")

@@ -260,7 +260,9 @@ class VANSSolver:
     ``mass_source`` a UFL scalar g [1/s] in continuity. UFL inputs may hold ``fem.Constant``
     values the caller updates between steps (the forms are compiled once); ``source_degree``
     caps the quadrature degree of those two (UFL's estimate for a trigonometric manufactured
-    forcing is ~20, hundreds of points per cell).
+    forcing is ~20, hundreds of points per cell). :attr:`keep_operator` True makes the next
+    solves reuse the assembled operator (a caller that solves one operator for several
+    right-hand sides, fesed/coupling/disturbance.py).
     """
 
     def __init__(self, mesh, facets, box, terms, gravity=None, source=None, mass_source=None,
@@ -274,8 +276,10 @@ class VANSSolver:
 
         if solver not in SOLVERS:                   # on every rank, before any collective
             raise ValueError(f"solver = {solver!r} is not allowed; allowed: {SOLVERS}")
-        self.terms, self.box, self.mesh = terms, tuple(box), mesh
+        self.terms, self.box, self.mesh, self.facets = terms, tuple(box), mesh, facets
         self.comm = comm = mesh.comm
+        self.petsc_options = dict(petsc_options or {})
+        self.keep_operator = False      # True: the next solves reuse the assembled operator
         W = self.W = taylor_hood_space(mesh)
         V, v_map = W.sub(0).collapse()
         Q, q_map = W.sub(1).collapse()
@@ -802,7 +806,8 @@ class VANSSolver:
         t0 = time.perf_counter()
         if self._continuity is not None:
             self._source_mean.value = self.comm.allreduce(fem.assemble_scalar(self._continuity))
-        self._assemble_operator()
+        if not self.keep_operator:
+            self._assemble_operator()
         dolfinx_mpc.assemble_vector(self._L, self.mpc, b=self.b)
         dolfinx_mpc.apply_lifting(self.b, [self._a], [self.bcs], self.mpc)
         self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)

@@ -137,6 +137,7 @@ class DEMCFD(Stepper):
             self._set_flow(self.sim.time)
             c = time.perf_counter()
             info = fluid.step(self.dt, residual=check)
+            ex.advance_own(self.dt)
             d = time.perf_counter()
             ex.read_back(check=check)
             if self.solid > 0:
@@ -217,7 +218,8 @@ class DEMCFD(Stepper):
 
     def checkpoint_state(self):
         loop = {**self.loop, "imbalance": self.ex.imbalance, "floored_max": self.ex.floored_max}
-        return {"dem": self.sim.checkpoint_state(), "fluid": self.fluid.checkpoint_state(),
+        own = {} if self.ex.disturbance is None else {"own": self.ex.disturbance.checkpoint_state()}
+        return {"dem": self.sim.checkpoint_state(), "fluid": self.fluid.checkpoint_state(), **own,
                 "loop": loop,
                 "bed": {"rows": np.asarray(self.bed_rows, float).reshape(-1, BED_ROW),
                         "suspension": self.suspension.state() if self.suspension else SuspensionSamples.empty()}}
@@ -225,6 +227,8 @@ class DEMCFD(Stepper):
     def restore_state(self, parts):
         self.sim.restore_state(parts["dem"])
         self.fluid.restore_state(parts["fluid"])
+        if self.ex.disturbance is not None:
+            self.ex.disturbance.restore_state(parts["own"])
         self.sampled.restore_state(self.sim.state, parts.get("sampled"))
         self.bed_rows = [tuple(r) for r in np.asarray(parts["bed"]["rows"]).reshape(-1, BED_ROW)] if "bed" in parts else []
         if self.suspension is not None and "bed" in parts:
@@ -262,9 +266,12 @@ class DEMCFD(Stepper):
             "momentum_exchange_imbalance": self.ex.imbalance, "porosity_floored_nodes": self.ex.floored_max,
             "solid_volume_on_mesh": self.volume, "solid_volume_error_max": loop["solid_volume_error"],
             "continuity_residual_max": loop["continuity_residual"],
+            "own_disturbance_max": None if self.ex.disturbance is None else self.ex.disturbance.largest,
             "dem_s": loop["dem_s"], "coupling_s": loop["coupling_s"], "fluid_s": loop["fluid_s"],
             "fluid_assemble_s": loop["assemble_s"], "fluid_solve_s": loop["solve_s"], **self.exchange_volume(),
         }
 
     def close(self):
+        if self.ex.disturbance is not None:
+            self.ex.disturbance.destroy()
         self.fluid.destroy()

@@ -160,6 +160,10 @@ HARD_CASES = (
     HardCase("main_job_10x", "sps_water.toml", ("numerics.t_end=0.2", "output.xdmf=false"),
              "the main job for 10 times its run (0.2 s, 130 tau_p; the sphere settles 1.9 mm, to 11 d "
              "from the bottom wall)", slow=True, plateau=0.1),
+    HardCase("main_job_10x_own", "sps_water.toml", ("numerics.t_end=0.2", "output.xdmf=false",
+                                                    "numerics.self_disturbance=subtract"),
+             "the main job for 10 times its run, reading the fluid less the sphere's own disturbance "
+             "(fesed/coupling/disturbance.py)", slow=True, plateau=0.1, drift=1e-3),
     HardCase("settling_bed_1000", "pour_bed.toml", _BED + ("particles.arrangement.count=1000",),
              "10^3 spheres settling onto the bottom wall, contacts and two-way coupling",
              compare_ranks=True, rank_sets=_TIGHT_SHORT, slow_ranks=True),

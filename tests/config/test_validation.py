@@ -46,6 +46,7 @@ RANDOM = BASE.replace(
 #: a two-way DEM-CFD scene, and an inlet at the bottom with an outlet at the top
 TWO_WAY = ("effects.buoyancy=false", "effects.two_way={}")
 OPEN = ("domain.bottom='inlet'", "domain.top='outlet'", "domain.flow_velocity=0.01")
+OWN = ("numerics.self_disturbance='subtract'",)
 
 
 def refuse(text, sets=(), file="case.toml"):
@@ -165,6 +166,19 @@ RULES = [
                                                  "domain.flow_velocity=0.01", "domain.flow_schedule=[[0.0, 0.01]]"],
      "domain.flow_velocity", "0.01", "a driven column needs exactly one of"),
     ("inlet at the top", BASE, ["domain.top='inlet'"], "domain.top", "'inlet'", "'outlet'"),
+    ("own disturbance by SPH-DEM", BASE, [*TWO_WAY, *OWN, "numerics.method='sph-dem'", "effects.fluid_inertia={}"],
+     "numerics.self_disturbance", "'subtract'", "needs numerics.method = 'dem-cfd'"),
+    ("own disturbance with cell porosity", BASE, [*TWO_WAY, *OWN, "numerics.porosity_scheme='cell'"],
+     "numerics.self_disturbance", "'subtract'", "needs numerics.porosity_scheme = 'kernel'"),
+    ("own disturbance with Oseen convection", BASE, [*TWO_WAY, *OWN, "effects.fluid_inertia={convection='oseen'}"],
+     "numerics.self_disturbance", "'subtract'", "fluid_inertia.convection 'explicit' or 'none'"),
+    ("own disturbance in a column periodic in z", BASE, [*TWO_WAY, *OWN, "effects.fluid_inertia={convection='none'}",
+                                                         "domain.periodic=[true,true,true]"],
+     "numerics.self_disturbance", "'subtract'", "closed by walls at z = 0 and z = Lz"),
+    ("own disturbance with an inlet", BASE, [*TWO_WAY, *OWN, *OPEN],
+     "numerics.self_disturbance", "'subtract'", "no inlet"),
+    ("unknown own disturbance", BASE, ["numerics.self_disturbance='model'"],
+     "numerics.self_disturbance", "'model'", "'subtract'"),
 ]
 
 
@@ -229,6 +243,8 @@ def test_override_into_a_value_is_refused():
     [*TWO_WAY, *OPEN[:2], "domain.flow_velocity=0.0"],
     [*TWO_WAY, *OPEN[:2], "domain.flow_schedule=[[0.0, 0.0], [0.1, 0.01], [0.1, 0.02]]"],   # a step
     [*TWO_WAY, *OPEN, "domain.flow_ramp=0.01", "particles.arrangement.fixed=true"],
+    [*TWO_WAY, *OWN, "effects.fluid_inertia={convection='explicit'}"],
+    [*OWN],                                                         # one-way: nothing to take out
 ])
 def test_boundary_values_are_accepted(sets):
     accept(BASE, sets)
