@@ -94,6 +94,8 @@ class OwnDisturbance:
         """Advance every particle's disturbance over the fluid step just taken (call after the
         fluid's step, before its read-back) and return u'_j read at this rank's particles
         ``ids`` (the rows of the last deposit) [m/s]. Collective."""
+        from mpi4py import MPI
+
         f, ds, n_owned = self.fluid, self.solver, self.coupling.n_owned
         ds.eps.x.array[:] = f.eps.x.array
         integrals = np.zeros((n_owned, 3 * self.n))
@@ -112,12 +114,12 @@ class OwnDisturbance:
                 ds.solve()
             for name in HISTORY:
                 self.history[name][j] = getattr(ds, name).x.array
-            integrals[:, 3 * j:3 * j + 3] = self.coupling._assemble(self._velocity_form).reshape(n_owned, 3)
+            integrals[:, 3 * j:3 * j + 3] = self.coupling.load_vector(self._velocity_form).reshape(n_owned, 3)
         ds.keep_operator = False
         read = self.coupling.average(integrals).reshape(-1, self.n, 3)
         own = read[np.arange(len(ids)), np.asarray(ids, np.int64)]
         local = float(np.abs(own).max(initial=0.0))
-        self.largest = max(self.largest, self.fluid.comm.allreduce(local, op=_mpi_max()))
+        self.largest = max(self.largest, self.fluid.comm.allreduce(local, op=MPI.MAX))
         return own
 
     def checkpoint_state(self):
@@ -135,9 +137,3 @@ class OwnDisturbance:
 
     def destroy(self):
         self.solver.destroy()
-
-
-def _mpi_max():
-    from mpi4py import MPI
-
-    return MPI.MAX

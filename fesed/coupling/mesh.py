@@ -79,7 +79,7 @@ class MeshCoupling:
         lo = owned.min(axis=0) if len(owned) else np.full(3, np.inf)
         hi = owned.max(axis=0) if len(owned) else np.full(3, -np.inf)
         self.router = Router(self.comm, lo, hi, reach, self.box, self.periodic)
-        self.lumped = self._assemble(fem.form(ufl.TestFunction(S) * ufl.dx)).reshape(-1, 1)
+        self.lumped = self.load_vector(fem.form(ufl.TestFunction(S) * ufl.dx)).reshape(-1, 1)
         psi = ufl.TestFunction(fluid.particle_momentum.function_space)
         self._velocity_form = fem.form(ufl.inner(fluid.u, psi) * ufl.dx)
         self._gradp_form = fem.form(ufl.inner(ufl.grad(fluid.p), psi) * ufl.dx)
@@ -88,7 +88,7 @@ class MeshCoupling:
         self.pairs = None
         self.floored = 0
 
-    def _assemble(self, form):
+    def load_vector(self, form):
         """Owned entries of an assembled P1 load vector (ghost contributions added)."""
         from dolfinx import fem
         from petsc4py import PETSc
@@ -180,8 +180,8 @@ class MeshCoupling:
     def sample(self):
         """(u_bar (n, 3) [m/s], eps_bar (n,), grad_p_bar (n, 3) [Pa/m]) at this rank's located particles."""
         n = self.n_owned
-        u_int = self._assemble(self._velocity_form).reshape(n, 3)
-        g_int = self._assemble(self._gradp_form).reshape(n, 3)
+        u_int = self.load_vector(self._velocity_form).reshape(n, 3)
+        g_int = self.load_vector(self._gradp_form).reshape(n, 3)
         eps_int = self.fluid.eps.x.array[:n, None] * self.lumped
         both = self.average(np.hstack([u_int, g_int, eps_int]))
         return both[:, 0:3], both[:, 6], both[:, 3:6]
