@@ -304,7 +304,32 @@ def _kernel_scheme(case, floor):
     if h < p.diameter:
         out.append(_info("cell_over_diameter", h / p.diameter, "cells smaller than a particle: the kernel smoothing "
                          "keeps the porosity bounded (the cell-volume scheme would not)"))
+    out += _own_disturbance(case)
     return out
+
+
+#: What the main job's sphere reads back of its own disturbance (fesed/coupling/disturbance.py, docs/stability.md).
+OWN_DISTURBANCE_MEASURED = ("the main job settles 0.70 % faster than eq 18 at 0.02 s and 2.26 % at 0.2 s; "
+                            "less its own disturbance 0.050 % and 0.065 %")
+
+
+def _own_disturbance(case):
+    """A few particles in a closed column read back the fluid their own drag set moving; say so,
+    and that ``numerics.self_disturbance`` takes it out, where it applies."""
+    from fesed.coupling.disturbance import MAX_PARTICLES
+
+    d, num = case.domain, case.numerics
+    n = particle_count(case)
+    if d.periodic[2] or d.bottom == "inlet" or n > MAX_PARTICLES:
+        return []
+    if num.self_disturbance == "subtract":
+        return [_info("own_disturbance", n, f"{n:g} particle(s) read the fluid less their own disturbance "
+                      f"(one more fluid solve each per step; {OWN_DISTURBANCE_MEASURED})")]
+    convection = case.effect("fluid_inertia").convection if case.has("fluid_inertia") else "none"
+    how = "numerics.self_disturbance = 'subtract'" + (
+        "" if convection in ("none", "explicit") else " with fluid_inertia.convection = 'explicit'")
+    return [_info("own_disturbance", n, f"{n:g} particle(s) read back the fluid their own drag sets moving, "
+                  f"which lowers their slip ({OWN_DISTURBANCE_MEASURED}); {how} takes it out")]
 
 
 def block_coupling_multiplier(eps, a, implicit=False):

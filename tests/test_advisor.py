@@ -6,7 +6,7 @@ import pytest
 from scipy import integrate
 
 from fesed.physics import settling
-from fesed.advisor import advise, check
+from fesed.advisor import advise, check, particle_count
 from fesed.config import CaseError, load_case
 
 from tests.conftest import CASES
@@ -143,6 +143,21 @@ def test_check_command_and_a_refused_run_leave_no_output(tmp_path, comm):
     run = fesed("run", CASES / "sps_water.toml", *bad, "--out", out)
     assert run.returncode == 2 and "stability advisor" in run.stderr and "Traceback" not in run.stderr
     assert not out.exists()
+
+
+def test_a_few_particles_in_a_closed_column_are_told_about_their_own_disturbance():
+    """Where numerics.self_disturbance applies (a closed column, at most MAX_PARTICLES) the advisor
+    names it, with the convection it needs; not in a periodic column or for a block."""
+    from fesed.coupling.disturbance import MAX_PARTICLES
+
+    water = by(advise(case("sps_water")))["own_disturbance"][0]
+    assert water.level == "info" and water.value == 1 and "self_disturbance = 'subtract' takes it out" in water.message
+    glycerol = by(advise(case("sps_water_glycerol")))["own_disturbance"][0].message
+    assert "with fluid_inertia.convection = 'explicit'" in glycerol
+    done = by(advise(case("sps_water", "numerics.self_disturbance=subtract")))["own_disturbance"][0].message
+    assert "read the fluid less their own disturbance" in done
+    assert "own_disturbance" not in by(advise(case("sps_air_two_way")))             # periodic in z
+    assert particle_count(case("cpb_060")) > MAX_PARTICLES and "own_disturbance" not in by(advise(case("cpb_060")))
 
 
 def test_the_cell_scheme_is_judged_by_its_cells_not_by_a_kernel():
