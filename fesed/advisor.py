@@ -310,7 +310,7 @@ def _kernel_scheme(case, floor):
 
 #: What the main job's sphere reads back of its own disturbance (fesed/coupling/disturbance.py, docs/stability.md).
 OWN_DISTURBANCE_MEASURED = ("the main job settles 0.70 % faster than eq 18 at 0.02 s and 2.26 % at 0.2 s; "
-                            "less its own disturbance 0.050 % and 0.065 %")
+                            "less its own disturbance 0.055 % and 0.065 %")
 
 
 def _own_disturbance(case):

@@ -19,13 +19,14 @@ b the rest (history, gravity, the porosity source). Particle j's disturbance :ma
 :math:`A_0\,u'_j = f_j` with its own time history, no slip on the walls and
 :math:`\nabla\cdot(\varepsilon u'_j) = 0`, so that :math:`u - \sum_j u'_j` is the fluid that no
 particle's own force has moved. Particle j reads :math:`\bar u_j - \bar u'_j` (the background
-and every other particle's disturbance, not its own). Its fluid momentum source carries
-:math:`\gamma_j\bar u'_j` (of the last step), so the drag on the fluid stays minus the drag on
-the particles up to the change of :math:`\bar u'` over one step. A single sphere in still
+and every other particle's disturbance, not its own) with the :math:`\bar u'_j` of the last
+step, the one its fluid momentum source :math:`\gamma_j(v_j + \bar u'_j)` carried, so the drag on
+the fluid stays minus the drag on the particles to round-off; it reads the latest step's
+increment of its own disturbance, which the next step takes out. A single sphere in still
 fluid then reads the undisturbed flow, zero: its drag is the law's on its own velocity. The
 particle's own pressure disturbance is left in its pressure force: a symmetric kernel reads
-the antisymmetric pressure of its own force as zero in the bulk, and near a wall it is of
-order :math:`V/R^3` (1e-4) of the drag.
+the antisymmetric pressure of its own force as nearly zero (1e-4 of its buoyant weight in the
+main job, docs/stability.md).
 
 Cost: one more fluid solve per particle and step, on an operator assembled once a step (so
 :data:`MAX_PARTICLES`), and one field history per particle.

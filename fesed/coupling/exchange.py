@@ -48,6 +48,7 @@ class Exchange:
         self.imbalance = 0.0
         self.floored_max = 0
         self.disturbance = None               # each particle's own disturbance (fesed/coupling/disturbance.py)
+        self._own_new = None                  # its newest value, between the fluid's step and the read-back
         if case.numerics.self_disturbance == "subtract":
             from fesed.coupling.disturbance import OwnDisturbance
 
@@ -91,19 +92,25 @@ class Exchange:
         return self._total(np.sum(gamma[:, None] * (u - v) - volume[:, None] * gradp, axis=0))
 
     def advance_own(self, dt):
-        """After the fluid's step: each particle's own disturbance over it, into the particles'
-        ``fluid_own`` (nothing without ``numerics.self_disturbance``). Collective."""
+        """After the fluid's step: each particle's own disturbance over it (nothing without
+        ``numerics.self_disturbance``); :meth:`read_back` hands it to the particles. Collective."""
         if self.disturbance is not None:
             s = self.sim.state
-            s.fluid_own[: s.n_real] = self.disturbance.step(dt, s.pid[: s.n_real])
+            self._own_new = self.disturbance.step(dt, s.pid[: s.n_real])
 
     def read_back(self, check=False):
-        """Mesh -> particles (this rank's): the fluid less each particle's own disturbance
-        where it is solved. ``check``: record the drag balance (costs 3 assemblies)."""
+        """Mesh -> particles (this rank's): the fluid less each particle's own disturbance where
+        it is solved, the one its deposit carried (so the drag on the fluid is exactly minus the
+        drag on the particles; the step's own increment of u' is read, and taken out a step
+        later), which then becomes the newest. ``check``: record the drag balance (costs 3
+        assemblies)."""
         u, eps, gradp = self.coupling.sample()
         if self.disturbance is not None:
             s = self.sim.state
             u = u - s.fluid_own[: s.n_real]
+            if self._own_new is not None:
+                s.fluid_own[: s.n_real] = self._own_new
+                self._own_new = None
         gamma, v, volume = self._last
         if self.fluid.mean_pressure_gradient is not None:
             gradp = gradp + self.fluid.mean_pressure_gradient

@@ -100,9 +100,8 @@ def test_a_sphere_less_its_own_disturbance_settles_as_if_one_way(settling):
     assert np.abs(sub[t[1:] >= 0.5 * t[-1]]).max() <= share, sub
     assert np.ptp(sub[last]) <= 1e-5 < 0.2 * np.ptp(solved[last]), (np.ptp(sub[last]), np.ptp(solved[last]))
     assert solved[-1] > 5 * sub[-1] > 0
-    # the fluid is pushed by the drag the particle feels, of the last step: the imbalance is a step's change of u'
-    v_t = d["reference"]["terminal_velocity"]
-    assert 0 < d["momentum_exchange_imbalance"] <= d["own_disturbance_max"] / v_t
+    # the fluid is pushed by the drag the particle feels: the exchange balances to round-off
+    assert d["own_disturbance_max"] > 0 and d["momentum_exchange_imbalance"] <= 1e-10
 
 
 def test_two_ranks_agree_with_one_rank_less_the_own_disturbance(comm, tmp_path_factory):
