@@ -320,14 +320,13 @@ def _own_disturbance(case):
 
     d, num = case.domain, case.numerics
     n = particle_count(case)
-    if d.periodic[2] or d.bottom == "inlet" or n > MAX_PARTICLES:
+    if not d.closed or n > MAX_PARTICLES:
         return []
     if num.self_disturbance == "subtract":
         return [_info("own_disturbance", n, f"{n:g} particle(s) read the fluid less their own disturbance "
                       f"(one more fluid solve each per step; {OWN_DISTURBANCE_MEASURED})")]
-    convection = case.effect("fluid_inertia").convection if case.has("fluid_inertia") else "none"
     how = "numerics.self_disturbance = 'subtract'" + (
-        "" if convection in ("none", "explicit") else " with fluid_inertia.convection = 'explicit'")
+        "" if case.fluid_convection in ("none", "explicit") else " with fluid_inertia.convection = 'explicit'")
     return [_info("own_disturbance", n, f"{n:g} particle(s) read back the fluid their own drag sets moving, "
                   f"which lowers their slip ({OWN_DISTURBANCE_MEASURED}); {how} takes it out")]
 

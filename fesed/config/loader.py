@@ -234,12 +234,12 @@ def _validate_self_disturbance(case, file):
     if num.self_disturbance == "none" or not case.has("two_way"):   # one-way: no disturbance to take out
         return
     key, value = "numerics.self_disturbance", num.self_disturbance
-    convection = case.effect("fluid_inertia").convection if case.has("fluid_inertia") else "none"
+    convection = case.fluid_convection
     rules = ((num.method == "dem-cfd", f"needs numerics.method = 'dem-cfd', not {num.method!r}"),
              (num.porosity_scheme == "kernel", f"needs numerics.porosity_scheme = 'kernel', not {num.porosity_scheme!r}"),
              (convection in ("none", "explicit"),
               f"needs a fluid linear in u: fluid_inertia.convection 'explicit' or 'none', not {convection!r}"),
-             (not case.domain.periodic[2] and case.domain.bottom != "inlet",
+             (case.domain.closed,
               "needs a column closed by walls at z = 0 and z = Lz (not periodic in z, no inlet)"))
     for ok, why in rules:
         if not ok:

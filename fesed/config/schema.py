@@ -81,6 +81,11 @@ class Domain:
         return bool(self.periodic[2]) and self.has_flow
 
     @property
+    def closed(self):
+        """Walls at z = 0 and Lz: not periodic in z, no inlet."""
+        return not self.periodic[2] and self.bottom != "inlet"
+
+    @property
     def particle_periodic(self):
         """The particles' periodic axes: a driven column has walls for them at z = 0 and Lz
         (a distributor and a screen), the fluid passes."""
@@ -335,6 +340,11 @@ class Case:
             if name == effect:
                 return params
         raise KeyError(effect)
+
+    @property
+    def fluid_convection(self):
+        """The fluid's convection term: the fluid_inertia effect's, "none" without it."""
+        return self.effect("fluid_inertia").convection if self.has("fluid_inertia") else "none"
 
     @property
     def kernel_radius(self):

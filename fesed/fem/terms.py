@@ -23,7 +23,7 @@ def fluid_terms(case, coupled=False):
     return FluidTerms(
         density=case.fluid.density, viscosity=case.fluid.viscosity, model=n.fluid_model,
         inertia=inertia, bdf_order=n.bdf_order,
-        convection=p.convection if inertia else "none",
+        convection=case.fluid_convection,
         picard_iterations=p.picard_iterations if inertia else 1,
         picard_tol=p.picard_tol if inertia else 1e-8,
         porosity=coupled, porosity_source=coupled, exchange=coupled,
