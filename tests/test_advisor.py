@@ -76,8 +76,8 @@ def test_safe_case_has_no_warnings_and_its_scales_match_their_formulas():
     ("cpb_060", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=7.69"], "block_rebound_damping"),  # 0.48
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.spacing=2.5e-4"], "block_edge_smoothing"),  # 2h/H = 0.19
     ("cpb_060", ["numerics.method='sph-dem'", "numerics.t_end=12e-3"], "sph_block_steps"),   # 4850 steps
-    ("cpb_090", ["numerics.method='sph-dem'", "numerics.t_end=40e-3", "numerics.sph.continuity='mixture'"],
-     "sph_block_steps"),                                                                  # 10 700 steps
+    ("cpb_090", ["numerics.method='sph-dem'", "numerics.t_end=0.1", "numerics.sph.continuity='mixture'"],
+     "sph_block_steps"),                                                                  # 26 800 steps
     ("cpb_060", ["numerics.method='sph-dem'", "numerics.sph.continuity='mixture'", "numerics.sph.scheme='transport'"],
      "sph_mixture_transport"),
 ])
@@ -200,4 +200,4 @@ def test_the_mixture_continuity_moves_the_block_step_limit():
     assert seed.level == "warning" and "continuity = 'mixture'" in seed.remedy
     mixed = by(advise(case("cpb_060", "numerics.method='sph-dem'", "numerics.t_end=12e-3",
                            "numerics.sph.continuity='mixture'")))["sph_block_steps"][0]
-    assert mixed.level == "info" and 2500 < mixed.value < 8000
+    assert mixed.level == "info" and 2500 < mixed.value < 21000

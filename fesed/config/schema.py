@@ -252,7 +252,8 @@ class SPHNumerics:
                                                   "volume form (fesed/sph/fluid.py): a restoring force against the "
                                                   "tensile instability where the particles' disturbance is "
                                                   "negative; default 10 x the pressure the fluid carries under the "
-                                                  "particles (fesed/runs/sph_dem.py); 0: none")
+                                                  "particles, a third of that under the mixture continuity "
+                                                  "(fesed/sph/acoustics.py); 0: none")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

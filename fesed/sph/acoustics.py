@@ -96,8 +96,10 @@ def block_sound_speed(case):
     return max(crossing, damped)
 
 
-#: Default background pressure over the pressure the fluid carries under the particles.
-BACKGROUND_FACTOR = 10.0
+#: Default background pressure over the pressure the fluid carries under the particles, by
+#: continuity form: under the mixture form a third of seed eq 5's held the start-up's layered
+#: mode off as well, without the density deviation's late growth (docs/sph_dem.md "Long block runs").
+BACKGROUND_FACTOR = {"superficial": 10.0, "mixture": 10.0 / 3.0}
 
 
 #: Default background pressure of the transport-velocity scheme over rho_f c^2 (Adami et al. 2013).
@@ -114,14 +116,15 @@ def carried_pressure(case, n_particles, g):
 
 
 def background_pressure(case, n_particles, g):
-    """P_0 [Pa]: the case's, else BACKGROUND_FACTOR times :func:`carried_pressure` (the disturbance
-    pressure is of that size and negative above the particles; P_0 keeps the total positive)."""
+    """P_0 [Pa]: the case's, else BACKGROUND_FACTOR (by continuity form) times :func:`carried_pressure`
+    (the disturbance pressure is of that size and negative above the particles; P_0 keeps the total
+    positive)."""
     s = case.numerics.sph
     if s.background_pressure is not None:
         return s.background_pressure
     if s.scheme == "transport":
         return TRANSPORT_FACTOR * case.fluid.density * sound_speed(case, n_particles, g) ** 2
-    return BACKGROUND_FACTOR * carried_pressure(case, n_particles, g)
+    return BACKGROUND_FACTOR[s.continuity] * carried_pressure(case, n_particles, g)
 
 
 def largest_flow_velocity(domain):

@@ -34,7 +34,8 @@ Each fluid particle a carries a constant mass :math:`m_a` [kg], velocity :math:`
 - Equation of state, seed eq 9 (Tait, :math:`\gamma = 7`, :math:`B = \rho_f c^2/\gamma`):
   :math:`P_a = B[(\rho_a/(\varepsilon_a\rho_f))^\gamma - 1]`.
 - Background pressure :math:`P_0` (``background_pressure``; fesed/sph/acoustics.py sets 10 times the
-  pressure the fluid carries under the particles unless the case sets it): the equation of state's
+  pressure the fluid carries under the particles, a third of that under the mixture continuity,
+  unless the case sets it): the equation of state's
   pressure is :math:`P_0` plus eq 9, but eq 7 takes the disturbance :math:`P - P_0` and applies
   :math:`P_0` in the volume form of Hu & Adams (2006),
   :math:`-\frac{P_0}{m_a}\sum_b (V_a^2 + V_b^2)\,\bar\nabla_a W_{ab}` with :math:`V = m/\rho`:

@@ -58,6 +58,8 @@ SPEED_MARGIN = 1.5
 GROWTH_LIMIT = 2.0
 #: The largest allowed step-to-step oscillation of a disturbance, relative to its size.
 OSCILLATION_LIMIT = 0.25
+#: The plateau drift an SPH-DEM block may show: a plateau within 3 % of eq 20 on either side.
+SPH_BLOCK_DRIFT = 0.06
 
 
 @dataclasses.dataclass(frozen=True)
@@ -185,10 +187,12 @@ HARD_CASES = (
     HardCase("granular_gas_crossing", "pour_bed.toml", _GAS,
              "10^3 colliding spheres in air crossing periodic and rank boundaries continuously",
              compare_ranks=True),
-    HardCase("sph_block_eps_060_mixture", "cpb_060.toml", _SPH_SLAB_BLOCK + ("numerics.t_end=12e-3",
-                                                                       "numerics.sph.continuity='mixture'"),
-             "SPH-DEM block eps = 0.6 (1 x 1 x 6 mm column) for 12 ms, 4860 fluid steps, with the mixture "
-             "continuity: seed eq 5 blew up after about 2960 steps", slow=True, plateau=0.25),
+    *(HardCase(f"sph_block_eps_0{e}_50ms", f"cpb_0{e}.toml",
+               _SPH_SLAB_BLOCK + ("numerics.t_end=0.05", "numerics.sph.continuity='mixture'"),
+               f"SPH-DEM block eps = 0.{e // 10} (1 x 1 x 6 mm column) for 50 ms, {steps} fluid steps, with the "
+               "mixture continuity: seed eq 5 went wrong after 2500-3600 steps", slow=True, plateau=0.1,
+               drift=SPH_BLOCK_DRIFT)
+      for e, steps in ((60, 21126), (70, 13380), (80, 13380), (90, 13380))),
     HardCase("long_sph_water", "sps_water.toml", ("numerics.method=sph-dem", "numerics.t_end=0.1",
                                                   "output.xdmf=false"),
              "SPH-DEM for 5 times the seed's run (0.1 s, 64 tau_p)"),

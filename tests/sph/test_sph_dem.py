@@ -183,7 +183,8 @@ def test_a_block_s_default_sound_speed_damps_its_rebound(comm):
 
 def test_default_background_pressure_is_ten_times_the_carried_pressure(comm):
     """cpb_060: the block's net weight over the cross-section, (1 - eps)(rho_p - rho_f) g H =
-    23.5 Pa, so P0 = 235 Pa; one particle in water: its net weight over 4 pi h^2 (h = 0.75 mm), so 1.1e-2 Pa."""
+    23.5 Pa, so P0 = 235 Pa (a third of it under the mixture continuity); one particle in water:
+    its net weight over 4 pi h^2 (h = 0.75 mm), so 1.1e-2 Pa."""
     from fesed.sph.acoustics import background_pressure
 
     block = load_case_collective(CASES / "cpb_060.toml", ["numerics.method=sph-dem", *QUIET], comm)
@@ -191,6 +192,9 @@ def test_default_background_pressure_is_ten_times_the_carried_pressure(comm):
     n = (a.extent[0] * a.extent[1] * a.extent[2]) * (1 - a.porosity) / (np.pi / 6 * block.particles.diameter**3)
     expect = 10 * (1 - a.porosity) * (2500.0 - 1000.0) * 9.81 * a.extent[2]
     assert background_pressure(block, n, 9.81) == pytest.approx(expect, rel=1e-9) and 230 < expect < 240
+    mixture = load_case_collective(CASES / "cpb_060.toml", ["numerics.method=sph-dem", *QUIET,
+                                                            "numerics.sph.continuity=mixture"], comm)
+    assert background_pressure(mixture, n, 9.81) == pytest.approx(expect / 3, rel=1e-9)     # 78.5 Pa
     single = load_case_collective(CASES / "sps_water.toml", ["numerics.method=sph-dem", *QUIET], comm)
     h = 1.5 * single.sph_spacing
     net = np.pi / 6 * 1e-4**3 * (2500.0 - 1000.0) * 9.81
