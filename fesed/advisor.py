@@ -495,7 +495,7 @@ def _sph_block_steps(t_end, dt, continuity="superficial"):
     v drifted to 0.94 of eq 20 by 3210 steps (12 ms): the superficial density at the block's
     faces drifts away from the porosity the particles give it. The ``mixture`` continuity at its
     default P_0 ran every seed block for 50 ms (13 380 steps at eps 0.7-0.9, 21 126 at 0.6) with
-    no growing mode (density growth 1.01-1.08). The seed's 4 ms take 1026-1619 steps."""
+    no growing mode (density growth 0.996-1.10: a slow creep). The seed's 4 ms take 1026-1619 steps."""
     steps = t_end / dt
     limit = MAX_SPH_BLOCK_STEPS[continuity]
     msg = f"about {steps:.0f} fluid steps of {dt:.3g} s to t_end = {t_end:g} s"

@@ -209,6 +209,22 @@ def test_a_plain_fluid_with_random_velocities_stays_small_for_20000_steps(comm):
     assert np.all(np.diff(rms[:11]) < 0.0) and rms[10:].max() < 0.2 * rms[0], rms
 
 
+def test_a_plain_fluid_with_random_velocities_decays_under_the_seed_scheme_without_p0(comm):
+    """The seed's scheme at the fluid's default P_0 = 0 (1 x 1 x 2 mm, c = 20.2 m/s, 1000 steps): the
+    rms velocity falls at every sample (viscosity; measured 0.59 of its start at the end)."""
+    rms = plain_fluid_rms(comm, "seed", 0.0, 1000, 2e-3, samples=5)
+    assert np.all(np.diff(rms) < 0.0) and rms[-1] < 0.8 * rms[0], rms
+
+
+@pytest.mark.slow
+def test_a_plain_fluid_with_random_velocities_decays_for_20000_steps_without_p0(comm):
+    """The full-length twin: 20 000 steps (47 ms). The rms velocity falls at every sample, to 0.024
+    of its start (measured; at P_0 = 19 Pa it fell to 0.16 by step 10 000, then grew to 0.38,
+    docs/sph_dem.md). Bound: falling throughout and below 0.1 of the start at the end."""
+    rms = plain_fluid_rms(comm, "seed", 0.0, 20000, 2e-3, samples=20)
+    assert np.all(np.diff(rms) < 0.0) and rms[-1] < 0.1 * rms[0], rms
+
+
 # -- density diffusion: Antuono et al. (2012) leave a smooth density field alone ---------------
 
 
