@@ -5,21 +5,23 @@ boxes; the fluid's porosity is a field on the tetrahedra of the mesh. The two ar
 the overlap volumes :math:`O_{tc} = |T_t \cap C_c|`, which are exact (to round-off) because a
 convex polyhedron clipped by a plane stays a union of tetrahedra: a tetrahedron cut by a
 plane leaves, on the kept side, a tetrahedron (one vertex kept) or a triangular prism (two or
-three vertices kept), and a prism is three tetrahedra. Clipping by the six faces of a cell in
-turn gives :math:`T \cap C` as a list of tetrahedra whose volumes add up; then
-:math:`\sum_c O_{tc} = |T_t|` and :math:`\sum_t O_{tc} = |C_c|` hold to round-off, which is
-what makes the cell scheme conserve solid volume exactly.
+three vertices kept), and a prism is three tetrahedra. :func:`grid_overlaps` clips a
+tetrahedron into the grid's x- and y-slabs that way and cuts each column's pieces by the
+z-planes in closed form (the volume of a tetrahedron below a plane is a piecewise cubic of
+the plane's height); then :math:`\sum_c O_{tc} = |T_t|` and :math:`\sum_t O_{tc} = |C_c|`
+hold to round-off, which is what makes the cell scheme conserve solid volume exactly.
+:func:`tet_box_volume` clips by all six faces of one box (the brute-force reference).
 """
 
 import numba
 import numpy as np
 
 #: Room for the pieces of one tetrahedron clipped by six planes (each clip at most triples a
-#: piece count; in practice a few dozen).
+#: piece count; in practice a few dozen; four planes in grid_overlaps).
 MAX_PIECES = 2048
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _tet_volume(t):
     """|det(b - a, c - a, d - a)| / 6 of a (4, 3) vertex array."""
     ax, ay, az = t[1, 0] - t[0, 0], t[1, 1] - t[0, 1], t[1, 2] - t[0, 2]
@@ -29,7 +31,7 @@ def _tet_volume(t):
     return abs(det) / 6.0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _cut(p, q, sp, sq, out, k):
     """Write the point where the segment p-q crosses the plane (signed distances sp, sq of
     opposite sign) into out[k]."""
@@ -39,38 +41,46 @@ def _cut(p, q, sp, sq, out, k):
 
 
 @numba.njit(cache=True)
+def _put(dst, n, v, p):
+    """dst[n, v] = p for a point p (3,)."""
+    dst[n, v, 0], dst[n, v, 1], dst[n, v, 2] = p[0], p[1], p[2]
+
+
+@numba.njit(cache=True)
 def _prism(a, b, c, a2, b2, c2, dst, n):
-    """Append the three tetrahedra of the prism (a, b, c) -> (a2, b2, c2) to dst[n:]."""
-    for m, quad in enumerate(((a, b, c, a2), (b, c, a2, b2), (c, a2, b2, c2))):
-        for v in range(4):
-            for x in range(3):
-                dst[n + m, v, x] = quad[v][x]
+    """Append the three tetrahedra of the prism (a, b, c) -> (a2, b2, c2) to dst[n:]:
+    (a, b, c, a2), (b, c, a2, b2), (c, a2, b2, c2)."""
+    _put(dst, n, 0, a), _put(dst, n, 1, b), _put(dst, n, 2, c), _put(dst, n, 3, a2)
+    _put(dst, n + 1, 0, b), _put(dst, n + 1, 1, c), _put(dst, n + 1, 2, a2), _put(dst, n + 1, 3, b2)
+    _put(dst, n + 2, 0, c), _put(dst, n + 2, 1, a2), _put(dst, n + 2, 2, b2), _put(dst, n + 2, 3, c2)
     return n + 3
 
 
 @numba.njit(cache=True)
-def _clip(src, n_src, axis, value, keep_below, dst):
+def _clip(src, n_src, axis, value, keep_below, dst, s, pts, kept, gone):
     """Clip the pieces src[:n_src] by the plane x[axis] = value, keeping x[axis] <= value
-    (``keep_below``) or >= value. Returns the number of pieces written to dst."""
+    (``keep_below``) or >= value. Returns the number of pieces written to dst. ``s`` (4,),
+    ``pts`` (6, 3), ``kept`` and ``gone`` (4,) int: scratch, so that a clip allocates nothing."""
     n = 0
     sign = 1.0 if keep_below else -1.0
-    s = np.empty(4)
-    pts = np.empty((6, 3))
     for t in range(n_src):
         tet = src[t]
         inside = 0
+        outside = 0
         for v in range(4):
             s[v] = sign * (tet[v, axis] - value)
             if s[v] <= 0.0:
+                kept[inside] = v
                 inside += 1
+            else:
+                gone[outside] = v
+                outside += 1
         if inside == 4:
             dst[n] = tet
             n += 1
             continue
         if inside == 0:
             continue
-        kept = [v for v in range(4) if s[v] <= 0.0]
-        gone = [v for v in range(4) if s[v] > 0.0]
         if inside == 1:
             a = kept[0]
             for m in range(3):
@@ -97,8 +107,8 @@ def _clip(src, n_src, axis, value, keep_below, dst):
 
 
 @numba.njit(cache=True)
-def tet_box_volume(tet, lo, hi, buf_a, buf_b):
-    """|T cap [lo, hi]| for a (4, 3) tetrahedron; buf_a, buf_b: (MAX_PIECES, 4, 3) scratch."""
+def _clipped_volume(tet, lo, hi, buf_a, buf_b, s, pts, kept, gone):
+    """|T cap [lo, hi]| by clipping T with the box's faces in turn (see :func:`tet_box_volume`)."""
     buf_a[0] = tet
     n = 1
     src, dst = buf_a, buf_b
@@ -106,10 +116,10 @@ def tet_box_volume(tet, lo, hi, buf_a, buf_b):
         tmin = min(tet[0, axis], tet[1, axis], tet[2, axis], tet[3, axis])
         tmax = max(tet[0, axis], tet[1, axis], tet[2, axis], tet[3, axis])
         if tmin < lo[axis]:
-            n = _clip(src, n, axis, lo[axis], False, dst)
+            n = _clip(src, n, axis, lo[axis], False, dst, s, pts, kept, gone)
             src, dst = dst, src
         if n > 0 and tmax > hi[axis]:
-            n = _clip(src, n, axis, hi[axis], True, dst)
+            n = _clip(src, n, axis, hi[axis], True, dst, s, pts, kept, gone)
             src, dst = dst, src
         if n == 0:
             return 0.0
@@ -117,6 +127,54 @@ def tet_box_volume(tet, lo, hi, buf_a, buf_b):
     for t in range(n):
         total += _tet_volume(src[t])
     return total
+
+
+@numba.njit(cache=True)
+def tet_box_volume(tet, lo, hi, buf_a, buf_b):
+    """|T cap [lo, hi]| for a (4, 3) tetrahedron; buf_a, buf_b: (MAX_PIECES, 4, 3) scratch."""
+    return _clipped_volume(tet, lo, hi, buf_a, buf_b, np.empty(4), np.empty((6, 3)),
+                           np.empty(4, np.int64), np.empty(4, np.int64))
+
+
+@numba.njit(cache=True)
+def _volume_below(t, c):
+    """|T cap {z <= c}| of a (4, 3) tetrahedron, in closed form.
+
+    With the vertex heights sorted, z0 <= z1 <= z2 <= z3, the cross-section area A(z) is the
+    quadratic B-spline on those knots times the volume (the projection of a uniform simplex
+    onto a line): below z1 the volume is V (c - z0)^3 / ((z1 - z0)(z2 - z0)(z3 - z0)), above z2
+    the mirror image, and between them A is the quadratic with the end areas A(z1), A(z2) and
+    the middle volume as its integral. Each branch divides only by differences that are
+    positive in it, so coincident heights (faces in grid planes) need no special case.
+    """
+    z0, z1, z2, z3 = t[0, 2], t[1, 2], t[2, 2], t[3, 2]
+    if z0 > z1:
+        z0, z1 = z1, z0
+    if z2 > z3:
+        z2, z3 = z3, z2
+    if z0 > z2:
+        z0, z2 = z2, z0
+    if z1 > z3:
+        z1, z3 = z3, z1
+    if z1 > z2:
+        z1, z2 = z2, z1
+    if c <= z0:
+        return 0.0
+    v = _tet_volume(t)
+    if c >= z3:
+        return v
+    if c <= z1:
+        return v * (c - z0) ** 3 / ((z1 - z0) * (z2 - z0) * (z3 - z0))
+    if c >= z2:
+        return v - v * (z3 - c) ** 3 / ((z3 - z0) * (z3 - z1) * (z3 - z2))
+    below = v * (z1 - z0) ** 2 / ((z2 - z0) * (z3 - z0))          # |T cap {z <= z1}|
+    above = v * (z3 - z2) ** 2 / ((z3 - z0) * (z3 - z1))          # |T cap {z >= z2}|
+    length = z2 - z1
+    a0 = 3.0 * v * (z1 - z0) / ((z2 - z0) * (z3 - z0))            # A(z1)
+    a2 = 3.0 * v * (z3 - z2) / ((z3 - z0) * (z3 - z1))            # A(z2)
+    a1 = 3.0 * (v - below - above) / length - a0 - a2             # the middle Bernstein coefficient
+    x = (c - z1) / length
+    return below + length * (a0 * (1.0 - (1.0 - x) ** 3) / 3.0 + a1 * (x * x - 2.0 * x ** 3 / 3.0) + a2 * x ** 3 / 3.0)
 
 
 @numba.njit(cache=True)
@@ -128,36 +186,62 @@ def _span(planes, a, b):
 
 
 @numba.njit(cache=True)
+def _slab(src, n_src, axis, lo, hi, tmp, dst, s, pts, kept, gone):
+    """Clip the pieces src[:n_src] to the slab lo <= x[axis] <= hi into dst (tmp: scratch);
+    returns the number of pieces."""
+    n = _clip(src, n_src, axis, lo, False, tmp, s, pts, kept, gone)
+    if n == 0:
+        return 0
+    return _clip(tmp, n, axis, hi, True, dst, s, pts, kept, gone)
+
+
+@numba.njit(cache=True)
 def grid_overlaps(tets, px, py, pz):
     """Overlaps of tetrahedra (n, 4, 3) with the tensor grid of plane coordinates px, py, pz.
 
     Cell (i, j, k) = [px[i], px[i+1]] x [py[j], py[j+1]] x [pz[k], pz[k+1]] has the flat index
     (i * ny + j) * nz + k. Returns CSR by tetrahedron: (start (n+1,), cell, volume); overlaps
     of zero volume (a tetrahedron touching a cell face only) are left out.
+
+    A tetrahedron is clipped into x-slabs and each x-slab's pieces into y-slabs, once for all
+    the cells behind them; the pieces of a column are then cut by the z-planes in closed form
+    (:func:`_volume_below`), a cell taking the difference of the volumes below its two faces.
     """
     ntet = tets.shape[0]
     ny, nz = py.shape[0] - 1, pz.shape[0] - 1
-    buf_a = np.empty((MAX_PIECES, 4, 3))
-    buf_b = np.empty((MAX_PIECES, 4, 3))
-    lo = np.empty(3)
-    hi = np.empty(3)
+    tmp = np.empty((MAX_PIECES, 4, 3))
+    in_x = np.empty((MAX_PIECES, 4, 3))
+    in_xy = np.empty((MAX_PIECES, 4, 3))
+    s = np.empty(4)
+    pts = np.empty((6, 3))
+    kept = np.empty(4, np.int64)
+    gone = np.empty(4, np.int64)
     cap = 8 * ntet + 64
     cells = np.empty(cap, np.int64)
     vols = np.empty(cap)
     start = np.zeros(ntet + 1, np.int64)
     n = 0
     for t in range(ntet):
-        tet = tets[t]
-        ix = _span(px, tet[:, 0].min(), tet[:, 0].max())
-        iy = _span(py, tet[:, 1].min(), tet[:, 1].max())
-        iz = _span(pz, tet[:, 2].min(), tet[:, 2].max())
+        ix = _span(px, tets[t, :, 0].min(), tets[t, :, 0].max())
+        iy = _span(py, tets[t, :, 1].min(), tets[t, :, 1].max())
+        iz = _span(pz, tets[t, :, 2].min(), tets[t, :, 2].max())
         for i in range(ix[0], ix[1] + 1):
-            lo[0], hi[0] = px[i], px[i + 1]
+            n_x = _slab(tets[t:t + 1], 1, 0, px[i], px[i + 1], tmp, in_x, s, pts, kept, gone)
             for j in range(iy[0], iy[1] + 1):
-                lo[1], hi[1] = py[j], py[j + 1]
+                if n_x == 0:
+                    break
+                n_xy = _slab(in_x, n_x, 1, py[j], py[j + 1], tmp, in_xy, s, pts, kept, gone)
+                if n_xy == 0:
+                    continue
+                below = 0.0                       # |column cap {z <= pz[k]}|, swept upwards
+                for m in range(n_xy):
+                    below += _volume_below(in_xy[m], pz[iz[0]])
                 for k in range(iz[0], iz[1] + 1):
-                    lo[2], hi[2] = pz[k], pz[k + 1]
-                    vol = tet_box_volume(tet, lo, hi, buf_a, buf_b)
+                    upper = 0.0
+                    for m in range(n_xy):
+                        upper += _volume_below(in_xy[m], pz[k + 1])
+                    vol = upper - below
+                    below = upper
                     if vol <= 0.0:
                         continue
                     if n == cap:

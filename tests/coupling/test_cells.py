@@ -55,6 +55,47 @@ def test_overlaps_of_random_tetrahedra_add_up_to_their_volumes():
     assert cells.max() < 7 * 3 * 8 and np.all(vol > 0)
 
 
+def test_volume_below_a_plane_equals_clipping_also_with_coincident_heights():
+    """The closed form of |T cap {z <= c}| against clipping by the box below c, on random
+    tetrahedra whose heights are snapped to a coarse grid half of the time (equal heights: the
+    faces in grid planes of a structured mesh), at random c and at the vertex heights."""
+    rng = np.random.default_rng(7)
+    low, high = np.full(3, -1.0), np.full(3, 2.0)
+    for n in range(400):
+        tet = rng.random((4, 3))
+        if n % 2:
+            tet[:, 2] = np.round(tet[:, 2] * 3) / 3
+        for c in (*rng.uniform(-0.1, 1.1, 4), *tet[:, 2]):
+            high[2] = c
+            exact = clipping.tet_box_volume(tet, low, high, *scratch()) if c > low[2] else 0.0
+            assert clipping._volume_below(tet, c) == pytest.approx(exact, rel=1e-12, abs=1e-15)
+
+
+def test_each_overlap_equals_clipping_by_the_cell_itself():
+    """grid_overlaps pair by pair against tet_box_volume of the same cell: the Kuhn tetrahedra of
+    a 2 x 2 x 3 block grid on a grid finer than them (each spans dozens of cells), whose planes
+    include the blocks' faces, and every cell a tetrahedron meets with volume is listed."""
+    perms = ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0))
+    tets = []
+    for corner in np.ndindex(2, 2, 3):
+        for p in perms:
+            v = [np.array(corner, float)]
+            for axis in p:
+                v.append(v[-1] + np.eye(3)[axis])
+            tets.append(v)
+    tets = np.array(tets) * 0.5
+    planes = (np.linspace(0, 1, 9), np.r_[0, np.sort(np.random.default_rng(2).random(5)), 1], np.linspace(0, 1.5, 7))
+    start, cells, vol = clipping.grid_overlaps(tets, *planes)
+    ny, nz = len(planes[1]) - 1, len(planes[2]) - 1
+    for t in range(len(tets)):
+        got = dict(zip(cells[start[t]:start[t + 1]], vol[start[t]:start[t + 1]]))
+        for i, j, k in np.ndindex(len(planes[0]) - 1, ny, nz):
+            lo = np.array([planes[0][i], planes[1][j], planes[2][k]])
+            hi = np.array([planes[0][i + 1], planes[1][j + 1], planes[2][k + 1]])
+            exact = clipping.tet_box_volume(tets[t], lo, hi, *scratch())
+            assert got.get((i * ny + j) * nz + k, 0.0) == pytest.approx(exact, abs=1e-14 * np.prod(hi - lo))
+
+
 def test_lattice_grid_puts_each_lattice_point_alone_at_a_cell_centre():
     s = np.array([0.4e-3, 0.5e-3, 0.3e-3])
     first = np.array([0.2e-3, 0.25e-3, 1.15e-3])           # lattice tiles x, y; starts inside in z
