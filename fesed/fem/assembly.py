@@ -14,7 +14,8 @@ The result is dolfinx_mpc's ``assemble_matrix(form, mpc, bcs, diagval)`` (:math:
 the Dirichlet rows and columns of A zeroed, the constrained and Dirichlet rows holding only their
 diagonal) restricted to the entries the pattern keeps, for a constraint that gives each slave
 one master with coefficient 1 (the periodic one; dolfinx_mpc finds its coefficients by
-evaluating basis functions, 1 to within 1e-15, and they are taken as 1).
+evaluating basis functions, 1 to within 1e-15, and they are taken as 1; a further master of
+coefficient below STRAY_COEFFICIENT is such an evaluation's round-off, and is dropped).
 :meth:`PatternAssembler.build` returns None where that does not hold, or where the form has
 facet integrals, and the caller keeps using dolfinx_mpc.
 """
@@ -131,6 +132,30 @@ def _assemble(kernel, size, kept, pos, coefficients, constants, x, geometry, val
                 values[p] += element[kept[e]]
 
 
+#: A periodic slave's coefficient on a further master up to this is round-off: dolfinx_mpc
+#: evaluates the basis functions at the slave's image, which can fall a rounding error off its
+#: master node (1.2e-13 on three dofs of the seed's eps = 0.8 block mesh).
+STRAY_COEFFICIENT = 1e-10
+
+
+def periodic_masters(first, links, coefficients):
+    """For each slave (its masters at ``first[s]:first[s] + links[s]`` of the constraint's
+    flat arrays), the flat index of the master it copies: the one of coefficient 1 (to 1e-12),
+    all others at most STRAY_COEFFICIENT in sum. None where some slave has no such master."""
+    first, links = np.asarray(first, dtype=np.int64), np.asarray(links, dtype=np.int64)
+    if len(links) and links.min() < 1:
+        return None
+    master = first.copy()
+    for s in np.flatnonzero(links > 1):
+        c = np.abs(coefficients[first[s]:first[s] + links[s]])
+        master[s] = first[s] + np.argmax(c)
+        if c.sum() - c.max() > STRAY_COEFFICIENT:
+            return None
+    if len(master) and np.abs(coefficients[master] - 1.0).max() > 1e-12:
+        return None
+    return master
+
+
 class PatternAssembler:
     """Assembles one compiled bilinear ``form`` on a constrained space into a PETSc matrix whose
     pattern holds the kept entries. Build it with :meth:`build`."""
@@ -169,14 +194,15 @@ class PatternAssembler:
         offsets = np.asarray(masters.offsets)
         # masters listed by local dof (up to the last slave; dolfinx_mpc 0.5 and 0.9) or by slave
         by_dof = len(slaves) == 0 or masters.num_nodes > slaves.max()
+        first = offsets[slaves] if by_dof else offsets[:-1]
         links = np.diff(offsets)[slaves] if by_dof else np.diff(offsets)
+        master = periodic_masters(first, links, np.asarray(mpc.coefficients()[0]))
         dofs = cell_dofs(space)[:n_cells].astype(np.int32)
         cell_labels = labels[dofs]
         if n_cells and np.all(cell_labels == cell_labels[:1]):  # one layout for every cell
             layout = cell_labels[0]
         ok = (kernel is not None and not space.element.needs_dof_transformations and space.dofmap.index_map_bs == 1
-              and (by_dof or masters.num_nodes == len(slaves)) and np.all(links == 1)
-              and np.all(np.abs(np.asarray(mpc.coefficients()[0]) - 1.0) <= 1e-12)
+              and (by_dof or masters.num_nodes == len(slaves)) and master is not None
               and (layout is not None or n_cells == 0))
         if not all_agree(ok, mesh.comm):
             return None
@@ -184,8 +210,7 @@ class PatternAssembler:
             layout = np.zeros(dofs.shape[1], dtype=labels.dtype)
         kept = np.flatnonzero(np.asarray(keep)[layout[:, None], layout[None, :]].ravel()).astype(np.int32)
         target = np.arange(n_local, dtype=np.int32)
-        first = offsets[slaves] if by_dof else offsets[:-1]
-        target[slaves] = np.asarray(masters.array)[first]
+        target[slaves] = np.asarray(masters.array)[master]
         is_bc = np.zeros(n_local, dtype=np.bool_)
         for bc in bcs:
             is_bc[bc.dof_indices()[0]] = True

@@ -79,3 +79,47 @@ def test_forms_with_facet_integrals_keep_dolfinx_mpc(comm, meshes):
                        solver="mumps", coupling_space="DG0", options_prefix="assembly_dg0_")
     assert fluid._fast is None
     fluid.destroy()
+
+
+def test_periodic_masters_drop_round_off_and_refuse_real_splits():
+    """Each slave's master: the coefficient-1 one, a further one of 1.2e-13 (as dolfinx_mpc's
+    point evaluation left on the seed's eps = 0.8 block mesh) dropped in either order; a slave
+    split between two masters, one of coefficient 0.9 or one without a master: no fast path."""
+    from fesed.fem.assembly import periodic_masters
+
+    first, links = np.array([0, 1, 3, 5]), np.array([1, 2, 2, 1])
+    c = np.array([1.0, 1.0, 1.2e-13, 1.2e-13, 1.0 - 1e-15, 1.0])
+    assert periodic_masters(first, links, c).tolist() == [0, 1, 4, 5]
+    assert periodic_masters(first, links, np.array([1.0, 0.5, 0.5, 1e-13, 1.0, 1.0])) is None
+    assert periodic_masters(first, links, np.array([1.0, 1.0, 2e-10, 1e-13, 1.0, 1.0])) is None
+    assert periodic_masters(first, links, np.array([1.0, 1.0, 0.0, 0.0, 1.0, 0.9])) is None
+    assert periodic_masters(first, np.array([1, 2, 2, 0]), c) is None
+    assert periodic_masters(np.array([], int), np.array([], int), np.array([])).tolist() == []
+
+
+@pytest.mark.slow
+def test_pattern_assembly_on_the_eps_080_block_mesh_equals_dolfinx_mpc(comm):
+    """The seed's eps = 0.8 block (cases/cpb_080.toml, cell scheme): its mesh's periodic
+    constraint has slaves with a round-off second master; the operator's own assembler applies
+    and equals dolfinx_mpc's to 1e-12 of the largest entry (the dropped coefficients are 1.2e-13)."""
+    import dolfinx_mpc
+
+    from fesed.parallel import load_case_collective
+    from fesed.runs.dem_cfd import cell_grid, fluid_solver
+    from tests.conftest import CASES
+
+    case = load_case_collective(CASES / "cpb_080.toml", (), comm)
+    fluid, _ = fluid_solver(case, comm, cell_grid(case)[1])
+    slaves = np.asarray(fluid.mpc.slaves)
+    links = np.diff(np.asarray(fluid.mpc.masters.offsets))[slaves]
+    assert comm.allreduce(int(np.sum(links > 1))) > 0          # the mesh still has them
+    assert fluid._fast is not None
+    randomise(fluid, 1)
+    fluid._fast.assemble(fluid.A)
+    fast = fluid.A.copy()
+    dolfinx_mpc.assemble_matrix(fluid._a, fluid.mpc, bcs=fluid.bcs, diagval=fluid._diagval, A=fluid.A)
+    scale = fluid.A.norm(3)
+    fast.axpy(-1.0, fluid.A)
+    assert fast.norm(3) <= 1e-12 * scale
+    fast.destroy()
+    fluid.destroy()
