@@ -107,8 +107,11 @@ def _clip(src, n_src, axis, value, keep_below, dst, s, pts, kept, gone):
 
 
 @numba.njit(cache=True)
-def _clipped_volume(tet, lo, hi, buf_a, buf_b, s, pts, kept, gone):
-    """|T cap [lo, hi]| by clipping T with the box's faces in turn (see :func:`tet_box_volume`)."""
+def tet_box_volume(tet, lo, hi, buf_a, buf_b):
+    """|T cap [lo, hi]| for a (4, 3) tetrahedron, by clipping T with the box's six faces in
+    turn; buf_a, buf_b: (MAX_PIECES, 4, 3) scratch."""
+    s, pts = np.empty(4), np.empty((6, 3))
+    kept, gone = np.empty(4, np.int64), np.empty(4, np.int64)
     buf_a[0] = tet
     n = 1
     src, dst = buf_a, buf_b
@@ -127,13 +130,6 @@ def _clipped_volume(tet, lo, hi, buf_a, buf_b, s, pts, kept, gone):
     for t in range(n):
         total += _tet_volume(src[t])
     return total
-
-
-@numba.njit(cache=True)
-def tet_box_volume(tet, lo, hi, buf_a, buf_b):
-    """|T cap [lo, hi]| for a (4, 3) tetrahedron; buf_a, buf_b: (MAX_PIECES, 4, 3) scratch."""
-    return _clipped_volume(tet, lo, hi, buf_a, buf_b, np.empty(4), np.empty((6, 3)),
-                           np.empty(4, np.int64), np.empty(4, np.int64))
 
 
 @numba.njit(cache=True)
