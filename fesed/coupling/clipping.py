@@ -218,14 +218,15 @@ def grid_overlaps(tets, px, py, pz):
     start = np.zeros(ntet + 1, np.int64)
     n = 0
     for t in range(ntet):
-        ix = _span(px, tets[t, :, 0].min(), tets[t, :, 0].max())
-        iy = _span(py, tets[t, :, 1].min(), tets[t, :, 1].max())
-        iz = _span(pz, tets[t, :, 2].min(), tets[t, :, 2].max())
+        tet = tets[t]
+        ix = _span(px, tet[:, 0].min(), tet[:, 0].max())
+        iy = _span(py, tet[:, 1].min(), tet[:, 1].max())
+        iz = _span(pz, tet[:, 2].min(), tet[:, 2].max())
         for i in range(ix[0], ix[1] + 1):
             n_x = _slab(tets[t:t + 1], 1, 0, px[i], px[i + 1], tmp, in_x, s, pts, kept, gone)
+            if n_x == 0:
+                continue
             for j in range(iy[0], iy[1] + 1):
-                if n_x == 0:
-                    break
                 n_xy = _slab(in_x, n_x, 1, py[j], py[j + 1], tmp, in_xy, s, pts, kept, gone)
                 if n_xy == 0:
                     continue
