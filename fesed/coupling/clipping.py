@@ -32,37 +32,40 @@ def _tet_volume(t):
 
 
 @numba.njit(cache=True)
-def _cut(p, q, sp, sq, out, k):
+def _cut(p, q, sp, sq, out):
     """Write the point where the segment p-q crosses the plane (signed distances sp, sq of
-    opposite sign) into out[k]."""
+    opposite sign) into the point out (3,)."""
     s = sp / (sp - sq)
     for a in range(3):
-        out[k, a] = p[a] + s * (q[a] - p[a])
+        out[a] = p[a] + s * (q[a] - p[a])
 
 
 @numba.njit(cache=True)
-def _put(dst, n, v, p):
-    """dst[n, v] = p for a point p (3,)."""
-    dst[n, v, 0], dst[n, v, 1], dst[n, v, 2] = p[0], p[1], p[2]
+def _tet(dst, n, p0, p1, p2, p3):
+    """dst[n] = the tetrahedron (p0, p1, p2, p3) of points (3,)."""
+    for a in range(3):
+        dst[n, 0, a], dst[n, 1, a], dst[n, 2, a], dst[n, 3, a] = p0[a], p1[a], p2[a], p3[a]
 
 
 @numba.njit(cache=True)
 def _prism(a, b, c, a2, b2, c2, dst, n):
     """Append the three tetrahedra of the prism (a, b, c) -> (a2, b2, c2) to dst[n:]:
     (a, b, c, a2), (b, c, a2, b2), (c, a2, b2, c2)."""
-    _put(dst, n, 0, a), _put(dst, n, 1, b), _put(dst, n, 2, c), _put(dst, n, 3, a2)
-    _put(dst, n + 1, 0, b), _put(dst, n + 1, 1, c), _put(dst, n + 1, 2, a2), _put(dst, n + 1, 3, b2)
-    _put(dst, n + 2, 0, c), _put(dst, n + 2, 1, a2), _put(dst, n + 2, 2, b2), _put(dst, n + 2, 3, c2)
+    _tet(dst, n, a, b, c, a2)
+    _tet(dst, n + 1, b, c, a2, b2)
+    _tet(dst, n + 2, c, a2, b2, c2)
     return n + 3
 
 
 @numba.njit(cache=True)
-def _clip(src, n_src, axis, value, keep_below, dst, s, pts, kept, gone):
+def _clip(src, n_src, axis, value, sign, dst, s, pts, kept, gone):
     """Clip the pieces src[:n_src] by the plane x[axis] = value, keeping x[axis] <= value
-    (``keep_below``) or >= value. Returns the number of pieces written to dst. ``s`` (4,),
-    ``pts`` (6, 3), ``kept`` and ``gone`` (4,) int: scratch, so that a clip allocates nothing."""
-    n = 0
-    sign = 1.0 if keep_below else -1.0
+    (``sign`` = 1.0) or >= value (-1.0). Returns the number of pieces written to dst. ``s`` (4,),
+    ``pts`` (6, 3), ``kept`` and ``gone`` (4,) int: scratch, so that a clip allocates nothing.
+
+    (Numba compiles a function once per value of a literal int or bool argument, so the side
+    is a float and the callers pass no literal ints.)"""
+    n = np.int64(0)
     for t in range(n_src):
         tet = src[t]
         inside = 0
@@ -84,7 +87,7 @@ def _clip(src, n_src, axis, value, keep_below, dst, s, pts, kept, gone):
         if inside == 1:
             a = kept[0]
             for m in range(3):
-                _cut(tet[a], tet[gone[m]], s[a], s[gone[m]], pts, m)
+                _cut(tet[a], tet[gone[m]], s[a], s[gone[m]], pts[m])
             dst[n, 0] = tet[a]
             dst[n, 1] = pts[0]
             dst[n, 2] = pts[1]
@@ -93,15 +96,15 @@ def _clip(src, n_src, axis, value, keep_below, dst, s, pts, kept, gone):
         elif inside == 3:              # prism: the kept face and its cuts towards the lost vertex
             d = gone[0]
             for m in range(3):
-                _cut(tet[kept[m]], tet[d], s[kept[m]], s[d], pts, m)
+                _cut(tet[kept[m]], tet[d], s[kept[m]], s[d], pts[m])
             n = _prism(tet[kept[0]], tet[kept[1]], tet[kept[2]], pts[0], pts[1], pts[2], dst, n)
         else:                          # two kept (a, b): the prism (a, a-c, a-d) -> (b, b-c, b-d)
             a, b = kept[0], kept[1]
             c, d = gone[0], gone[1]
-            _cut(tet[a], tet[c], s[a], s[c], pts, 0)
-            _cut(tet[a], tet[d], s[a], s[d], pts, 1)
-            _cut(tet[b], tet[c], s[b], s[c], pts, 2)
-            _cut(tet[b], tet[d], s[b], s[d], pts, 3)
+            _cut(tet[a], tet[c], s[a], s[c], pts[0])
+            _cut(tet[a], tet[d], s[a], s[d], pts[1])
+            _cut(tet[b], tet[c], s[b], s[c], pts[2])
+            _cut(tet[b], tet[d], s[b], s[d], pts[3])
             n = _prism(tet[a], pts[0], pts[1], tet[b], pts[2], pts[3], dst, n)
     return n
 
@@ -113,16 +116,16 @@ def tet_box_volume(tet, lo, hi, buf_a, buf_b):
     s, pts = np.empty(4), np.empty((6, 3))
     kept, gone = np.empty(4, np.int64), np.empty(4, np.int64)
     buf_a[0] = tet
-    n = 1
+    n = np.int64(1)
     src, dst = buf_a, buf_b
     for axis in range(3):
         tmin = min(tet[0, axis], tet[1, axis], tet[2, axis], tet[3, axis])
         tmax = max(tet[0, axis], tet[1, axis], tet[2, axis], tet[3, axis])
         if tmin < lo[axis]:
-            n = _clip(src, n, axis, lo[axis], False, dst, s, pts, kept, gone)
+            n = _clip(src, n, axis, lo[axis], -1.0, dst, s, pts, kept, gone)
             src, dst = dst, src
         if n > 0 and tmax > hi[axis]:
-            n = _clip(src, n, axis, hi[axis], True, dst, s, pts, kept, gone)
+            n = _clip(src, n, axis, hi[axis], 1.0, dst, s, pts, kept, gone)
             src, dst = dst, src
         if n == 0:
             return 0.0
@@ -185,10 +188,10 @@ def _span(planes, a, b):
 def _slab(src, n_src, axis, lo, hi, tmp, dst, s, pts, kept, gone):
     """Clip the pieces src[:n_src] to the slab lo <= x[axis] <= hi into dst (tmp: scratch);
     returns the number of pieces."""
-    n = _clip(src, n_src, axis, lo, False, tmp, s, pts, kept, gone)
+    n = _clip(src, n_src, axis, lo, -1.0, tmp, s, pts, kept, gone)
     if n == 0:
         return 0
-    return _clip(tmp, n, axis, hi, True, dst, s, pts, kept, gone)
+    return _clip(tmp, n, axis, hi, 1.0, dst, s, pts, kept, gone)
 
 
 @numba.njit(cache=True)
@@ -205,6 +208,7 @@ def grid_overlaps(tets, px, py, pz):
     """
     ntet = tets.shape[0]
     ny, nz = py.shape[0] - 1, pz.shape[0] - 1
+    one, x_axis, y_axis = np.int64(1), np.int64(0), np.int64(1)     # not literals (see _clip)
     tmp = np.empty((MAX_PIECES, 4, 3))
     in_x = np.empty((MAX_PIECES, 4, 3))
     in_xy = np.empty((MAX_PIECES, 4, 3))
@@ -223,11 +227,11 @@ def grid_overlaps(tets, px, py, pz):
         iy = _span(py, tet[:, 1].min(), tet[:, 1].max())
         iz = _span(pz, tet[:, 2].min(), tet[:, 2].max())
         for i in range(ix[0], ix[1] + 1):
-            n_x = _slab(tets[t:t + 1], 1, 0, px[i], px[i + 1], tmp, in_x, s, pts, kept, gone)
+            n_x = _slab(tets[t:t + 1], one, x_axis, px[i], px[i + 1], tmp, in_x, s, pts, kept, gone)
             if n_x == 0:
                 continue
             for j in range(iy[0], iy[1] + 1):
-                n_xy = _slab(in_x, n_x, 1, py[j], py[j + 1], tmp, in_xy, s, pts, kept, gone)
+                n_xy = _slab(in_x, n_x, y_axis, py[j], py[j + 1], tmp, in_xy, s, pts, kept, gone)
                 if n_xy == 0:
                     continue
                 below = 0.0                       # |column cap {z <= pz[k]}|, swept upwards

@@ -26,7 +26,7 @@ import numpy as np
 from fesed.buckets import build_grid
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def wendland_c2(q):
     """Unnormalised Wendland C2 kernel of q = r/R (0 for q >= 1)."""
     if q >= 1.0:
@@ -108,14 +108,15 @@ def kernel_pairs(nodes, counts, cell_start, order, box, periodic, radius, partic
     start = np.zeros(npart + 1, np.int64)
     dummy_i = np.empty(0, np.int64)
     dummy_w = np.empty(0)
+    count = np.bool_(True)        # not a literal: one compiled _visit for both passes
     for j in range(npart):
         start[j + 1] = start[j] + _visit(nodes, counts, cell_start, order, box, radius, particles[j], periodic,
-                                         images, dummy_i, dummy_w, True)
+                                         images, dummy_i, dummy_w, count)
     node = np.empty(start[npart], np.int64)
     weight = np.empty(start[npart])
     for j in range(npart):
         _visit(nodes, counts, cell_start, order, box, radius, particles[j], periodic, images,
-               node[start[j]:start[j + 1]], weight[start[j]:start[j + 1]], False)
+               node[start[j]:start[j + 1]], weight[start[j]:start[j + 1]], not count)
     return start, node, weight
 
 

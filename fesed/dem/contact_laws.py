@@ -21,7 +21,7 @@ import math
 import numba
 import numpy as np
 
-_jit = numba.njit(cache=True, inline="always", error_model="numpy")
+_jit = numba.njit(cache=True, error_model="numpy")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -16,6 +16,8 @@ from fesed.dem.contact_laws import constant_rolling_torque, cundall_strack, line
 
 #: History slots per particle (contacts it can hold at once; 12 is the kissing number).
 HISTORY_SLOTS = 16
+#: The id of a free history slot (np.int64: a literal -1 would compile _slot a second time).
+FREE = np.int64(-1)
 
 
 @numba.njit(cache=True)
@@ -45,7 +47,7 @@ def store_history(pid, n_real, nbr_start, nbr_list, pair_xi, pair_active, hist_i
             for a, b, sign in ((i, j, 1.0), (j, i, -1.0)):
                 if a >= n_real:
                     continue
-                s = _slot(hist_id, a, -1)
+                s = _slot(hist_id, a, FREE)
                 if s < 0:
                     return -1
                 hist_id[a, s] = pid[b]
@@ -90,7 +92,7 @@ def near_walls(x, radius, n_real, walls, reach, wall_xi, near):
 # (a closure over the laws could not be, and cost 7 s of compilation in every process that
 # had contacts); other laws get a copy of the loop with other globals (compiled per process).
 # Numba's cache follows this file only: after editing contact_laws.py, clear the cache
-# (NUMBA_CACHE_DIR, or fesed/dem/__pycache__) so that the inlined laws are compiled again.
+# (NUMBA_CACHE_DIR, or fesed/dem/__pycache__) so that the laws compiled into it are compiled again.
 normal_law, tangential_law, rolling_law = linear_spring_dashpot, cundall_strack, constant_rolling_torque
 # FMA contraction keeps the pair computation exactly antisymmetric (both sides of a pair run
 # the same instructions on negated inputs, and rounding commutes with negation).

@@ -19,7 +19,7 @@ import math
 import numba
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _kick_one(v, w, f, t, gamma, u_fluid, h, h_over_m, h_over_i, i):
     """One particle's kick by ``h`` (see the module docstring for the exact drag update);
     ``h_over_m`` = h/m_i and ``h_over_i`` = h/I_i, worked out once per particle by the caller."""

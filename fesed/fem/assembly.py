@@ -56,7 +56,7 @@ def _pointer(typingctx, array):
     return _P(array.dtype)(array), codegen
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _entry(dofs, kept, target, is_bc, k, e):
     """(row, col) of kept entry e of cell k after the constraint; (-1, -1) where it is dropped."""
     n_dofs = dofs.shape[1]

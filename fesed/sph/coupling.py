@@ -36,7 +36,7 @@ from fesed.sph.fluid import LIST_SKIN
 from fesed.sph.neighbours import max_displacement, neighbour_lists, sort_lists, wrap
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _within(xa, xb, box, per, h):
     """(inside the support 2h, distance): the square root only for pairs inside (the lists hold
     pairs out to the Verlet skin, a third of them beyond 2h; W is 0 there, so skipping them

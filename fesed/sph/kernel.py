@@ -23,7 +23,7 @@ SIGMA = 21.0 / (16.0 * math.pi)
 SUPPORT = 2.0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def w(r, h):
     """W(r, h) [1/m^3]."""
     q = r / h
@@ -33,19 +33,19 @@ def w(r, h):
     return SIGMA / (h * h * h) * a * a * a * a * (2.0 * q + 1.0)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def dw_dr(r, h):
     """dW/dr [1/m^4] (<= 0)."""
     return r * grad_factor(r, 1.0 / h)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def dw_dh(r, h):
     """dW/dh [1/m^4]."""
     return dw_dh_inv(r, 1.0 / h)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def grad_factor(r, inv_h):
     """(dW/dr) / r [1/m^5] from 1/h: :math:`-\\frac{105}{16\\pi} h^{-5} (1 - q/2)^3`, so that
     :math:`\\nabla_a W_{ab} = x_{ab}\\,` grad_factor, with no division by r (the SPH sums' form)."""
@@ -57,7 +57,7 @@ def grad_factor(r, inv_h):
     return -5.0 * SIGMA * ih2 * ih2 * inv_h * a * a * a
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def dw_dh_inv(r, inv_h):
     """dW/dh [1/m^4] from 1/h."""
     q = r * inv_h

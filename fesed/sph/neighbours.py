@@ -105,7 +105,7 @@ def neighbour_lists(query, points, box, periodic, cut, qlo=0, qhi=None):
     return start, index
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def wrap(d, length, periodic):
     if periodic:
         if d > 0.5 * length:
@@ -115,7 +115,7 @@ def wrap(d, length, periodic):
     return d
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def separation(xa, xb, box, periodic):
     """x_a - x_b by the minimum image along the periodic axes (positions wrapped into the
     box), and its length."""

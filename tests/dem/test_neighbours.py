@@ -61,7 +61,7 @@ def test_list_grows_when_its_buffer_is_short():
     rng = np.random.default_rng(2)
     x = rng.uniform(0, 3e-4, (200, 3))                   # dense: many pairs
     r = np.full(200, 0.5 * D)
-    start, lst, npairs = verlet_list(x, r, 200, 200, 0.2 * D, nbr_list=np.empty(4, np.int64))
+    start, lst, npairs = verlet_list(x, r, 200, 200, 0.2 * D, nbr_list=np.empty(4, np.uint32))   # the dtype verlet_list makes
     start2, lst2, npairs2 = verlet_list(x, r, 200, 200, 0.2 * D)
     assert npairs == npairs2 > 4
     np.testing.assert_array_equal(lst[:npairs], lst2[:npairs2])
