@@ -69,30 +69,38 @@ def test_two_ranks_equal_one_rank(comm, mesh_path):
     assert np.abs(a - b).max() <= 1e-8 * np.abs(b).max()
 
 
-def test_brinkman_channel_converges_at_third_order(comm, shared_tmp):
-    """Constant eps and beta: u = f/beta (1 - cosh(k(z - H/2))/cosh(kH/2)), k^2 = beta/(eps mu)."""
+@pytest.mark.parametrize("box, kind", [pytest.param((2e-3, 2e-3, 6e-3), "structured", id="section"),
+                                       pytest.param(BOX, "unstructured", id="column", marks=pytest.mark.slow)])
+def test_brinkman_channel_converges_at_third_order(comm, shared_tmp, box, kind):
+    """Constant eps and beta: u = f/beta (1 - cosh(k(z - H/2))/cosh(kH/2)), k^2 = beta/(eps mu).
+
+    The flow depends on z alone. The default run solves a 2 x 2 mm section on structured meshes
+    (round(L/h) layers, the same from every gmsh version) and fits the order against the layers
+    in z (measured 2.89, 2.95 between successive meshes; the same errors as the whole column's
+    structured meshes give); the slow twin solves the whole column on unstructured meshes, its
+    order against dofs^(1/3) (3.04, 3.62)."""
     import ufl
     from dolfinx import fem
 
-    eps, H, force = 0.6, BOX[2], 10.0
+    eps, H, force = 0.6, box[2], 10.0
     k = 6.0 / H                                             # boundary layers of H/6
     beta = k**2 * eps * MU
-    d = str(shared_tmp("brinkman"))
-    errors, dofs = [], []
+    d = str(shared_tmp(f"brinkman_{kind}"))
+    errors, sizes = [], []
     for h in (1.0e-3, 7.0e-4, 5.0e-4):
-        path = column_mesh_file(BOX, h, (True, True, False), comm, directory=d)
-        mesh, _, facets = column_mesh(comm, BOX, h, path=path)
-        sol = solve_stokes(mesh, facets, BOX, MU, (force, 0.0, 0.0), porosity=eps, beta=beta)
+        path = column_mesh_file(box, h, (True, True, False), comm, directory=d, kind=kind)
+        mesh, _, facets = column_mesh(comm, box, h, path=path, kind=kind)
+        sol = solve_stokes(mesh, facets, box, MU, (force, 0.0, 0.0), porosity=eps, beta=beta)
         x = ufl.SpatialCoordinate(mesh)
         exact = ufl.as_vector([force / beta * (1 - ufl.cosh(k * (x[2] - H / 2)) / np.cosh(k * H / 2)), 0, 0])
         e = sol.velocity - exact
         err = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(e, e) * ufl.dx(degree=8))))
         ref = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(exact, exact) * ufl.dx(degree=8))))
         errors.append(np.sqrt(err / ref))
-        dofs.append(sol.dofs)
-    orders = [-3 * np.log(errors[i + 1] / errors[i]) / np.log(dofs[i + 1] / dofs[i]) for i in range(2)]
+        sizes.append(round(H / h) if kind == "structured" else sol.dofs ** (1.0 / 3.0))   # ~ 1/h
+    orders = [np.log(errors[i] / errors[i + 1]) / np.log(sizes[i + 1] / sizes[i]) for i in range(2)]
     if comm.Get_rank() == 0:
-        print(f"\nBrinkman channel: dofs {dofs}, L2 errors {['%.3e' % e for e in errors]}, orders {orders}")
+        print(f"\nBrinkman channel ({kind}): 1/h ~ {sizes}, L2 errors {['%.3e' % e for e in errors]}, orders {orders}")
     assert errors[-1] < 1e-3
     assert min(orders) >= 2.8, orders
 

@@ -51,24 +51,11 @@ def test_poiseuille_startup_within_2_percent(startup):
         assert cross <= 1e-3, (t, cross)
 
 
-def test_two_ranks_equal_one(comm):
-    """Slabs with ghost halos (fesed/sph/slabs.py): bitwise the same as one rank over 40 steps."""
-    world, alone = channel(comm, width=24), channel(MPI.COMM_SELF, width=24)
-    dt = min(world.time_step_limits().values())
-    for _ in range(40):
-        world.step(dt)
-        alone.step(dt)
-    for name in ("x", "u", "rho", "p"):
-        assert np.array_equal(world.gather(name), alone.gather(name)), name
-    assert np.array_equal(world.gather("p", walls=True), alone.gather("p", walls=True))
-    if comm.Get_size() > 1:                       # a slab and its halo, not the whole fluid
-        assert world.n_own < alone.n_own and world.nf < alone.nf
-
-
 def test_particles_migrate_and_ghosts_follow(comm):
-    """A fluid moving along x at 1 spacing per 20 steps crosses the slab boundaries: each particle
-    is owned by exactly one rank, every rank owns the particles in its slab after each rebuild,
-    and the result equals one rank's bitwise."""
+    """Slabs with ghost halos (fesed/sph/slabs.py), a fluid moving along x at 1 spacing per 20
+    steps across the slab boundaries: each particle is owned by exactly one rank, every rank
+    owns the particles in its slab after each rebuild, a rank holds its slab and halo, not the
+    whole fluid, and the result equals one rank's bitwise over 60 steps."""
     runs = []
     for c in (comm, MPI.COMM_SELF):
         fl = channel(c, width=24)
@@ -86,8 +73,11 @@ def test_particles_migrate_and_ghosts_follow(comm):
     assert np.array_equal(np.sort(ids), np.arange(world.n_fluid))
     owner = world.slabs.owner(world.x_layout[: world.n_own, 0])
     assert np.all(owner == comm.Get_rank())
-    assert np.array_equal(world.gather("x"), alone.gather("x"))
-    assert np.array_equal(world.gather("u"), alone.gather("u"))
+    for name in ("x", "u", "rho", "p"):
+        assert np.array_equal(world.gather(name), alone.gather(name)), name
+    assert np.array_equal(world.gather("p", walls=True), alone.gather("p", walls=True))
+    if comm.Get_size() > 1:
+        assert world.n_own < alone.n_own and world.nf < alone.nf
 
 
 @pytest.fixture(scope="module")

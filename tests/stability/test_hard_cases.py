@@ -25,6 +25,9 @@ CONTINUITY_LIMIT = 1e-4
 
 PARAMS = [pytest.param(c, id=c.name, marks=[pytest.mark.slow] if c.slow else []) for c in HARD_CASES]
 
+#: name -> output folder of the 2-rank runs above, for a rank comparison with no sets of its own
+_TWO_RANK_RUNS = {}
+
 
 def run_hard(comm, tmp_path_factory, hc, extra=(), tag=""):
     world = MPI.COMM_WORLD
@@ -45,7 +48,8 @@ def test_hard_case_stays_stable(comm, tmp_path_factory, hc):
             run_hard(comm, tmp_path_factory, hc)
         assert "->" in str(err.value)
         return
-    m, summary, _ = run_hard(comm, tmp_path_factory, hc)
+    m, summary, out = run_hard(comm, tmp_path_factory, hc)
+    _TWO_RANK_RUNS[hc.name] = out
     if comm.Get_rank() == 0:
         print(f"\n[hard case] {hc.name}: {m}")
     assert m["finite"], m
@@ -83,7 +87,9 @@ def _series(out):
                                   for c in HARD_CASES if c.compare_ranks])
 def test_hard_case_two_ranks_equal_one(comm, tmp_path_factory, name):
     hc = hard_case(name)
-    _, _, two = run_hard(comm, tmp_path_factory, hc, hc.rank_sets, tag="_2")
+    two = None if hc.rank_sets else _TWO_RANK_RUNS.get(name)      # the same run, made by the test above
+    if two is None:
+        _, _, two = run_hard(comm, tmp_path_factory, hc, hc.rank_sets, tag="_2")
     _, _, one = run_hard(MPI.COMM_SELF, tmp_path_factory, hc, hc.rank_sets, tag="_1")
     a, b = _series(two), _series(one)
     assert np.array_equal(a["t [s]"], b["t [s]"])
