@@ -17,13 +17,14 @@ def comm():
     return MPI.COMM_WORLD
 
 
-#: Small runs that compile the package's kernels, split between ranks 0 and 1 (see jit_warm_up).
+#: Small runs that compile the package's kernels, split between ranks 0 and 1 (see jit_warm_up) so
+#: that each rank's share takes about as long into empty caches (one process each: 28.9 / 26.8 s).
 WARM_UP = {
     0: [("sps_air_two_way.toml", (), 1),                                # SPH-DEM: the SPH kernels
-        ("pour_bed.toml", ("particles.arrangement.count=50",), 2)],   # DEM contacts
-    1: [("sps_water.toml", ("numerics.cell_size=1e-3", "numerics.kernel_width=2e-3"), 1),  # VANS forms, kernel deposit
         ("cpb_060.toml", ("domain.size=[1e-3, 1e-3, 6e-3]", "particles.arrangement.center=[5e-4, 5e-4, 3e-3]",
                           "particles.arrangement.extent=[1e-3, 1e-3, 4e-3]", "numerics.cell_size=5e-4"), 1)],  # cell volumes
+    1: [("sps_water.toml", ("numerics.cell_size=1e-3", "numerics.kernel_width=2e-3"), 1),  # VANS forms, kernel deposit
+        ("pour_bed.toml", ("particles.arrangement.count=50",), 2)],   # DEM contacts
 }
 
 
@@ -33,8 +34,9 @@ def jit_warm_up(comm):
 
     On a fresh cache every rank compiles each Numba kernel itself, and dolfinx compiles each
     form on rank 0 while the others wait: the JIT of a 2-rank test run is mostly serial or
-    duplicated. Here rank 0 runs the SPH and contact scenes and rank 1 the DEM-CFD ones, each
-    on its own (COMM_SELF), into the shared caches; the tests then load what they compiled.
+    duplicated. Here rank 0 runs the SPH-DEM and cell-volume scenes and rank 1 the kernel DEM-CFD
+    and contact ones, each on its own (COMM_SELF), into the shared caches; the tests then load
+    what they compiled.
     Nothing is tested here; the runs write to throw-away folders."""
     import tempfile
 
