@@ -51,9 +51,10 @@ def _within(xa, xb, box, per, h):
 
 
 @numba.njit(cache=True)
-def _porosity(lo, start, index, x, h, X, V, vol, box, per, floor, eps, flux):
+def _porosity(lo, start, index, x, h, X, V, vol, box, per, floor, eps, flux, weight):
     """Eq 4 at fluid particles, and the solids' volume flux sum_j V_j v_j W there (the mixture
-    continuity of fesed/sph/fluid.py)."""
+    continuity of fesed/sph/fluid.py); ``weight[n]`` = W(r_aj, h_a) of each list entry (0 beyond
+    the support), which eq 8 (:func:`_reaction`) reuses at the same positions."""
     floored = 0
     for i in range(start.shape[0] - 1):
         a = lo + i
@@ -61,8 +62,10 @@ def _porosity(lo, start, index, x, h, X, V, vol, box, per, floor, eps, flux):
         for n in range(start[i], start[i + 1]):
             j = index[n]
             inside, r = _within(x[a], X[j], box, per, h[a])
+            weight[n] = 0.0
             if inside:
-                wt = vol[j] * kernel.w(r, h[a])
+                weight[n] = kernel.w(r, h[a])
+                wt = vol[j] * weight[n]
                 s += wt
                 f0 += wt * V[j, 0]
                 f1 += wt * V[j, 1]
@@ -173,17 +176,18 @@ def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G)
 
 
 @numba.njit(cache=True)
-def _reaction(lo, start, index, x, m, rho, h, X, f_over_s, g_over_s, box, per, extra, rate):
+def _reaction(lo, start, index, weight, m, rho, f_over_s, g_over_s, extra, rate):
+    """Eq 8 at fluid particles with the kernel weights :func:`_porosity` stored for the same
+    lists and positions (the particles and the fluid do not move in between)."""
     for i in range(start.shape[0] - 1):
         a = lo + i
         f0 = f1 = f2 = 0.0
         rr = 0.0
         for n in range(start[i], start[i + 1]):
-            j = index[n]
-            inside, r = _within(x[a], X[j], box, per, h[a])
-            if not inside:
+            wt = weight[n]
+            if wt == 0.0:
                 continue
-            wt = kernel.w(r, h[a])
+            j = index[n]
             f0 += f_over_s[j, 0] * wt
             f1 += f_over_s[j, 1] * wt
             f2 += f_over_s[j, 2] * wt
@@ -225,6 +229,7 @@ class DEMExchange:
         self.bytes_sent = 0                          # to other ranks, over the run
         self._layout = None
         self._route = self._step_router = None
+        self._weights = np.zeros(0)                  # W of the fluid lists' entries at the last locate
 
     def _reset_samples(self, k):
         self.S, self.E, self.gamma = np.zeros(k), np.ones(k), np.zeros(k)
@@ -255,8 +260,10 @@ class DEMExchange:
         if self._layout != fl.layout:
             self._rebuild(own)
         s, i = self._fluid_lists
+        if self._weights.shape[0] != i.shape[0]:
+            self._weights = np.empty(i.shape[0])
         floored = _porosity(0, s, i, fl.x, fl.h, self.X, self.V, self.vol, fl.box, fl.per, self.floor, fl.eps,
-                            fl.solid_flux)
+                            fl.solid_flux, self._weights)
         fl.refresh(("eps", "solid_flux"))
         self.floored = fl.comm.allreduce(floored)
 
@@ -393,7 +400,7 @@ class DEMExchange:
         """Eq 8: the opposite of the particles' coupling forces onto owned fluid particles."""
         fl = self.fluid
         s, i = self._fluid_lists
-        _reaction(0, s, i, fl.x, fl.m, fl.rho, fl.h, self.X, self._fs, self._gs, fl.box, fl.per, fl.extra, self.rate)
+        _reaction(0, s, i, self._weights, fl.m, fl.rho, self._fs, self._gs, fl.extra, self.rate)
 
     def balance(self):
         """(sum of the forces on owned fluid + on all particles, scale) [N], collective."""
