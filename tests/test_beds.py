@@ -350,7 +350,9 @@ def test_bad_particle_files_are_refused_by_name(tmp_path):
 
     good = "id,x [m],y [m],z [m]\n0,5e-4,5e-4,1e-3\n"
     files = {"missing": None, "no_z": "id,x,y\n0,1e-4,1e-4\n", "outside": "x,y,z\n5e-4,5e-4,-1e-3\n",
-             "diameter": "x,y,z,diameter\n5e-4,5e-4,1e-3,2e-4\n", "good": good}
+             "diameter": "x,y,z,diameter\n5e-4,5e-4,1e-3,2e-4\n", "good": good, "empty": "",
+             "no_rows": "x,y,z\n", "ragged": good + "1,5e-4,5e-4\n", "short": "x,y,z\n5e-4,5e-4\n",
+             "text": good + "1,5e-4,five,1e-3\n"}
     for name, text in files.items():
         path = tmp_path / f"{name}.csv"
         if text is not None:
@@ -362,6 +364,27 @@ def test_bad_particle_files_are_refused_by_name(tmp_path):
         with pytest.raises(CaseError) as err:
             load_case(CASES / "packed_bed_poured.toml", sets)
         assert "particles.arrangement.path" in str(err.value), (name, err.value)
+
+
+def test_particle_files_read_back_every_bit_and_each_read_is_the_callers_own(tmp_path):
+    """The reader returns what write_particles' repr floats hold, bit for bit, with CRLF rows
+    and blank lines; a second read of the same file (cached) gives fresh arrays, and a
+    rewritten file is read again."""
+    from fesed.output.results import PARTICLE_COLUMNS, read_particles
+
+    rng = np.random.default_rng(5)
+    table = np.column_stack((np.arange(200), rng.random((200, 6)) * 1e-3, np.full(200, 1e-4)))
+    rows = [",".join(map(repr, r)) for r in table.tolist()]
+    path = tmp_path / "p.csv"
+    path.write_text(",".join(PARTICLE_COLUMNS) + "\r\n" + "\r\n".join(rows[:100]) + "\r\n\r\n"
+                    + "\r\n".join(rows[100:]) + "\r\n", newline="")
+    pos, vel, diam = read_particles(path)
+    assert np.array_equal(pos, table[:, 1:4]) and np.array_equal(vel, table[:, 4:7]) and np.array_equal(diam, table[:, 7])
+    pos[:] = 0.0
+    again = read_particles(path)[0]
+    assert np.array_equal(again, table[:, 1:4]) and again.flags.writeable
+    path.write_text("x,y,z\n1e-4,2e-4,3e-4\n")
+    assert read_particles(path)[0].tolist() == [[1e-4, 2e-4, 3e-4]]
 
 
 @pytest.mark.slow   # the pour (40 s on 2 ranks), then the frozen bed's three levels
