@@ -5,7 +5,6 @@ its last completed row. Everything here is plain files a script can read.
 """
 
 import csv
-import functools
 import json
 import math
 import pathlib
@@ -73,15 +72,23 @@ def write_particles(folder, sim):
 def read_particles(path):
     """(positions (n, 3) [m], velocities (n, 3) [m/s], diameters (n,) [m]) of a particles file:
     a CSV whose header names x, y, z (units in brackets allowed) and, optionally, vx, vy, vz and
-    diameter. Raises ValueError naming what is missing. The arrays are the caller's own; a file
-    read before (the same path, size and modification time) is not parsed again (validation,
-    the advisor and the set-up each read it)."""
-    import os
+    diameter. Raises ValueError naming what is missing. The arrays are the caller's own. A file
+    whose bytes were parsed before is not parsed again (validation, the advisor and the set-up
+    each read it; the bytes, not the modification time, say whether it is the same file)."""
+    import hashlib
 
     import numpy as np
 
-    stat = os.stat(path)
-    names, data = _particle_table(os.path.abspath(path), stat.st_size, stat.st_mtime_ns)
+    with open(path, "rb") as f:
+        raw = f.read()
+    if not raw.strip():
+        raise ValueError("the file is empty")
+    key = hashlib.sha1(raw).digest()            # 0.2 s for 10^6 rows; the parse takes 20 times that
+    if key not in _TABLES:
+        if len(_TABLES) >= 4:
+            _TABLES.pop(next(iter(_TABLES)))
+        _TABLES[key] = _particle_table(path, raw[: raw.find(b"\n") + 1 or len(raw)].decode())
+    names, data = _TABLES[key]
     col = {n: data[:, i] for i, n in enumerate(names)}
     pos = np.stack([col["x"], col["y"], col["z"]], axis=1)
     vel = np.stack([col.get(k, np.zeros(len(pos))) for k in ("vx", "vy", "vz")], axis=1)
@@ -89,27 +96,28 @@ def read_particles(path):
     return pos, vel, None if diam is None else diam.copy()
 
 
-@functools.lru_cache(maxsize=4)
-def _particle_table(path, size, mtime_ns):
-    """(column names, read-only (n, columns) table) of a particles file, parsed by numpy's C
-    reader (10^6 rows in about 2 s, a fifth of Python's csv; its floats round-trip repr's)."""
+#: Parsed particles files by the digest of their bytes (the last few).
+_TABLES = {}
+
+
+def _particle_table(path, first_line):
+    """(column names, read-only (n, columns) table) of a particles file whose header is
+    ``first_line``, parsed by numpy's C reader (10^6 rows in about 2 s, a fifth of Python's csv;
+    its floats round-trip repr's)."""
     import numpy as np
 
-    with open(path, newline="") as f:
-        header = next(csv.reader([f.readline()]), None)
-        if not header:
-            raise ValueError("the file is empty")
-        names = [c.split("[")[0].strip() for c in header]
-        missing = [c for c in ("x", "y", "z") if c not in names]
-        if missing:
-            raise ValueError(f"its header has no column {', '.join(missing)} (found: {', '.join(names)})")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)     # "input contained no data": checked below
-            try:
-                data = np.loadtxt(f, delimiter=",", ndmin=2, dtype=float)
-            except ValueError as err:
-                why = str(err).split(";")[0]                   # numpy's hint about usecols is not for this file
-                raise ValueError(f"a row is not {len(names)} numbers, one per header column ({why})") from None
+    header = next(csv.reader([first_line]), [])
+    names = [c.split("[")[0].strip() for c in header]
+    missing = [c for c in ("x", "y", "z") if c not in names]
+    if missing:
+        raise ValueError(f"its header has no column {', '.join(missing)} (found: {', '.join(names)})")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)     # "input contained no data": checked below
+        try:
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float, comments=None)
+        except ValueError as err:
+            why = str(err).split(";")[0]                   # numpy's hint about usecols is not for this file
+            raise ValueError(f"a row is not {len(names)} numbers, one per header column ({why})") from None
     if data.size == 0:
         data = np.zeros((0, len(names)))
     if data.shape[1] != len(names):
