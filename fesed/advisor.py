@@ -427,7 +427,7 @@ def _sph(case, v):
         dt = min([*limits.values()] + ([case.numerics.dt] if case.numerics.dt else []))
         out.append(_sph_block_steps(case.numerics.t_end, dt, s.continuity))
     if isinstance(p.arrangement, Block) and not block_spans_z(p.arrangement, case.domain):
-        out.append(_sph_block_edges(p.arrangement, h, s.smoothing_factor))
+        out.append(_sph_block_edges(case, h, s.smoothing_factor))
     if isinstance(p.arrangement, Block) and s.continuity == "mixture" and s.scheme == "transport":
         out.append(_warn("sph_mixture_transport", 1.0, "a block under the mixture continuity with the transport "
                          "scheme went wrong (eps 0.6 at 20 ms, then 1.4-1.6 times eq 20; measured)", 0.0,
@@ -466,19 +466,32 @@ def _sph_block_acoustics(case, c, need, limit):
 BLOCK_EDGE_POROSITY = 0.85
 
 
-def _sph_block_edges(block, h, factor):
+def _sph_block_edges(case, h, factor):
     """The kernel smooths the block's top and bottom over 2h, so the particles near them see too
-    high a porosity and the block settles too fast. Measured (block 4 mm tall, mean after 3 ms
-    against eq 20, eps = 0.6 / 0.7 / 0.8 / 0.9): 2h/H = 0.19 (dx = 0.25 mm): +10.7 / +4.3 / +3.5 /
-    +0.6 % (the seed's column); 0.125: +4.2 / +3.2 / +1.2 / -0.1 %; 0.1: -0.3 / -0.5 / -0.8 /
-    -1.2 % (1 mm column)."""
+    high a porosity and the block settles too fast. Measured under seed eq 5 (block 4 mm tall,
+    mean after 3 ms against eq 20, eps = 0.6 / 0.7 / 0.8 / 0.9): 2h/H = 0.19 (dx = 0.25 mm):
+    +10.7 / +4.3 / +3.5 / +0.6 % (the seed's column); 0.125: +4.2 / +3.2 / +1.2 / -0.1 %; 0.1:
+    -0.3 / -0.5 / -0.8 / -1.2 % (1 mm column; seed eq 5's face layer slows the block). For a
+    rigid block the message gives the steady bias of the smoothing itself, the one-dimensional
+    model of fesed/sph/block_faces.py, which the mixture continuity's runs follow (at 2h/H = 0.1:
+    +6.0 / +4.3 / +2.7 / +1.3 % by the model, +6.6 / +3.8 / +2.3 / +1.0 % over 5-10 ms)."""
+    block = case.particles.arrangement
     ratio = 2.0 * h / block.extent[2]
     msg = (f"kernel support over block height 2h/H = {ratio:.3g}: the block's edges are smoothed over 2h "
            f"(h = {h:.3g} m), so it settles too fast")
+    if block.rigid and case.has("gravity") and case.has("drag"):
+        from fesed.sph.block_faces import smoothed_block_speed
+
+        p, f = case.particles, case.fluid
+        v, exact = smoothed_block_speed(block.porosity, block.extent[2], h, p.diameter, p.density, f.density,
+                                        f.viscosity, case.effect("gravity").g, case.effect("drag").law)
+        msg += (f"; the smoothing alone puts a rigid block at {100 * (v / exact - 1):+.1f} % of eq 20 "
+                "(fesed/sph/block_faces.py), which no finer step or other scheme removes at this h/H: the mixture continuity's blocks "
+                "ran within 0.6 % of it, seed eq 5's face layer slows them")
     if ratio > SPH_BLOCK_EDGE_RATIO and block.porosity < BLOCK_EDGE_POROSITY:
         spacing = block_edge_spacing(block, factor)
         return _warn("block_edge_smoothing", ratio, msg + " (at 0.19: +10.7 % at eps 0.6, +3.5 % at 0.8; at 0.1: "
-                     "within 1.2 %, measured)", SPH_BLOCK_EDGE_RATIO,
+                     "within 1.2 %, measured under seed eq 5)", SPH_BLOCK_EDGE_RATIO,
                      f"numerics.sph.spacing <= {spacing:.4g} m (2h/H <= {SPH_BLOCK_EDGE_RATIO:g})")
     return _info("block_edge_smoothing", ratio, msg)
 

@@ -178,6 +178,8 @@ def test_sph_block_edge_smoothing_is_only_info_where_blocks_came_within_3_percen
     for findings in (fine, loose):
         assert [f.level for f in by(findings)["block_edge_smoothing"]] == ["info"]
         assert not levels(findings), levels(findings)             # no warning at all (h = 2 d here)
+    # the smoothing's own steady bias, by the model of fesed/sph/block_faces.py
+    assert "a rigid block at +6.0 % of eq 20" in by(fine)["block_edge_smoothing"][0].message
 
 
 def test_explicit_convection_is_checked_against_its_courant_limit():
