@@ -133,8 +133,12 @@ class SPHDEM(Stepper):
 
     def exchange(self):
         """Step 3 of the module docstring at the fluid's current state, for the particles of the
-        last :meth:`DEMExchange.locate`; returns their (u, eps, pressure force or None)."""
+        last :meth:`DEMExchange.locate`; returns their (u, eps, pressure force or None). The
+        fluid's pressures pass it starts with is the fluid's time (``pressures_s``), not the
+        exchange's."""
+        t = time.perf_counter()
         self.fluid.pressures()
+        self.pressures_s = time.perf_counter() - t
         sampled = self.ex.sample()
         self.ex.react()
         return sampled
@@ -192,7 +196,7 @@ class SPHDEM(Stepper):
         if check:
             self._check_balance()
         d = time.perf_counter()
-        return b - a, c - b, d - c
+        return b - a + self.pressures_s, c - b, d - c - self.pressures_s
 
 
 
