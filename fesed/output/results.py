@@ -102,8 +102,8 @@ _TABLES = {}
 
 def _particle_table(path, first_line):
     """(column names, read-only (n, columns) table) of a particles file whose header is
-    ``first_line``, parsed by numpy's C reader (10^6 rows in about 3 s, 2.6 times faster than Python's csv;
-    its floats round-trip repr's)."""
+    ``first_line``, parsed by numpy's C reader (10^6 rows in about 3 s, 2.6 times faster than
+    Python's csv; its floats round-trip repr's)."""
     import numpy as np
 
     header = next(csv.reader([first_line]), [])
