@@ -486,8 +486,9 @@ def _sph_block_edges(case, h, factor):
         v, exact = smoothed_block_speed(block.porosity, block.extent[2], h, p.diameter, p.density, f.density,
                                         f.viscosity, case.effect("gravity").g, case.effect("drag").law)
         msg += (f"; the smoothing alone puts a rigid block at {100 * (v / exact - 1):+.1f} % of eq 20 "
-                "(fesed/sph/block_faces.py), which no finer step or other scheme removes at this h/H: the mixture continuity's blocks "
-                "ran within 0.6 % of it, seed eq 5's face layer slows them")
+                "(fesed/sph/block_faces.py), which no finer step or other scheme removes at this h/H (the "
+                "mixture continuity's blocks ran within 0.6 % of eq 20 of it at 2h/H = 0.1, within 1 % at 0.075 "
+                "after 5 ms; seed eq 5's face layer slows them)")
     if ratio > SPH_BLOCK_EDGE_RATIO and block.porosity < BLOCK_EDGE_POROSITY:
         spacing = block_edge_spacing(block, factor)
         return _warn("block_edge_smoothing", ratio, msg + " (at 0.19: +10.7 % at eps 0.6, +3.5 % at 0.8; at 0.1: "
