@@ -96,9 +96,7 @@ def smoothed_block_speed(eps, height, h, diameter, particle_density, density, vi
 
     def force(v):
         slip = v * (1.0 + w_over_v)
-        re = density * eps_p * slip * diameter / viscosity
-        f_hat = np.array([law.normalised(r, e) for r, e in zip(re, eps_p)])
-        f = 3.0 * math.pi * viscosity * diameter * eps_p * f_hat * slip     # [N] per particle
+        f = drag.drag_coefficients(law, slip, eps_p, diameter, density, viscosity) * slip   # [N] per particle
         return (nv[inside] / vol * f * share).sum() - weight
 
     hi = 2.0 * exact

@@ -3,20 +3,17 @@ its kernels are the coupling's sums (fesed/sph/coupling.py) over a fine lattice,
 as h and vanishes with it, and (slow) the SPH-DEM blocks under the mixture continuity settle
 at its speed."""
 
-import csv
 import math
 
 import numpy as np
 import pytest
 from scipy import integrate
 
-from fesed.parallel import load_case_collective
 from fesed.physics.settling import block_terminal_velocity
-from fesed.runs.case import run_case
 from fesed.sph import block_faces, kernel
 from fesed.sph.coupling import _sample
 
-from tests.conftest import CASES
+from tests.sph.test_sph_blocks import settle_block
 
 H = 2.0e-4                      # m, the seed blocks' h (spacing 4 mm / 30, smoothing factor 1.5)
 WATER = dict(diameter=1e-4, particle_density=2500.0, density=1000.0, viscosity=1e-3)
@@ -104,12 +101,7 @@ def test_mixture_blocks_settle_at_the_models_speed(comm, shared_tmp, name):
     -0.4 / -0.3 % at eps 0.6 / 0.7 / 0.8 / 0.9; what the model leaves out: the DEM lattice's
     own sums against the continuum, the fluid's viscous stress at the faces, and the slow
     drift of long runs, docs/sph_dem.md)."""
-    out = str(shared_tmp(name))
-    case = load_case_collective(CASES / f"{name}.toml", SECTION, comm)
-    d = run_case(case, comm, out=out, log=lambda *a, **k: None)["diagnostics"]
-    rows = list(csv.DictReader(open(f"{out}/timeseries.csv")))
-    t = np.array([float(r["t [s]"]) for r in rows])
-    v = -np.array([float(r["v_mean_z [m/s]"]) for r in rows])
+    case, d, t, v = settle_block(comm, shared_tmp, name, SECTION)
     blk, p, f = case.particles.arrangement, case.particles, case.fluid
     model, exact = block_faces.smoothed_block_speed(blk.porosity, blk.extent[2], 1.5 * d["sph_spacing"], p.diameter,
                                                     p.density, f.density, f.viscosity)
