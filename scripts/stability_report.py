@@ -39,6 +39,12 @@ def _drift(record, m):
     return _fmt(m["plateau_drift"]) + ("" if bound is None else f" / {bound:g}")
 
 
+def _about(m):
+    """The SPH density's growth about its mean, where the run recorded it."""
+    g = m.get("density_growth_about_mean")
+    return "" if g is None else f" ({_fmt(g)} about the mean)"
+
+
 def table(records):
     lines = ["| case | particles | ranks | wall [s] | finite | max speed / bound [m/s] | KE max / bound [J] | "
              "solid volume err | continuity resid | growth (p or rho) | oscillation (p or rho) | plateau drift | "
@@ -56,14 +62,15 @@ def table(records):
             f"| {r['name']} | {r['particles']} | {m['ranks']} | {m['wall_time']:.1f} | {m['finite']} | "
             f"{m['max_speed']:.3g} / {m['speed_bound']:.3g} | {m['kinetic_energy_max']:.3g} / "
             f"{m['kinetic_energy_bound']:.3g} | {_fmt(m.get('solid_volume_error_max', '–'))} | "
-            f"{_fmt(m.get('continuity_residual_max', '–'))} | {_fmt('–' if growth is None else growth)} | "
+            f"{_fmt(m.get('continuity_residual_max', '–'))} | {_fmt('–' if growth is None else growth)}{_about(m)} | "
             f"{_fmt('–' if oscillation is None else oscillation)} | {_drift(r, m)} | "
             f"{_fmt(m.get('momentum_decay_error', '–'))} | "
             f"{r['why']} |")
     return "\n".join(lines) + (f"\n\nGrowth: the disturbance per unit particle speed, largest over the last third of "
                                f"the run / over the middle third (bound {GROWTH_LIMIT}); oscillation: its largest "
                                f"second difference over the last third / its largest value (bound {OSCILLATION_LIMIT})"
-                               ".\n\n" + "\n".join(refused) + "\n")
+                               "; SPH-DEM: of the density deviation, in brackets of its part about the fluid's mean "
+                               "density (a uniform offset, which exerts no force).\n\n" + "\n".join(refused) + "\n")
 
 
 def main():

@@ -49,7 +49,10 @@ class SPHDEM(Stepper):
     """The SPH fluid, the DEM and their exchange for one scene; a driver step is one SPH step."""
 
     method = "sph-dem (two-way)"
-    columns = ("sph_density_deviation [-]",)
+    #: the intrinsic density rho/(eps rho_0) - 1 of the fluid: its largest magnitude, the fluid's
+    #: mean (its mass over its intrinsic volume, sum m / sum (m eps/rho)), and the largest magnitude
+    #: about that mean (a uniform offset exerts no force in a closed column; a mode is not uniform)
+    columns = ("sph_density_deviation [-]", "sph_density_mean_deviation [-]", "sph_density_deviation_about_mean [-]")
     compares_to_seed = True
 
     def __init__(self, case, comm, effects):
@@ -224,19 +227,25 @@ class SPHDEM(Stepper):
 
         fl = self.fluid
         own = fl.n_own
-        dev = float(np.abs(fl.rho[:own] / (fl.eps[:own] * fl.rho0) - 1.0).max()) if own else 0.0
-        dev = self.comm.allreduce(dev, op=MPI.MAX)
+        rel = fl.rho[:own] / (fl.eps[:own] * fl.rho0) - 1.0
+        sums = np.array([fl.m[:own].sum(), (fl.m[:own] / ((rel + 1.0) * fl.rho0)).sum()])
+        self.comm.Allreduce(MPI.IN_PLACE, sums, op=MPI.SUM)
+        mean = sums[0] / (fl.rho0 * sums[1]) - 1.0 if sums[1] > 0 else 0.0
+        peaks = np.array([np.abs(rel).max(), np.abs(rel - mean).max()]) if own else np.zeros(2)
+        self.comm.Allreduce(MPI.IN_PLACE, peaks, op=MPI.MAX)
+        dev, about = peaks
         self.loop["deviation"] = max(self.loop["deviation"], dev)
+        density = (float(dev), float(mean), float(about))
         if self.driven:
-            return (dev, *self._bed_row())
+            return (*density, *self._bed_row())
         if self.suspension is None:
-            return (dev,)
+            return density
         uf = None
         if not self.suspension.closed:           # u_f: mass-weighted, int eps u / int eps
             mom, mass = (self.comm.allreduce(float(v)) for v in ((fl.m[:own] * fl.u[:own, 2]).sum(), fl.m[:own].sum()))
             uf = mom / mass
         g = self.sim.gather(("x", "v"))
-        return (dev, *self.suspension.sample_particles(self.sim.time, g["x"][:, 2], g["v"], uf,
+        return (*density, *self.suspension.sample_particles(self.sim.time, g["x"][:, 2], g["v"], uf,
                                                        self.ex.fluid_particle_force()[2]))
 
     def _drive(self):

@@ -30,6 +30,9 @@ quantities the suite bounds:
   largest value over the last third of the run divided by that over the middle third: a
   transient that is still developing (the column's viscous time is seconds) grows slowly, an
   instability grows by orders of magnitude, so the bound is ``GROWTH_LIMIT`` = 2;
+  ``density_growth_about_mean`` the same for the SPH density's deviation about the fluid's mean
+  density, reported: in a closed column a uniform offset exerts no force, so it cannot be a
+  mode, but it drifts where the discrete continuity does not conserve the fluid's volume;
 - ``pressure_oscillation`` / ``density_oscillation``: the step-to-step oscillation of the same
   series, the largest second difference :math:`|d_{k+1} - 2 d_k + d_{k-1}|` over the last
   third of the run (after the start-up) relative to the largest :math:`|d|`: a smooth series gives a small number,
@@ -302,6 +305,8 @@ def measure(summary, folder, case, plateau=None, plateau_of="v_mean_z [m/s]"):
         out["density_growth"] = _growth(t, s["sph_density_deviation [-]"], speed)
         out["density_oscillation"] = _oscillation(s["sph_density_deviation [-]"])
         out["density_deviation_max"] = float(s["sph_density_deviation [-]"].max())
+    if "sph_density_deviation_about_mean [-]" in s:
+        out["density_growth_about_mean"] = _growth(t, s["sph_density_deviation_about_mean [-]"], speed)
     if plateau is not None:
         on = t >= plateau * t[-1]
         v = np.abs(s[plateau_of])

@@ -157,6 +157,33 @@ def test_background_pressure_exerts_no_force_on_a_block_s_initial_state(comm):
     assert np.abs(density_form[lo:hi] - acc[0][lo:hi]).max() >= 1e-2 * scale      # what the volume form avoids
 
 
+def test_density_deviation_about_the_mean_ignores_a_uniform_offset(comm):
+    """The run's density columns: the largest |rho/(eps rho_0) - 1|, the fluid's mean deviation
+    (its mass over its intrinsic volume) and the largest deviation about that mean. Compressing
+    all the fluid uniformly by 1e-5 (a uniform pressure, no force in a closed column) moves the
+    first two by it and leaves the third as it was; each against the gathered fluid."""
+    case = load_case_collective(CASES / "cpb_060.toml", [
+        "numerics.method=sph-dem", *QUIET, "domain.size=[2e-3, 2e-3, 3e-3]",
+        "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.extent=[2e-3, 2e-3, 1e-3]",
+        "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5"], comm)
+    sim = SPHDEM(case, comm, build_effects(case))
+    fl = sim.fluid
+    fl.rho[: fl.nf] *= 1.0 + np.linspace(1e-5, 4e-5, fl.nf)      # a non-uniform, compressed state
+    rows = []
+    for offset in (0.0, 1e-5):
+        fl.rho[: fl.nf] *= 1.0 + offset
+        rows.append(sim.row())
+        rel = fl.gather("rho") / (fl.gather("eps") * fl.rho0) - 1.0
+        m = fl.gather("m")
+        mean = m.sum() / (fl.rho0 * (m / ((rel + 1.0) * fl.rho0)).sum()) - 1.0
+        assert rows[-1] == pytest.approx((np.abs(rel).max(), mean, np.abs(rel - mean).max()), rel=1e-9, abs=1e-15)
+    (dev0, mean0, about0), (dev1, mean1, about1) = rows
+    assert abs(mean0) > 1e-6 and dev0 > 1e-5
+    assert mean1 - mean0 == pytest.approx(1e-5, rel=1e-3)
+    assert dev1 - dev0 == pytest.approx(1e-5, rel=0.1)
+    assert about1 == pytest.approx(about0, rel=1e-4)
+
+
 def test_a_block_s_default_sound_speed_damps_its_rebound(comm):
     """eps = 0.6: the rebound rule (fesed/sph/acoustics.py block_rebound) sets c; its damping ratio and
     period are those of the roots of s^2 + (k/R) s + k/M (numpy), and at the default c the ratio
