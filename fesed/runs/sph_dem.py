@@ -227,8 +227,9 @@ class SPHDEM(Stepper):
 
         fl = self.fluid
         own = fl.n_own
-        rel = fl.rho[:own] / (fl.eps[:own] * fl.rho0) - 1.0
-        sums = np.array([fl.m[:own].sum(), (fl.m[:own] / ((rel + 1.0) * fl.rho0)).sum()])
+        intrinsic = fl.rho[:own] / fl.eps[:own]
+        rel = intrinsic / fl.rho0 - 1.0
+        sums = np.array([fl.m[:own].sum(), (fl.m[:own] / intrinsic).sum()])      # mass, intrinsic volume
         self.comm.Allreduce(MPI.IN_PLACE, sums, op=MPI.SUM)
         mean = sums[0] / (fl.rho0 * sums[1]) - 1.0 if sums[1] > 0 else 0.0
         peaks = np.array([np.abs(rel).max(), np.abs(rel - mean).max()]) if own else np.zeros(2)
@@ -242,8 +243,7 @@ class SPHDEM(Stepper):
             return density
         uf = None
         if not self.suspension.closed:           # u_f: mass-weighted, int eps u / int eps
-            mom, mass = (self.comm.allreduce(float(v)) for v in ((fl.m[:own] * fl.u[:own, 2]).sum(), fl.m[:own].sum()))
-            uf = mom / mass
+            uf = self.comm.allreduce(float((fl.m[:own] * fl.u[:own, 2]).sum())) / sums[0]
         g = self.sim.gather(("x", "v"))
         return (*density, *self.suspension.sample_particles(self.sim.time, g["x"][:, 2], g["v"], uf,
                                                        self.ex.fluid_particle_force()[2]))

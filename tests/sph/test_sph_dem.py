@@ -13,6 +13,10 @@ from fesed.runs.sph_dem import SPHDEM
 from tests.conftest import CASES
 
 QUIET = ["output.xdmf=false", "output.progress_interval=0"]
+#: cpb_060 as a 2 x 2 x 1 mm block in a 2 x 2 x 3 mm column, coarse (spacing 0.25 mm, c = 5 m/s)
+SMALL_BLOCK = ["numerics.method=sph-dem", *QUIET, "domain.size=[2e-3, 2e-3, 3e-3]",
+               "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.extent=[2e-3, 2e-3, 1e-3]",
+               "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5"]
 
 
 def run(comm, shared_tmp, name, extra=()):
@@ -137,11 +141,8 @@ def test_background_pressure_exerts_no_force_on_a_block_s_initial_state(comm):
 
     acc = []
     for p0 in (0.0, 1000.0):
-        case = load_case_collective(CASES / "cpb_060.toml", [
-            "numerics.method=sph-dem", *QUIET, "domain.size=[2e-3, 2e-3, 3e-3]",
-            "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.extent=[2e-3, 2e-3, 1e-3]",
-            "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5", f"numerics.sph.background_pressure={p0}"],
-            comm)
+        case = load_case_collective(CASES / "cpb_060.toml", [*SMALL_BLOCK, f"numerics.sph.background_pressure={p0}"],
+                                    comm)
         fl = SPHDEM(case, comm, build_effects(case)).fluid
         fl.rates()
         acc.append(fl.acc.copy())
@@ -162,10 +163,7 @@ def test_density_deviation_about_the_mean_ignores_a_uniform_offset(comm):
     (its mass over its intrinsic volume) and the largest deviation about that mean. Compressing
     all the fluid uniformly by 1e-5 (a uniform pressure, no force in a closed column) moves the
     first two by it and leaves the third as it was; each against the gathered fluid."""
-    case = load_case_collective(CASES / "cpb_060.toml", [
-        "numerics.method=sph-dem", *QUIET, "domain.size=[2e-3, 2e-3, 3e-3]",
-        "particles.arrangement.center=[1e-3, 1e-3, 1.5e-3]", "particles.arrangement.extent=[2e-3, 2e-3, 1e-3]",
-        "numerics.sph.spacing=2.5e-4", "numerics.sph.sound_speed=5"], comm)
+    case = load_case_collective(CASES / "cpb_060.toml", SMALL_BLOCK, comm)
     sim = SPHDEM(case, comm, build_effects(case))
     fl = sim.fluid
     fl.rho[: fl.nf] *= 1.0 + np.linspace(1e-5, 4e-5, fl.nf)      # a non-uniform, compressed state
