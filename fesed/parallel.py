@@ -47,3 +47,27 @@ def all_agree(flag, comm=None):
     from mpi4py import MPI
 
     return bool(comm.allreduce(1 if flag else 0, op=MPI.MIN))
+
+
+def exact_sums(comm, columns, count):
+    """Sums over every rank of each array in ``columns`` that do not depend on how the values
+    are split among ranks: each value is rounded to an integer multiple of a power of two set
+    by the largest magnitude of its column on any rank, and the integers are added (in int64,
+    exactly: the step keeps ``count`` values, the most any column holds in all, within 2^62).
+    The error of a sum is at most ``count`` half-steps, about ``count``^2 2^-63 of the column's
+    largest value. Collective (two ``Allreduce``)."""
+    import math
+
+    import numpy as np
+    from mpi4py import MPI
+
+    top = np.array([float(np.abs(c).max()) if len(c) else 0.0 for c in columns])
+    if comm.Get_size() > 1:
+        comm.Allreduce(MPI.IN_PLACE, top, op=MPI.MAX)
+    room = 62 - math.ceil(math.log2(max(count, 1)))          # bits each scaled value may use
+    shifts = [room - math.frexp(t)[1] if t > 0.0 else 0 for t in top]
+    ints = np.array([int(np.rint(np.ldexp(np.asarray(c, float), s)).astype(np.int64).sum()) if len(c) else 0
+                     for c, s in zip(columns, shifts)], np.int64)
+    if comm.Get_size() > 1:
+        comm.Allreduce(MPI.IN_PLACE, ints, op=MPI.SUM)
+    return [math.ldexp(float(i), -s) for i, s in zip(ints, shifts)]

@@ -1,11 +1,14 @@
 """Collective input validation and the run on the test session's own ranks."""
 
 import json
+import math
 
+import numpy as np
 import pytest
+from mpi4py import MPI
 
 from fesed.config import CaseError
-from fesed.parallel import all_agree, load_case_collective
+from fesed.parallel import all_agree, exact_sums, load_case_collective
 from fesed.runs.case import run_case
 
 from tests.conftest import CASES
@@ -44,3 +47,19 @@ def test_run_case_on_all_ranks(comm, shared_tmp):
         on_disk = json.loads(open(f"{out}/summary.json").read())
         assert on_disk["effects"] == summary["effects"] == ["gravity", "drag", "buoyancy"]
         assert on_disk["counters"]["fluid_solves"] == 0
+
+
+def test_exact_sums_do_not_depend_on_the_split(comm):
+    """Values spread over 12 decades, split unevenly among the ranks: the sums are bitwise those
+    of one rank holding all of them, and within count^2 2^-63 of the column's largest value of
+    the correctly rounded sum (math.fsum); a column of zeros sums to 0."""
+    rng = np.random.default_rng(7)
+    values = rng.standard_normal(5000) * 10.0 ** rng.uniform(-12, 0, 5000)
+    ones = np.ones(5000)
+    cut = np.sort(rng.choice(np.arange(1, 5000), comm.Get_size() - 1, replace=False))
+    part = np.split(np.arange(5000), cut)[comm.Get_rank()]
+    here = exact_sums(comm, (values[part], ones[part], np.zeros(len(part))), 5000)
+    alone = exact_sums(MPI.COMM_SELF, (values, ones, np.zeros(5000)), 5000)
+    assert here == alone
+    bound = 5000**2 * 2.0**-63 * np.abs(values).max()
+    assert abs(here[0] - math.fsum(values)) <= bound and here[1] == 5000.0 and here[2] == 0.0

@@ -135,9 +135,11 @@ def test_dem_cfd_restart_equals_uninterrupted_run(comm, shared_tmp, own):
 
 @pytest.mark.parametrize("continuity", ["superficial", "mixture"])
 def test_sph_dem_restart_equals_uninterrupted_run(comm, shared_tmp, continuity):
-    """Both continuity forms (the mixture form carries the intrinsic density)."""
+    """Both continuity forms (the mixture form carries the intrinsic density, and with
+    conserve_volume the fluid volume it holds)."""
+    mixture = ["numerics.sph.conserve_volume=true"] if continuity == "mixture" else []
     whole, resumed, a, b = stop_and_resume(comm, shared_tmp, "sps_water",
-                                           SPH_DEM + [f"numerics.sph.continuity='{continuity}'"])
+                                           SPH_DEM + [f"numerics.sph.continuity='{continuity}'", *mixture])
     if comm.Get_rank() == 0:
         assert_same_results(whole, resumed, a, b, cloud="sph")
 

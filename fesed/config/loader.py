@@ -191,6 +191,10 @@ def validate(case):
     _validate_ends(case, file)
     num = case.numerics
     sph = num.method == "sph-dem"
+    if sph and num.sph.conserve_volume and num.sph.continuity != "mixture":
+        raise CaseError(file, "numerics.sph.conserve_volume", True,
+                        f"needs numerics.sph.continuity = 'mixture' (it is {num.sph.continuity!r}): seed eq 5 takes "
+                        "the porosity from the particles, so its fluid volume is not a sum of its own rates")
     if sph and case.has("two_way"):
         _validate_sph(case, file, size, periodic, axes)
     if num.dt is not None and num.dt > num.t_end:

@@ -238,6 +238,10 @@ class SPHNumerics:
                                 "taken from the particles at each step; 'mixture': the intrinsic density by the "
                                 "divergence of the mixture's volume flux eps u + (1 - eps) v, which is smooth "
                                 "across a porosity jump (fesed/sph/fluid.py)")
+    conserve_volume: bool = param(False, doc="mixture continuity: take the column mean of the discrete divergence "
+                                             "out of the density rate, so the fluid's volume sum m eps/rho stays "
+                                             "constant as it does in a closed or periodic column (the sum alone lets "
+                                             "the mean density drift; fesed/sph/fluid.py)")
     diffusion_form: str = param("molteni", rule=OneOf(("molteni", "antuono")),
                                 doc="'molteni': the diffusion acts on the intrinsic density's differences "
                                     "(Molteni & Colagrossi 2009); 'antuono': on what is left of them after "

@@ -74,7 +74,7 @@ class SPHDEM(Stepper):
                            body=tuple(gvec) if solved else (0.0, 0.0, 0.0), walls=(d.bottom, d.top),
                            h_factor=num.sph.smoothing_factor, cfl=num.sph.cfl,
                            density_diffusion=num.sph.density_diffusion, diffusion_form=num.sph.diffusion_form,
-                           continuity=num.sph.continuity,
+                           continuity=num.sph.continuity, conserve_volume=num.sph.conserve_volume,
                            scheme=num.sph.scheme,
                            background_pressure=background_pressure(case, n, g))
         top = d.size[2]

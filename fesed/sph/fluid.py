@@ -111,6 +111,7 @@ class SPHConfig:
     continuity: str = "superficial"   # "superficial": seed eq 5; "mixture": the intrinsic density by the mixture's flux
     background_pressure: float = 0.0  # P_0 added to eq 9 [Pa], applied in the volume form (above)
     scheme: str = "seed"          # "seed": P_0 in the momentum; "transport": in the transport velocity only
+    conserve_volume: bool = False  # mixture continuity: the rate less its column mean (the fluid's volume held)
 
     @property
     def stiffness(self):
@@ -426,6 +427,8 @@ class SPHFluid:
         if c.continuity not in CONTINUITY_FORMS:
             raise ValueError(f"SPH continuity {c.continuity!r}: one of {CONTINUITY_FORMS}")
         self.mixture = c.continuity == "mixture"
+        if c.conserve_volume and not self.mixture:
+            raise ValueError("SPH conserve_volume needs the mixture continuity")
         self.transport = c.scheme == "transport"
         self.nu = c.kinematic_viscosity
         self.body = np.asarray(c.body, float)
@@ -455,6 +458,7 @@ class SPHFluid:
         self.steps = 0
         self.rebuilds = 0
         self._pending = 0.0                       # the density step advance() left to pressures()
+        self._volume_target = None                # conserve_volume: the fluid's intrinsic volume [m^3]
         self._lists = None
         self._plans = None
         self._ones = self._zeros3 = np.empty(0)
@@ -564,7 +568,8 @@ class SPHFluid:
         out = {f"fluid_{k}": v for k, v in own_f.items()}
         out.update({f"wall_{k}": v for k, v in own_w.items()})
         out.update(time=self.time, steps=self.steps, rebuilds=self.rebuilds, pending=self._pending,
-                   layout=self.layout, list_cut=self._list_cut if self._lists is not None else 0.0)
+                   layout=self.layout, list_cut=self._list_cut if self._lists is not None else 0.0,
+                   volume_target=self._volume_target or 0.0)
         return out
 
     def restore_state(self, data):
@@ -573,6 +578,7 @@ class SPHFluid:
         own_w = {k: np.array(data[f"wall_{k}"]) for k in self.ROWS}
         self.time, self.steps = float(data["time"]), int(data["steps"])
         self._pending = float(data.get("pending", 0.0))
+        self._volume_target = float(data.get("volume_target", 0.0)) or None
         cut = float(data["list_cut"])
         if cut > 0:
             self._relayout(cut, own_f, own_w, migrate=False)
@@ -607,6 +613,8 @@ class SPHFluid:
         _omega_continuity(0, fs, fi, nf, self.x, u, w, scale, self.m, self.rho, self.h, ih, dscale, intrinsic, vol,
                           self.box, self.per, delta, grad, self.omega, self.drho)
         # after the loop: every sum above reads the old densities, owned or ghost
+        if self.config.conserve_volume:
+            self._hold_volume()
         if self.mixture:
             self.rhoi[:own] += self._pending * self.drho[:own]
             self.rho[:own] = self.eps[:own] * self.rhoi[:own]
@@ -626,6 +634,37 @@ class SPHFluid:
                self.pbg, self.volume0, self.p, self.rho, self.uw, self.omega, self._m_new)
         self.m[wlo:whi] = self._m_new[wlo:whi]     # after the loop: every sum read the old masses
         self.refresh(("p", "rho", "uw", "omega", "m"), walls=True)
+
+    def _hold_volume(self):
+        r"""Take the column mean of the mixture continuity's divergence out of the density rate,
+        so the fluid's intrinsic volume :math:`V_f = \sum_a m_a/\hat\rho_a` stays at its value
+        at the first step.
+
+        In a closed or periodic column :math:`\int\nabla\cdot J\,dV = \oint J\cdot n\,dA = 0`
+        (walls at rest, the particles' kernels inside), but the SPH sum
+        :math:`(\nabla\cdot J)_a` is not antisymmetric in a and b (:math:`W(h_a)`,
+        :math:`\Omega_a`), so :math:`\sum_a V_a(\nabla\cdot J)_a`, the rate of :math:`V_f`, is
+        not zero: the mean density drifts, and with it the mean of :math:`P - P_0`, which
+        pushes on a block's faces through the density form of eq 7. A uniform divergence
+        :math:`\bar d` is taken out, :math:`D\hat\rho_a/Dt \mathrel{+}= (\hat\rho_a/\varepsilon_a)\bar d`,
+        the one that brings :math:`V_f` to its target after this step to first order in it,
+        :math:`\bar d = [\sum_a V_a(\nabla\cdot J)_a + (V_f - V_f^*)/\Delta t] / \sum_a V_a`
+        (:math:`V = m/(\varepsilon\hat\rho)`), so the second-order change of one step is taken
+        back at the next instead of adding up. The sums are :func:`fesed.parallel.exact_sums`:
+        any number of ranks gives the same correction. Collective."""
+        from fesed.parallel import exact_sums
+
+        own = self.n_own
+        m, intrinsic, eps = self.m[:own], self.rhoi[:own], self.eps[:own]
+        rate = -m * self.drho[:own] / (intrinsic * intrinsic)       # d(m / rho_hat)/dt = V_a (div J)_a
+        volume_rate, weight, volume = exact_sums(self.comm, (rate, m / (intrinsic * eps), m / intrinsic),
+                                                 self.n_fluid)
+        if self._volume_target is None:
+            self._volume_target = volume
+        if self._pending > 0.0:
+            volume_rate += (volume - self._volume_target) / self._pending
+        if weight > 0.0:
+            self.drho[:own] += intrinsic / eps * (volume_rate / weight)
 
     def rates(self):
         """Du/Dt of owned fluid particles (``self.extra``: coupling forces [N])."""

@@ -128,6 +128,8 @@ RULES = [
         "numerics.method='sph-dem'", "effects.buoyancy=false", "effects.two_way={}", "effects.fluid_inertia={}",
         "domain.periodic=[true,true,true]", "numerics.sph.hydrostatic='solved'"],
      "numerics.sph.hydrostatic", "'solved'", "must be 'analytic'"),
+    ("sph conserved volume under seed eq 5", BASE, ["numerics.method='sph-dem'", "numerics.sph.conserve_volume=true"],
+     "numerics.sph.conserve_volume", "True", "needs numerics.sph.continuity = 'mixture'"),
     ("sph Courant number out of range", BASE, ["numerics.sph.cfl=0.9"], "numerics.sph.cfl", "0.9", "(0, 0.5]"),
     ("sph negative background pressure", BASE, ["numerics.sph.background_pressure=-1.0"],
      "numerics.sph.background_pressure", "-1.0", ">= 0"),
