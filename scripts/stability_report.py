@@ -1,16 +1,19 @@
 """Run the hard-case suite (fesed/verification/hard_cases.py) and table what each case measured: wall time
 and the largest value of every bounded quantity, with its bound.
 
-    mpirun -n 2 .venv/bin/python scripts/stability_report.py [--all] [--only NAME ...] [--merge]
+    mpirun -n 2 .venv/bin/python scripts/stability_report.py [--all] [--only NAME ...] [--merge] [--measure]
                                                               [--out results/stability] [--docs docs/stability]
 
 Without ``--all`` the slow cases (h = d, 10^4-particle bed, long SPH, the sediment) are left out.
 Writes ``<docs>/hard_cases.json`` (one record per case) and ``<docs>/hard_cases.md``; rank 0 prints
 the table. ``--merge``: the cases run replace their records in the existing ``hard_cases.json``,
-the others stay (records of cases no longer in the suite are dropped).
+the others stay (records of cases no longer in the suite are dropped). ``--measure``: run nothing, measure
+the runs already in ``<out>/<case name>/`` (refused where the case their summary.json records is not the
+hard case's as it is now).
 """
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import time
@@ -73,11 +76,26 @@ def table(records):
                                "density (a uniform offset, which exerts no force).\n\n" + "\n".join(refused) + "\n")
 
 
+def _finished_run(folder, case):
+    """The summary.json of a run of ``case`` in ``folder``; SystemExit if there is none or it ran another case."""
+    path = folder / "summary.json"
+    if not path.exists():
+        raise SystemExit(f"--measure: no finished run in {folder} (no summary.json)")
+    summary = json.loads(path.read_text())
+    want = json.loads(json.dumps(dataclasses.asdict(case), default=str))
+    ran = summary["case"]
+    differ = sorted(k for k in set(want) | set(ran) if k != "source" and want.get(k) != ran.get(k))
+    if differ:
+        raise SystemExit(f"--measure: {folder} ran another case than the hard case's (differs in: {', '.join(differ)})")
+    return summary
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--all", action="store_true", help="include the slow cases")
     ap.add_argument("--only", nargs="*", default=None, help="run only these cases")
     ap.add_argument("--merge", action="store_true", help="keep the other cases' records of hard_cases.json")
+    ap.add_argument("--measure", action="store_true", help="measure the finished runs in --out, run nothing")
     ap.add_argument("--out", default="results/stability", help="the runs")
     ap.add_argument("--docs", default="docs/stability", help="the table (md, json)")
     args = ap.parse_args()
@@ -101,7 +119,10 @@ def main():
                     print(f"[hard cases] {hc.name}: refused as expected: {err}", flush=True)
                 continue
             raise RuntimeError(f"{hc.name}: the advisor did not refuse it")
-        summary = run_case(case, comm, out=out / hc.name, log=lambda *a, **kw: None)
+        if args.measure:
+            summary = _finished_run(out / hc.name, case)
+        else:
+            summary = run_case(case, comm, out=out / hc.name, log=lambda *a, **kw: None)
         comm.Barrier()
         if rank == 0:
             m = measure(summary, out / hc.name, case, hc.plateau, hc.plateau_of)
