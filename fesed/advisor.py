@@ -509,7 +509,8 @@ def _sph_block_steps(t_end, dt, continuity="superficial"):
     v drifted to 0.94 of eq 20 by 3210 steps (12 ms): the superficial density at the block's
     faces drifts away from the porosity the particles give it. The ``mixture`` continuity at its
     default P_0 ran every seed block for 50 ms (13 380 steps at eps 0.7-0.9, 21 126 at 0.6) with
-    no growing mode (density growth 0.996-1.10: a slow creep). The seed's 4 ms take 1026-1619 steps."""
+    no growing mode (density growth 0.996-1.10: a slow creep; 0.985-1.04 with ``conserve_volume``).
+    The seed's 4 ms take 1026-1619 steps."""
     steps = t_end / dt
     limit = MAX_SPH_BLOCK_STEPS[continuity]
     msg = f"about {steps:.0f} fluid steps of {dt:.3g} s to t_end = {t_end:g} s"
@@ -523,7 +524,8 @@ def _sph_block_steps(t_end, dt, continuity="superficial"):
                  "steps at eps 0.6 and drifted 5-6 % low by 3200-4100 steps at eps 0.7 (measured: the density at "
                  "the block's faces drifts from the porosity)", limit,
                  f"numerics.t_end <= {limit * dt:.3g} s, or numerics.sph.continuity = 'mixture' (stable to "
-                 f"{MAX_SPH_BLOCK_STEPS['mixture']} steps)")
+                 f"{MAX_SPH_BLOCK_STEPS['mixture']} steps; with numerics.sph.conserve_volume = true its mean "
+                 "density does not drift)")
 
 
 def _sph_block_rebound(c, rebound, need):

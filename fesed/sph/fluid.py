@@ -15,6 +15,9 @@ Each fluid particle a carries a constant mass :math:`m_a` [kg], velocity :math:`
   :math:`\rho_a = \varepsilon_a\hat\rho_a`. The flux is smooth across a porosity jump where u and
   :math:`\varepsilon` are not, so the SPH sum does not leave a density error at a block's faces
   to accumulate, as eq 5 does with a porosity that comes from the particles (docs/sph_dem.md).
+  With ``conserve_volume`` the rate's column mean is taken out, so the fluid's intrinsic volume
+  :math:`\sum_a m_a/\hat\rho_a` stays constant, as it does in a closed or periodic column
+  (:meth:`SPHFluid._hold_volume`).
 - Density diffusion (delta-SPH) on :math:`\hat\rho`: Molteni & Colagrossi (2009), or
   (``diffusion_form = "antuono"``) on each pair's difference less its linear part by a
   renormalised gradient (Antuono, Colagrossi & Marrone 2012), which drives no mass flux down a
