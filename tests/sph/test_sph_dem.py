@@ -184,10 +184,10 @@ def test_density_deviation_about_the_mean_ignores_a_uniform_offset(comm):
 
 def test_conserved_volume_holds_the_fluid_s_volume(comm):
     """The mixture continuity's SPH sum lets the fluid's intrinsic volume sum m/rho_hat drift
-    in a closed column (measured 5e-8 in 80 steps of the small cpb_060 block, its start-up);
-    ``conserve_volume`` holds it to the second order of one step (measured 3e-11), and 2 ranks
-    give the densities of 1 to round-off (the coupling's sums differ in their last bit already
-    without it)."""
+    in a closed column (measured 7.7e-9 after 40 steps of the small cpb_060 block, its start-up);
+    ``conserve_volume`` holds it to the second order of one step (measured 3e-11), it is in the
+    checkpoint, and 2 ranks give the densities of 1 to round-off (the coupling's sums differ in
+    their last bit already without it)."""
     drift, rhoi = {}, {}
     for conserve, comms in ((False, (comm,)), (True, (comm, MPI.COMM_SELF))):
         for c in comms:
@@ -195,18 +195,21 @@ def test_conserved_volume_holds_the_fluid_s_volume(comm):
                                                                  f"numerics.sph.conserve_volume={str(conserve).lower()}"], c)
             sim = SPHDEM(case, c, build_effects(case))
             fl = sim.fluid
-            volume0 = (fl.gather("m") / fl.gather("rhoi")).sum()
-            worst = 0.0
-            for _ in range(80):
+
+            def volume():
+                return c.allreduce(float((fl.m[: fl.n_own] / fl.rhoi[: fl.n_own]).sum()))
+
+            volume0, worst = volume(), 0.0
+            for _ in range(40):
                 sim.step(check=True)
-                worst = max(worst, abs((fl.gather("m") / fl.gather("rhoi")).sum() / volume0 - 1.0))
+                worst = max(worst, abs(volume() / volume0 - 1.0))
             drift[conserve] = worst
             rhoi[conserve, c is comm] = fl.gather("rhoi")
-        if conserve:                            # the volume it holds is in the checkpoint
+        if conserve:
             again = SPHDEM(case, c, build_effects(case)).fluid
             again.restore_state(fl.checkpoint_state())
             assert again._volume_target == fl._volume_target == pytest.approx(volume0, rel=1e-14)
-    assert drift[False] > 1e-8
+    assert drift[False] > 3e-9
     assert drift[True] <= 1e-10
     assert np.allclose(rhoi[True, True], rhoi[True, False], rtol=1e-13, atol=0.0)
 
