@@ -52,10 +52,10 @@ def all_agree(flag, comm=None):
 def exact_sums(comm, columns, count):
     """Sums over every rank of each array in ``columns`` that do not depend on how the values
     are split among ranks: each value is rounded to an integer multiple of a power of two set
-    by the largest magnitude of its column on any rank, and the integers are added (in int64,
-    exactly: the step keeps ``count`` values, the most any column holds in all, within 2^62).
-    The error of a sum is at most ``count`` half-steps, about ``count``^2 2^-63 of the column's
-    largest value. Collective (two ``Allreduce``)."""
+    by the largest magnitude of its column on any rank, small enough that ``count`` values (at
+    least as many as a column holds on all ranks together) add up within 2^62, and the integers
+    are added exactly in int64. The error of a sum is at most ``count`` half-steps, about
+    ``count``^2 2^-63 of the column's largest value. Collective (two ``Allreduce``)."""
     import math
 
     import numpy as np

@@ -647,8 +647,8 @@ class SPHFluid:
         (walls at rest, the particles' kernels inside), but the SPH sum
         :math:`(\nabla\cdot J)_a` is not antisymmetric in a and b (:math:`W(h_a)`,
         :math:`\Omega_a`), so :math:`\sum_a V_a(\nabla\cdot J)_a`, the rate of :math:`V_f`, is
-        not zero: the mean density drifts, and with it the mean of :math:`P - P_0`, which
-        pushes on a block's faces through the density form of eq 7. A uniform divergence
+        not zero: the mean density drifts, and with it the mean pressure (a settling block's
+        would lose P_0 in about 1.5 s; docs/sph_dem.md). A uniform divergence
         :math:`\bar d` is taken out, :math:`D\hat\rho_a/Dt \mathrel{+}= (\hat\rho_a/\varepsilon_a)\bar d`,
         the one that brings :math:`V_f` to its target after this step to first order in it,
         :math:`\bar d = [\sum_a V_a(\nabla\cdot J)_a + (V_f - V_f^*)/\Delta t] / \sum_a V_a`
