@@ -5,6 +5,10 @@ every rank and the verdict is agreed *before* any other collective, so a bad cas
 ranks stop with the same message instead of leaving one waiting.
 """
 
+import math
+
+import numpy as np
+
 from fesed.config import CaseError, load_case, parse_overrides
 
 
@@ -56,9 +60,6 @@ def exact_sums(comm, columns, count):
     least as many as a column holds on all ranks together) add up within 2^62, and the integers
     are added exactly in int64. The error of a sum is at most ``count`` half-steps, about
     ``count``^2 2^-63 of the column's largest value. Collective (two ``Allreduce``)."""
-    import math
-
-    import numpy as np
     from mpi4py import MPI
 
     top = np.array([float(np.abs(c).max()) if len(c) else 0.0 for c in columns])

@@ -195,8 +195,7 @@ HARD_CASES = (
                                   "numerics.sph.conserve_volume=true"),
                f"SPH-DEM block eps = 0.{e // 10} (1 x 1 x 6 mm column) for 50 ms, {steps} fluid steps, with the "
                "mixture continuity and the fluid's volume held: seed eq 5 went wrong after 2500-3600 steps",
-               slow=True, plateau=0.1,
-               drift=SPH_BLOCK_DRIFT)
+               slow=True, plateau=0.1, drift=SPH_BLOCK_DRIFT)
       for e, steps in ((60, 21126), (70, 13380), (80, 13380), (90, 13380))),
     HardCase("long_sph_water", "sps_water.toml", ("numerics.method=sph-dem", "numerics.t_end=0.1",
                                                   "output.xdmf=false"),
