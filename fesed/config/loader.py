@@ -195,6 +195,13 @@ def validate(case):
         raise CaseError(file, "numerics.sph.conserve_volume", True,
                         f"needs numerics.sph.continuity = 'mixture' (it is {num.sph.continuity!r}): seed eq 5 takes "
                         "the porosity from the particles, so its fluid volume is not a sum of its own rates")
+    if sph and num.sph.background_on_particles and num.sph.scheme == "transport":
+        raise CaseError(file, "numerics.sph.background_on_particles", True,
+                        "needs numerics.sph.scheme = 'seed': under the transport scheme the background pressure "
+                        "moves the fluid particles and exerts no force on the fluid")
+    if sph and num.sph.background_on_particles and not case.has("pressure_gradient"):
+        raise CaseError(file, "numerics.sph.background_on_particles", True,
+                        "needs the pressure_gradient effect: without it the particles feel no pressure force")
     if sph and case.has("two_way"):
         _validate_sph(case, file, size, periodic, axes)
     if num.dt is not None and num.dt > num.t_end:

@@ -242,6 +242,10 @@ class SPHNumerics:
                                              "out of the density rate, so the fluid's volume sum m eps/rho stays "
                                              "constant as it does in a closed or periodic column (the sum alone lets "
                                              "the mean density drift; fesed/sph/fluid.py)")
+    background_on_particles: bool = param(False, doc="the particles' pressure force takes the pressure gradient the "
+                                                      "fluid feels, the background pressure's discrete force included "
+                                                      "(seed scheme), so that it does not lift a block whose faces the "
+                                                      "fluid crosses (fesed/sph/coupling.py)")
     diffusion_form: str = param("molteni", rule=OneOf(("molteni", "antuono")),
                                 doc="'molteni': the diffusion acts on the intrinsic density's differences "
                                     "(Molteni & Colagrossi 2009); 'antuono': on what is left of them after "

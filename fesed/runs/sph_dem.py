@@ -80,7 +80,8 @@ class SPHDEM(Stepper):
         top = d.size[2]
         hydro = (lambda z: f.density * g * (top - z)) if solved else None
         fluid = SPHFluid(comm, config, hydrostatic=hydro)
-        ex = DEMExchange(fluid, effects["drag"], pressure, porosity_floor=case.effect("two_way").porosity_floor)
+        ex = DEMExchange(fluid, effects["drag"], pressure, porosity_floor=case.effect("two_way").porosity_floor,
+                         background_on_particles=num.sph.background_on_particles)
         # porosity of eq 4 at the start; superficial density eps rho_f (x hydrostatic factor),
         # masses eps rho_f dx^3: the fluid starts at rest with P = p_h (seed). Each rank hands
         # the exchange the particles of its slab, as the DEM will own them.

@@ -7,6 +7,13 @@ r"""SPH <-> DEM exchange of SPH-DEM (seed eqs 4 and 8; Robinson et al. 2014, sec
   pressure gradient by a first-order weighted least-squares fit of :math:`P_b` over the same
   neighbours (exact for a linear pressure; the plain SPH gradient is not, near walls or in
   a thin kernel sum).
+- With ``background_on_particles`` the gradient is the one the fluid feels: the fit less the
+  Shepard average of :math:`\rho_b a_{0,b}`, the force per volume of the background pressure's
+  volume form on the fluid (fesed/sph/fluid.py, from the last rates). That force is zero on
+  equal volumes and sums to zero over the column, but where fluid that crossed a block's face
+  holds other volumes than its neighbours it is not, and the fluid's pressure balances it: in
+  the mixture's balance the particles would take a share (1 - eps) of that pressure as
+  buoyancy, which slowed a block by as much as the force predicts (docs/sph_dem.md).
 - Force of the fluid on particle j: drag :math:`\gamma_j(\tilde u_j - v_j)` with the case's law
   and, with the ``pressure_gradient`` effect, :math:`-V_j\nabla P_j`; the fluid particles
   receive the opposite of the drag and SPH-pressure part by eq 8,
@@ -108,8 +115,12 @@ def _solve4(A, b):
 
 
 @numba.njit(cache=True)
-def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G):
+def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, q, box, per, S, U, E, G):
+    """Shepard averages of u and eps at DEM particles, their kernel sum S and the pressure
+    gradient G (the least-squares fit of P, less the Shepard average of ``q`` [Pa/m], the
+    background pressure's force per volume on the fluid, where :class:`DEMExchange` passes it)."""
     A = np.empty((4, 4))
+    with_q = q.shape[0] > 0
     rhs = np.empty(4)
     for i in range(start.shape[0] - 1):
         j = jlo + i
@@ -117,6 +128,7 @@ def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G)
         s = su0 = su1 = su2 = se = 0.0
         a01 = a02 = a03 = a11 = a12 = a13 = a22 = a23 = a33 = 0.0
         q0 = q1 = q2 = q3 = 0.0
+        g0 = g1 = g2 = 0.0
         for n in range(start[i], start[i + 1]):
             b = index[n]
             d0 = wrap(x[b, 0] - X[j, 0], box[0], per[0])
@@ -133,6 +145,10 @@ def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G)
             su1 += wt * u[b, 1]
             su2 += wt * u[b, 2]
             se += wt * eps[b]
+            if with_q:
+                g0 += wt * q[b, 0]
+                g1 += wt * q[b, 1]
+                g2 += wt * q[b, 2]
             w1, w2, w3 = wt * d0, wt * d1, wt * d2
             pb = p[b]
             q0 += wt * pb
@@ -169,6 +185,10 @@ def _sample(jlo, start, index, X, x, m, rho, h, u, eps, p, box, per, S, U, E, G)
                 G[j, 0], G[j, 1], G[j, 2] = rhs[1] / scale, rhs[2] / scale, rhs[3] / scale
             else:
                 G[j, :] = 0.0
+            if with_q:
+                G[j, 0] -= g0 / s
+                G[j, 1] -= g1 / s
+                G[j, 2] -= g2 / s
         else:
             U[j, :] = 0.0
             E[j] = 1.0
@@ -212,8 +232,13 @@ class DEMExchange:
     #: per particle out to the fluid ranks: id, position, velocity, diameter
     _OUT = 8
 
-    def __init__(self, fluid, drag, pressure_force, mean_gradient=(0.0, 0.0, 0.0), porosity_floor=0.05):
+    def __init__(self, fluid, drag, pressure_force, mean_gradient=(0.0, 0.0, 0.0), porosity_floor=0.05,
+                 background_on_particles=False):
+        if background_on_particles and fluid.transport:
+            raise ValueError("background_on_particles: under the transport scheme P_0 moves the fluid "
+                             "particles and exerts no force on the fluid")
         self.fluid = fluid
+        self.background = bool(background_on_particles) and pressure_force
         self.drag = drag
         self.pressure_force = pressure_force
         self.mean_gradient = np.asarray(mean_gradient, float)
@@ -230,6 +255,7 @@ class DEMExchange:
         self._layout = None
         self._route = self._step_router = None
         self._weights = np.zeros(0)                  # W of the fluid lists' entries at the last locate
+        self._zero_q = np.zeros((0, 3))
 
     def _reset_samples(self, k):
         self.S, self.E, self.gamma = np.zeros(k), np.ones(k), np.zeros(k)
@@ -360,7 +386,11 @@ class DEMExchange:
         mine = self.mine
         k = len(mine)
         S, U, E, G = np.zeros(k), np.zeros((k, 3)), np.zeros(k), np.zeros((k, 3))
-        _sample(0, s, i, np.ascontiguousarray(self.X[mine]), fl.x, fl.m, fl.rho, fl.h, fl.u, fl.eps, fl.p,
+        q = self._zero_q
+        if self.background:             # P_0's force per volume m a_0 / V = rho a_0 (the last rates)
+            fl.refresh(("shift",))
+            q = fl.rho[: fl.nf, None] * fl.shift[: fl.nf]
+        _sample(0, s, i, np.ascontiguousarray(self.X[mine]), fl.x, fl.m, fl.rho, fl.h, fl.u, fl.eps, fl.p, q,
                 fl.box, fl.per, S, U, E, G)
         lost = fl.comm.allreduce(int(np.sum(S <= 0.0)))
         if lost:

@@ -47,7 +47,9 @@ Each fluid particle a carries a constant mass :math:`m_a` [kg], velocity :math:`
   grew a layer-by-layer mode in a settling block). The density form
   :math:`m_b P_0 (\rho_a^{-2} + \rho_b^{-2})\nabla W` would push wherever the superficial density
   varies (a block's edges). Volumes do change as fluid crosses a porosity gradient, so
-  :math:`P_0` is not free there: a settling block's velocity moves with it (README).
+  :math:`P_0` is not free there: the pressure that balances its force on the fluid lifts a
+  settling block, unless the particles feel that force too (fesed/sph/coupling.py
+  ``background_on_particles``; docs/sph_dem.md).
 - Transport-velocity scheme (``scheme = "transport"``; Adami, Hu & Adams 2013, J. Comput.
   Phys. 241): the P_0 sum moves the particles only, :math:`\tilde u = u + \Delta t\,a_0`,
   and the continuity sum takes :math:`\tilde u` (the density follows the particles as they
@@ -325,7 +327,9 @@ def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, vol, pbg, box, pe
     """Momentum (seed eq 7 + Morris viscosity) of fluid particles (``fastmath``: as in
     :func:`_omega_continuity`; per particle ``irho`` = 1/rho, ``ih`` = 1/h,
     ``pf`` = (P - P_0)/(Omega rho^2) and ``vol`` = m/rho; ``pbg`` = P_0, applied in the volume form
-    of :class:`SPHFluid`: into ``acc`` with the seed's scheme, into ``shift`` alone if ``transport``)."""
+    of :class:`SPHFluid`: into ``acc`` with the seed's scheme, and into ``shift`` with either scheme,
+    the transport velocity's with ``transport``, what the particles' pressure force takes with
+    fesed/sph/coupling.py ``background_on_particles`` otherwise)."""
     for i in range(start.shape[0] - 1):
         a = lo + i
         pa = pf[a]
@@ -359,11 +363,10 @@ def _rates(lo, start, index, nf, x, u, uw, m, irho, h, ih, pf, vol, pbg, box, pe
                 c0, c1, c2 = uw[b, 0], uw[b, 1], uw[b, 2]
             fp = m[b] * (pa * fa + pf[b] * fb)
             fq = bg * (va2 + vol[b] * vol[b]) * (fa + fb)
-            if transport:
-                s0 -= fq * d0
-                s1 -= fq * d1
-                s2 -= fq * d2
-            else:
+            s0 -= fq * d0
+            s1 -= fq * d1
+            s2 -= fq * d2
+            if not transport:
                 fp += fq
             a0 -= fp * d0
             a1 -= fp * d1

@@ -192,9 +192,10 @@ HARD_CASES = (
              compare_ranks=True),
     *(HardCase(f"sph_block_eps_0{e}_50ms", f"cpb_0{e}.toml",
                _SPH_SLAB_BLOCK + ("numerics.t_end=0.05", "numerics.sph.continuity='mixture'",
-                                  "numerics.sph.conserve_volume=true"),
+                                  "numerics.sph.conserve_volume=true", "numerics.sph.background_on_particles=true"),
                f"SPH-DEM block eps = 0.{e // 10} (1 x 1 x 6 mm column) for 50 ms, {steps} fluid steps, with the "
-               "mixture continuity and the fluid's volume held: seed eq 5 went wrong after 2500-3600 steps",
+               "mixture continuity, the fluid's volume held and the background pressure's force on the particles: "
+               "seed eq 5 went wrong after 2500-3600 steps",
                slow=True, plateau=0.1, drift=SPH_BLOCK_DRIFT)
       for e, steps in ((60, 21126), (70, 13380), (80, 13380), (90, 13380))),
     HardCase("long_sph_water", "sps_water.toml", ("numerics.method=sph-dem", "numerics.t_end=0.1",

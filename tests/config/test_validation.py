@@ -130,6 +130,12 @@ RULES = [
      "numerics.sph.hydrostatic", "'solved'", "must be 'analytic'"),
     ("sph conserved volume under seed eq 5", BASE, ["numerics.method='sph-dem'", "numerics.sph.conserve_volume=true"],
      "numerics.sph.conserve_volume", "True", "needs numerics.sph.continuity = 'mixture'"),
+    ("sph background on particles under the transport scheme", BASE, [
+        "numerics.method='sph-dem'", "numerics.sph.scheme='transport'", "numerics.sph.background_on_particles=true"],
+     "numerics.sph.background_on_particles", "True", "needs numerics.sph.scheme = 'seed'"),
+    ("sph background on particles without a pressure force", BASE, [
+        "numerics.method='sph-dem'", "numerics.sph.background_on_particles=true"],
+     "numerics.sph.background_on_particles", "True", "needs the pressure_gradient effect"),
     ("sph Courant number out of range", BASE, ["numerics.sph.cfl=0.9"], "numerics.sph.cfl", "0.9", "(0, 0.5]"),
     ("sph negative background pressure", BASE, ["numerics.sph.background_pressure=-1.0"],
      "numerics.sph.background_pressure", "-1.0", ">= 0"),

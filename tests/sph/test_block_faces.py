@@ -54,7 +54,7 @@ def test_the_models_convolutions_are_the_couplings_sums_on_a_fine_lattice():
     S, U, E, G = np.zeros(k_out), np.zeros((k_out, 3)), np.zeros(k_out), np.zeros((k_out, 3))
     start = np.arange(k_out + 1, dtype=np.int64) * len(x)
     index = np.tile(np.arange(len(x), dtype=np.int64), k_out)
-    _sample(0, start, index, probes, x, m, rho, h, u, eps_f, p, box, per, S, U, E, G)
+    _sample(0, start, index, probes, x, m, rho, h, u, eps_f, p, np.zeros((0, 3)), box, per, S, U, E, G)
 
     dz = H / block_faces.POINTS_PER_H
     k, kg = block_faces._plane_kernel(H, dz)

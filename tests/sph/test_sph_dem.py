@@ -325,3 +325,75 @@ def test_the_transport_scheme_takes_its_own_background_pressure(comm):
     assert c == pytest.approx(20.2, rel=0.01)
     finding = next(f for f in advise(case) if f.quantity == "background_pressure")
     assert "transport velocity only" in finding.message
+
+
+def test_background_on_particles_gives_the_particles_the_fluid_s_background_force(comm):
+    """``background_on_particles``: the fluid's P0 volume-form acceleration is kept in ``shift``
+    under the seed's scheme (acc with P0 less acc without it, to round-off), and the particles'
+    pressure gradient becomes the least-squares fit less the Shepard average of rho a_0 (brute
+    force over the gathered fluid, on any ranks: the ghosts' a_0 are refreshed). The fluid's
+    volumes are made unequal (masses x 1 +- 5 %), where P0 pushes; eq 8 stays equal and opposite."""
+    from fesed.sph import fluid as sph_fluid
+    from fesed.sph import kernel
+
+    case = load_case_collective(CASES / "cpb_060.toml", [*SMALL_BLOCK, "numerics.sph.continuity=mixture",
+                                                         "numerics.sph.background_pressure=1000",
+                                                         "numerics.sph.background_on_particles=true"], comm)
+    sim = SPHDEM(case, comm, build_effects(case))
+    fl, ex = sim.fluid, sim.ex
+    fl.m[: fl.nf] *= 1.0 + 0.05 * np.sin(1.7 * fl.gid[: fl.nf])
+    fl.rates()
+    (fs, fi), _ = fl._lists
+    without = np.zeros_like(fl.acc)
+    sph_fluid._rates(0, fs, fi, fl.nf, fl.x, fl.u, fl.uw, fl.m, 1.0 / fl.rho, fl.h, 1.0 / fl.h,
+                     (fl.p - fl.pbg) / (fl.omega * fl.rho * fl.rho), fl.m / fl.rho, 0.0, fl.box, fl.per, fl.nu,
+                     fl.body, fl.extra, without, False, np.zeros_like(fl.acc))
+    own = fl.n_own
+    scale = 1000.0 / (fl.rho0 * 2.5e-4)
+    assert np.abs(fl.shift[:own]).max() >= 1e-3 * scale                   # unequal volumes: P0 pushes
+    assert np.abs(fl.acc[:own] - without[:own] - fl.shift[:own]).max() <= 1e-10 * np.abs(fl.acc[:own]).max()
+
+    ex.sample()
+    g_on = ex.gathered("G")
+    ex.background = False
+    ex.sample()
+    g_off = ex.gathered("G")
+    ex.background = True
+    x, m, rho, h, a0 = (fl.gather(k) for k in ("x", "m", "rho", "h", "shift"))
+    X = fl.slabs.gather(ex.pid[ex.mine], ex.X[ex.mine], sim.n_particles)
+    box = np.asarray(fl.box)
+    expected = np.zeros_like(X)
+    for j, xj in enumerate(X):
+        d = x - xj
+        d[:, :2] -= box[:2] * np.round(d[:, :2] / box[:2])
+        r = np.linalg.norm(d, axis=1)
+        w = m / rho * np.array([kernel.w(ri, hi) if ri < 2 * hi else 0.0 for ri, hi in zip(r, h)])
+        expected[j] = (w[:, None] * rho[:, None] * a0).sum(axis=0) / w.sum()
+    assert np.abs(expected).max() >= 1e-3 * 1000.0 / 2.5e-4
+    assert np.abs((g_off - g_on) - expected).max() <= 1e-9 * np.abs(expected).max()
+    for _ in range(5):
+        sim.step(check=True)
+    assert sim.imbalance <= 1e-10
+
+
+def test_background_lift_script_sums_the_fluid_s_background_force(comm):
+    """scripts/background_lift.py recomputes P0's volume-form acceleration from a checkpoint's
+    rows; on unequal volumes (masses x 1 +- 5 %) it equals the fluid's own ``shift`` (fesed's
+    lists, on any ranks) to round-off."""
+    import importlib.util
+
+    from tests.conftest import REPO
+
+    spec = importlib.util.spec_from_file_location("background_lift", REPO / "scripts" / "background_lift.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    case = load_case_collective(CASES / "cpb_060.toml", [*SMALL_BLOCK, "numerics.sph.background_pressure=1000"], comm)
+    fl = SPHDEM(case, comm, build_effects(case)).fluid
+    fl.m[: fl.nf] *= 1.0 + 0.05 * np.sin(1.7 * fl.gid[: fl.nf])
+    fl.refresh(("m",))
+    fl.rates()
+    rows = {k: np.concatenate([fl.gather(k), fl.gather(k, walls=True)]) for k in ("x", "m", "rho", "h")}
+    acc = script.background_acceleration(rows["x"], rows["m"], rows["rho"], rows["h"], fl.box, fl.per, 1000.0)
+    shift = fl.gather("shift")
+    assert np.abs(shift).max() >= 1e-3 * 1000.0 / (fl.rho0 * 2.5e-4)
+    assert np.abs(acc[: fl.n_fluid] - shift).max() <= 1e-9 * np.abs(shift).max()
