@@ -474,7 +474,9 @@ def _sph_block_edges(case, h, factor):
     -0.3 / -0.5 / -0.8 / -1.2 % (1 mm column; seed eq 5's face layer slows the block). For a
     rigid block the message gives the steady bias of the smoothing itself, the one-dimensional
     model of fesed/sph/block_faces.py, which the mixture continuity's runs follow (at 2h/H = 0.1:
-    +6.0 / +4.3 / +2.7 / +1.3 % by the model, +6.6 / +3.8 / +2.3 / +1.0 % over 5-10 ms)."""
+    +6.0 / +4.3 / +2.7 / +1.3 % by the model, +6.6 / +3.8 / +2.3 / +1.0 % over 5-10 ms; with
+    ``background_on_particles`` +6.7 to +7.2 / +3.8 to +4.1 / +2.3 to +2.5 / +1.0 to +1.1 % over
+    5-50 ms)."""
     block = case.particles.arrangement
     ratio = 2.0 * h / block.extent[2]
     msg = (f"kernel support over block height 2h/H = {ratio:.3g}: the block's edges are smoothed over 2h "
@@ -488,7 +490,8 @@ def _sph_block_edges(case, h, factor):
         msg += (f"; the smoothing alone puts a rigid block at {100 * (v / exact - 1):+.1f} % of eq 20 "
                 "(fesed/sph/block_faces.py), which no finer step or other scheme removes at this h/H (the "
                 "mixture continuity's blocks ran within 0.6 % of eq 20 of it at 2h/H = 0.1, within 1 % at 0.075 "
-                "after 5 ms; seed eq 5's face layer slows them)")
+                "after 5 ms, and within 1.2 % for 50 ms with numerics.sph.background_on_particles; seed eq 5's face "
+                "layer slows them)")
     if ratio > SPH_BLOCK_EDGE_RATIO and block.porosity < BLOCK_EDGE_POROSITY:
         spacing = block_edge_spacing(block, factor)
         return _warn("block_edge_smoothing", ratio, msg + " (at 0.19: +10.7 % at eps 0.6, +3.5 % at 0.8; at 0.1: "
@@ -509,8 +512,9 @@ def _sph_block_steps(t_end, dt, continuity="superficial"):
     v drifted to 0.94 of eq 20 by 3210 steps (12 ms): the superficial density at the block's
     faces drifts away from the porosity the particles give it. The ``mixture`` continuity at its
     default P_0 ran every seed block for 50 ms (13 380 steps at eps 0.7-0.9, 21 126 at 0.6) with
-    no growing mode (density growth 0.996-1.10: a slow creep; 0.985-1.04 with ``conserve_volume``).
-    The seed's 4 ms take 1026-1619 steps."""
+    no growing mode (density growth 0.996-1.10: a slow creep; 0.985-1.04 with ``conserve_volume``;
+    with ``background_on_particles`` too the blocks' speed held within 0.6 % over 5-50 ms, growth
+    0.984-1.04). The seed's 4 ms take 1026-1619 steps."""
     steps = t_end / dt
     limit = MAX_SPH_BLOCK_STEPS[continuity]
     msg = f"about {steps:.0f} fluid steps of {dt:.3g} s to t_end = {t_end:g} s"
