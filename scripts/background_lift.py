@@ -17,38 +17,23 @@ import glob
 import json
 import os
 
-import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
-from fesed.sph import kernel
-
-
-@numba.njit
-def _background(pairs, d, r, m, V, ih, p0, out):
-    """out[a] = -(P_0 / (2 m_a)) sum_b (V_a^2 + V_b^2)(F(h_a) + F(h_b)) x_ab, fesed/sph/fluid.py _rates."""
-    for k in range(pairs.shape[0]):
-        a, b = pairs[k, 0], pairs[k, 1]
-        f = kernel.grad_factor(r[k], ih[a]) + kernel.grad_factor(r[k], ih[b])
-        c = 0.5 * p0 * (V[a] * V[a] + V[b] * V[b]) * f
-        for i in range(3):
-            out[a, i] -= c * d[k, i] / m[a]
-            out[b, i] += c * d[k, i] / m[b]
+from fesed.sph.fluid import _rates
+from fesed.sph.neighbours import neighbour_lists
 
 
-def background_acceleration(x, m, rho, h, box, per, p0):
-    """[m/s^2] of P_0's volume form at every particle (fluid and walls, rows (n, 3)), over all
-    pairs within 2 h_max (periodic along ``per``)."""
-    box, per = np.asarray(box, float), np.asarray(per, bool)
-    xs = x - np.where(per, 0.0, x.min(axis=0))          # cKDTree's box starts at 0 on every axis
-    xs = np.where(per, np.mod(xs, box), xs)
-    size = np.where(per, box, 2.0 * xs.max(axis=0) + 1.0)
-    pairs = cKDTree(xs, boxsize=size).query_pairs(2.0 * h.max(), output_type="ndarray")
-    d = x[pairs[:, 0]] - x[pairs[:, 1]]
-    d -= np.where(per, box * np.round(d / box), 0.0)
-    acc = np.zeros((len(m), 3))
-    _background(pairs, d, np.linalg.norm(d, axis=1), m, m / rho, 1.0 / h, p0, acc)
-    return acc
+def background_acceleration(x, m, rho, h, box, per, p0, nf):
+    """[m/s^2] of P_0's volume form at the first ``nf`` rows (fluid; the rest walls) of the
+    particles ``x`` (n, 3), by the fluid's own momentum kernel with no other term."""
+    box, per = np.asarray(box, float), np.asarray(per, np.bool_)
+    x = np.ascontiguousarray(x, float)
+    start, index = neighbour_lists(x, x, box, per, 2.0 * float(h.max()), 0, nf)
+    zeros = np.zeros_like(x)
+    shift = np.zeros_like(x)
+    _rates(0, start, index, nf, x, zeros, zeros, m, 1.0 / rho, h, 1.0 / h, np.zeros(len(m)), m / rho, p0, box, per,
+           0.0, np.zeros(3), zeros, np.zeros_like(x), True, shift)
+    return shift[:nf]
 
 
 def last_state(folder):
@@ -85,8 +70,8 @@ def lift(folder):
     x = np.concatenate([fl["x"], wl["x"]])
     m = np.concatenate([fl["m"], wl["m"]])
     acc = background_acceleration(x, m, np.concatenate([fl["rho"], wl["rho"]]), np.concatenate([fl["h"], wl["h"]]),
-                                  box, per, p0)
-    force = m[:nf] * acc[:nf, 2]                        # [N] on each fluid particle, along z
+                                  box, per, p0, nf)
+    force = m[:nf] * acc[:, 2]                          # [N] on each fluid particle, along z
     area = box[0] * box[1]
     drag = eps_b * (1.0 - eps_b) * (rho_p - rho_f) * g * height
     share = -np.sum((1.0 - fl["eps"]) * force) / area / drag

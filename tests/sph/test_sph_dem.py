@@ -378,8 +378,8 @@ def test_background_on_particles_gives_the_particles_the_fluid_s_background_forc
 
 def test_background_lift_script_sums_the_fluid_s_background_force(comm):
     """scripts/background_lift.py recomputes P0's volume-form acceleration from a checkpoint's
-    rows; on unequal volumes (masses x 1 +- 5 %) it equals the fluid's own ``shift`` (fesed's
-    lists, on any ranks) to round-off."""
+    rows (all particles on one process, by the fluid's own kernel); on unequal volumes (masses
+    x 1 +- 5 %) it equals the fluid's ``shift`` on any ranks to round-off."""
     import importlib.util
 
     from tests.conftest import REPO
@@ -393,7 +393,8 @@ def test_background_lift_script_sums_the_fluid_s_background_force(comm):
     fl.refresh(("m",))
     fl.rates()
     rows = {k: np.concatenate([fl.gather(k), fl.gather(k, walls=True)]) for k in ("x", "m", "rho", "h")}
-    acc = script.background_acceleration(rows["x"], rows["m"], rows["rho"], rows["h"], fl.box, fl.per, 1000.0)
+    acc = script.background_acceleration(rows["x"], rows["m"], rows["rho"], rows["h"], fl.box, fl.per, 1000.0,
+                                         fl.n_fluid)
     shift = fl.gather("shift")
     assert np.abs(shift).max() >= 1e-3 * 1000.0 / (fl.rho0 * 2.5e-4)
-    assert np.abs(acc[: fl.n_fluid] - shift).max() <= 1e-9 * np.abs(shift).max()
+    assert np.abs(acc - shift).max() <= 1e-9 * np.abs(shift).max()
