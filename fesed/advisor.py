@@ -320,6 +320,10 @@ def _own_disturbance(case):
 
     d, num = case.domain, case.numerics
     n = particle_count(case)
+    if num.self_disturbance == "subtract" and n > MAX_PARTICLES and case.has("two_way"):
+        return [_refuse("own_disturbance", n, "particles each solving their own disturbance (one fluid solve "
+                        "per particle and step)", MAX_PARTICLES, "numerics.self_disturbance = 'none' (read the "
+                        "fluid as solved)", "numerics.self_disturbance")]
     if not d.closed or n > MAX_PARTICLES:
         return []
     if num.self_disturbance == "subtract":
@@ -391,6 +395,9 @@ def _sph(case, v):
         return [_refuse("sound_speed", 0.0, "no velocity scale for the SPH sound speed", None,
                         "set numerics.sph.sound_speed", "numerics.sph.sound_speed")]
     out = []
+    if case.numerics.self_disturbance == "subtract":
+        out.append(_info("own_disturbance", 0.0, "numerics.self_disturbance = 'subtract' is DEM-CFD's: SPH-DEM reads "
+                         "the fluid as solved, its own disturbance included (docs/sph_dem.md)"))
     h = s.smoothing_factor * case.sph_spacing
     if v:
         mach = v / c

@@ -2,7 +2,8 @@
 
 For each single-particle case (two-way, Stokes drag) and each (cell size h, kernel radius R)
 this runs the case under ``mpirun -n RANKS`` and reads its summary.json: the terminal-velocity
-error against seed eq 18, the wall time, fluid dofs. The same scene one-way (``--one-way``)
+error against seed eq 18, the wall time, fluid dofs; every run reads the fluid as solved (the
+seed's coupling, ``numerics.self_disturbance = 'none'``). The same scene one-way (``--one-way``)
 gives the one-way error and the speed ratio. Constant-porosity blocks run with --cpb.
 
     .venv/bin/python scripts/bench_coupling.py [--cases sps_water,sps_water_glycerol,sps_air_two_way]
@@ -38,7 +39,7 @@ def run(case, sets, ranks, one_way=False):
     out = tempfile.mkdtemp(prefix="fesed_bench_")
     cmd = ["mpirun", "-n", str(ranks), sys.executable, "-m", "fesed", "run", str(REPO / "cases" / f"{case}.toml"),
            "--out", out, "--set", "output.xdmf=false", "--set", "output.progress_interval=0",
-           "--set", "numerics.method=dem-cfd"]
+           "--set", "numerics.method=dem-cfd", "--set", "numerics.self_disturbance='none'"]   # the seed's coupling
     for s in sets:
         cmd += ["--set", s]
     if one_way:

@@ -115,7 +115,7 @@ def test_block_coupling_verdicts_are_where_the_hard_case_suite_measured_them():
     ("sps_water_glycerol", ["numerics.method='sph-dem'", "numerics.sph.sound_speed=5e-4"], "numerics.sph.sound_speed"),
     ("cpb_080", ["numerics.method='sph-dem'", "numerics.sph.density_diffusion=0.0"], "numerics.sph.density_diffusion"),
     ("cpb_060", ["particles.arrangement.porosity=0.5", "numerics.counterflow='lagged'"], "numerics.dt"),  # lambda -0.92
-    ("sps_water", ["numerics.porosity_scheme=cell", "numerics.pic_cell_size=8e-5"], "numerics.pic_cell_size"),
+    ("sps_water", ["numerics.self_disturbance=none", "numerics.porosity_scheme=cell", "numerics.pic_cell_size=8e-5"], "numerics.pic_cell_size"),
 ])
 def test_unsafe_settings_are_refused_naming_the_key(name, sets, key):
     with pytest.raises(CaseError) as err:
@@ -150,14 +150,32 @@ def test_a_few_particles_in_a_closed_column_are_told_about_their_own_disturbance
     names it, with the convection it needs; not in a periodic column or for a block."""
     from fesed.coupling.disturbance import MAX_PARTICLES
 
-    water = by(advise(case("sps_water")))["own_disturbance"][0]
+    water = by(advise(case("sps_water", "numerics.self_disturbance=none")))["own_disturbance"][0]
     assert water.level == "info" and water.value == 1 and "self_disturbance = 'subtract' takes it out" in water.message
     glycerol = by(advise(case("sps_water_glycerol")))["own_disturbance"][0].message
     assert "with fluid_inertia.convection = 'explicit'" in glycerol
-    done = by(advise(case("sps_water", "numerics.self_disturbance=subtract")))["own_disturbance"][0].message
-    assert "read the fluid less their own disturbance" in done
+    done = by(advise(case("sps_water")))["own_disturbance"][0]                  # the main job takes it out
+    assert done.level == "info" and "read the fluid less their own disturbance" in done.message
     assert "own_disturbance" not in by(advise(case("sps_air_two_way")))             # periodic in z
     assert particle_count(case("cpb_060")) > MAX_PARTICLES and "own_disturbance" not in by(advise(case("cpb_060")))
+
+
+def test_own_disturbance_is_refused_for_many_particles_and_named_as_dem_cfd_s_under_sph():
+    """One solve per particle and step: more than MAX_PARTICLES are refused before the run (with
+    the key and the way back); SPH-DEM loads the main job's case and is told the setting is not its own."""
+    from fesed.coupling.disturbance import MAX_PARTICLES
+
+    n = MAX_PARTICLES + 1
+    many = case("sps_water", f"particles.arrangement={{type='random', count={n}, region_min=[0.0, 0.0, 1e-3], "
+                "region_max=[4e-3, 4e-3, 5e-3]}")
+    (refused,) = by(advise(many))["own_disturbance"]
+    assert refused.level == "refuse" and refused.value == n and refused.limit == MAX_PARTICLES
+    assert refused.key == "numerics.self_disturbance" and "'none'" in refused.remedy
+    assert "own_disturbance" not in levels(advise(case("sps_water", "numerics.self_disturbance=none", "particles.arrangement="
+                                                       f"{{type='random', count={n}, region_min=[0.0, 0.0, 1e-3], "
+                                                       "region_max=[4e-3, 4e-3, 5e-3]}")))
+    (sph,) = by(advise(case("sps_water", "numerics.method='sph-dem'")))["own_disturbance"]
+    assert sph.level == "info" and "DEM-CFD's" in sph.message
 
 
 def test_the_cell_scheme_is_judged_by_its_cells_not_by_a_kernel():
@@ -166,7 +184,7 @@ def test_the_cell_scheme_is_judged_by_its_cells_not_by_a_kernel():
     block = by(advise(case("cpb_060", "numerics.kernel_width=1.1e-4")))
     assert "kernel_solid_fraction" not in block
     assert block["cell_solid_fraction"][0].value == pytest.approx(0.4) and block["cell_solid_fraction"][0].level == "info"
-    single = by(advise(case("sps_water", "numerics.porosity_scheme=cell", "numerics.pic_cell_size=1.1e-4")))
+    single = by(advise(case("sps_water", "numerics.self_disturbance=none", "numerics.porosity_scheme=cell", "numerics.pic_cell_size=1.1e-4")))
     assert single["cell_solid_fraction"][0].level == "info"
 
 

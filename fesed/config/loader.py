@@ -237,24 +237,23 @@ def validate(case):
 
 
 def _validate_self_disturbance(case, file):
-    """``numerics.self_disturbance = 'subtract'`` (fesed/coupling/disturbance.py) needs a fluid
-    that is linear in u for a given porosity, the kernel coupling, and a closed column: the
+    """``numerics.self_disturbance = 'subtract'`` (fesed/coupling/disturbance.py) is DEM-CFD's; it
+    needs a fluid that is linear in u for a given porosity, the kernel coupling, and a closed column: the
     disturbance of a point force has no steady state in a column periodic in z, and an inlet
     belongs to the background flow."""
     num = case.numerics
-    if num.self_disturbance == "none" or not case.has("two_way"):   # one-way: no disturbance to take out
-        return
+    if num.self_disturbance == "none" or not case.has("two_way") or num.method != "dem-cfd":
+        return      # one-way: no disturbance to take out; SPH-DEM reads the fluid as solved (the advisor says so)
     key, value = "numerics.self_disturbance", num.self_disturbance
     convection = case.fluid_convection
-    rules = ((num.method == "dem-cfd", f"needs numerics.method = 'dem-cfd', not {num.method!r}"),
-             (num.porosity_scheme == "kernel", f"needs numerics.porosity_scheme = 'kernel', not {num.porosity_scheme!r}"),
+    rules = ((num.porosity_scheme == "kernel", f"needs numerics.porosity_scheme = 'kernel', not {num.porosity_scheme!r}"),
              (convection in ("none", "explicit"),
               f"needs a fluid linear in u: fluid_inertia.convection 'explicit' or 'none', not {convection!r}"),
              (case.domain.closed,
               "needs a column closed by walls at z = 0 and z = Lz (not periodic in z, no inlet)"))
     for ok, why in rules:
         if not ok:
-            raise CaseError(file, key, value, why)
+            raise CaseError(file, key, value, f"{why}; numerics.self_disturbance = 'none' reads the fluid as solved")
 
 
 #: The overlap with a wall (over d) a particle of a particles file may have: a bed at rest

@@ -21,8 +21,10 @@ import time
 from fesed.study.memory import PeakMemory
 
 #: Settings every study run shares: no XDMF (the study reads only numbers), progress lines
-#: every 60 s of wall time for long points.
-COMMON = ("output.xdmf=false", "output.progress_interval=60")
+#: every 60 s of wall time for long points, and the seed's coupling, in which a particle reads
+#: the kernel-averaged fluid as solved (the main job takes its own disturbance out instead:
+#: numerics.self_disturbance, docs/dem_cfd.md).
+COMMON = ("output.xdmf=false", "output.progress_interval=60", "numerics.self_disturbance='none'")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -164,11 +164,12 @@ HARD_CASES = (
              compare_ranks=True, rank_sets=("numerics.petsc={ksp_rtol='1e-13'}",), terminal_error=0.01),
     HardCase("main_job_10x", "sps_water.toml", ("numerics.t_end=0.2", "output.xdmf=false"),
              "the main job for 10 times its run (0.2 s, 130 tau_p; the sphere settles 1.9 mm, to 11 d "
-             "from the bottom wall)", slow=True, plateau=0.1),
-    HardCase("main_job_10x_own", "sps_water.toml", ("numerics.t_end=0.2", "output.xdmf=false",
-                                                    "numerics.self_disturbance=subtract"),
-             "the main job for 10 times its run, reading the fluid less the sphere's own disturbance "
-             "(fesed/coupling/disturbance.py)", slow=True, plateau=0.1, drift=1e-3),
+             "from the bottom wall), reading the fluid less its own disturbance (fesed/coupling/disturbance.py)",
+             slow=True, plateau=0.1, drift=1e-3),
+    HardCase("main_job_10x_as_solved", "sps_water.toml", ("numerics.t_end=0.2", "output.xdmf=false",
+                                                          "numerics.self_disturbance=none"),
+             "the main job for 10 times its run, reading the kernel-averaged fluid as solved (the seed's "
+             "coupling): the sphere's own disturbance, sampled back, drifts it", slow=True, plateau=0.1),
     HardCase("settling_bed_1000", "pour_bed.toml", _BED + ("particles.arrangement.count=1000",),
              "10^3 spheres settling onto the bottom wall, contacts and two-way coupling",
              compare_ranks=True, rank_sets=_TIGHT_SHORT, slow_ranks=True),
@@ -198,8 +199,8 @@ HARD_CASES = (
                "seed eq 5 went wrong after 2500-3600 steps",
                slow=True, plateau=0.1, drift=SPH_BLOCK_DRIFT)
       for e, steps in ((60, 21126), (70, 13380), (80, 13380), (90, 13380))),
-    HardCase("long_sph_water", "sps_water.toml", ("numerics.method=sph-dem", "numerics.t_end=0.1",
-                                                  "output.xdmf=false"),
+    HardCase("long_sph_water", "sps_water.toml", ("numerics.method=sph-dem", "numerics.self_disturbance=none",
+                                                  "numerics.t_end=0.1", "output.xdmf=false"),
              "SPH-DEM for 5 times the seed's run (0.1 s, 64 tau_p)"),
 )
 

@@ -174,8 +174,6 @@ RULES = [
                                                  "domain.flow_velocity=0.01", "domain.flow_schedule=[[0.0, 0.01]]"],
      "domain.flow_velocity", "0.01", "a driven column needs exactly one of"),
     ("inlet at the top", BASE, ["domain.top='inlet'"], "domain.top", "'inlet'", "'outlet'"),
-    ("own disturbance by SPH-DEM", BASE, [*TWO_WAY, *OWN, "numerics.method='sph-dem'", "effects.fluid_inertia={}"],
-     "numerics.self_disturbance", "'subtract'", "needs numerics.method = 'dem-cfd'"),
     ("own disturbance with cell porosity", BASE, [*TWO_WAY, *OWN, "numerics.porosity_scheme='cell'"],
      "numerics.self_disturbance", "'subtract'", "needs numerics.porosity_scheme = 'kernel'"),
     ("own disturbance with Oseen convection", BASE, [*TWO_WAY, *OWN, "effects.fluid_inertia={convection='oseen'}"],

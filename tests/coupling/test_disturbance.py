@@ -82,7 +82,7 @@ def settling(comm, tmp_path_factory):
     as solved, and two-way less its own disturbance."""
     sets = ["numerics.t_end=1.248e-2"]
     return {name: run(comm, tmp_path_factory, "sps_water", sets + extra, one_way=name == "one-way", tag=name)
-            for name, extra in (("one-way", []), ("solved", []),
+            for name, extra in (("one-way", []), ("solved", ["numerics.self_disturbance='none'"]),
                                 ("subtract", ["numerics.self_disturbance='subtract'"]))}
 
 
