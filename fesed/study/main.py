@@ -45,7 +45,7 @@ def accuracy_cost(comm, out, docs, quick=False, log=print):
         report.write_csv(records, docs / "accuracy_cost.csv")
         cheapest = report.cheapest_table(records, LIMITS)
         text = ("# Accuracy against cost\n\n"
-                f"{_machine(records)}\n\n## Cheapest setting per error target\n\n"
+                f"{_machine(records)} {SEED_COUPLING}\n\n## Cheapest setting per error target\n\n"
                 f"{cheapest}\n\n## Every point (* = on the Pareto front of its scene "
                 f"and method)\n\n{report.points_table(records)}\n")
         _write(docs / "accuracy_cost.md", text)
@@ -84,6 +84,11 @@ def bed_study(comm, out, docs, quick=False, log=print):
                                ylabel="error against the drag law [%]")
         log(f"[study beds] wrote {docs / 'beds.md'}, .csv, .png")
     return records
+
+
+#: How every study run couples (fesed/study/sweep.py ``COMMON``).
+SEED_COUPLING = ("Every run reads the fluid as solved, as the seed couples (`numerics.self_disturbance = 'none'`; "
+                 "the main job takes its sphere's own disturbance out, docs/dem_cfd.md).")
 
 
 def _machine(records):
@@ -184,7 +189,9 @@ def _figure_text(sel):
     def pct(r):
         return "-" if r is None or r["error"] is None else f"{100 * r['error']:.3g}"
 
-    lines = ["![seed Fig 1](fig1_sps_velocity.png)", "",
+    lines = ["Every run couples as the seed does: a particle reads the fluid as solved, its own disturbance "
+             "included (the main job, cases/sps_water.toml, takes that out: 0.055 % instead of 0.678 %; "
+             "docs/dem_cfd.md).", "", "![seed Fig 1](fig1_sps_velocity.png)", "",
              "| Fig 1 run | DEM-CFD error [%] | SPH-DEM error [%] |", "|---|---|---|"]
     for scene in ("sps_air", "sps_water", "sps_water_glycerol"):
         one = next((r for r in sel["fig1"] if r["scene"] == scene and r["one_way"]), None)
