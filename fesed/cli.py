@@ -1,5 +1,6 @@
 """Command line: ``python -m fesed run CASE.toml [--set key=value ...] [--one-way] [--max-steps N] [--out DIR]``,
-``python -m fesed check CASE.toml``, ``python -m fesed study NAME [--quick]``, ``python -m fesed list``.
+``python -m fesed check CASE.toml``, ``python -m fesed study NAME [--quick]``, ``python -m fesed list``,
+``python -m fesed plot RUN_DIR [--out PNG]``.
 
 Works the same under ``mpirun -n 2``. Every error ends as one ``fesed:`` message, with no
 traceback (``--verbose`` shows it, and the JIT compilers' log lines):
@@ -39,6 +40,10 @@ def _parser():
     r.add_argument("--restart", action="store_true",
                    help="resume from the last checkpoint in the results folder (same case, same number of ranks)")
     sub.add_parser("list", help="list the registered effects and drag laws")
+    pl = sub.add_parser("plot", help="the figure of a run: its time series against the reference it was measured by",
+                        parents=[common])
+    pl.add_argument("folder", help="a results folder of `fesed run` (timeseries.csv, summary.json)")
+    pl.add_argument("--out", default=None, help="the PNG to write (default FOLDER/run.png)")
     c = sub.add_parser("check", help="the stability advisor's verdict on a case (exit 2 if it refuses it)",
                        parents=[common])
     c.add_argument("case", help="path to a case TOML file")
@@ -116,7 +121,23 @@ def _fail(err, comm, verbose):
     return EXIT_INTERNAL
 
 
+def _plot(args, comm):
+    """Rank 0 draws the figure (fesed/output/plots.py); a folder without results is exit 2."""
+    from fesed.output.plots import plot_run
+
+    rc = 0
+    if comm.Get_rank() == 0:
+        try:
+            print(f"fesed plot: wrote {plot_run(args.folder, args.out)}")
+        except ValueError as err:
+            print(f"fesed: {err}", file=sys.stderr, flush=True)
+            rc = EXIT_BAD_INPUT
+    return comm.bcast(rc, root=0)
+
+
 def _command(args, comm):
+    if args.command == "plot":
+        return _plot(args, comm)
     if args.command == "study":
         from fesed.study.main import run
 

@@ -1,0 +1,174 @@
+"""The figure of one run (``fesed plot RUN_DIR``): what its ``timeseries.csv`` holds, against
+the reference the run was measured by (its ``summary.json``).
+
+Panels, each where the run recorded it:
+
+- settling velocity (downward positive) against the analytic one (seed eq 18 for a sphere,
+  eq 20 for a block, the drag law's force balance in general), and its relative error;
+- the Kynch picture of a suspension settling into a sediment: the interface and the bed
+  surface against time, the interface line fitted over the hindered phase, and the slope
+  Richardson-Zaki gives, and the sediment's porosity profile at the end
+  (fesed/verification/suspensions.py);
+- a bed's pressure drop against its buoyant weight per area (fesed/verification/beds.py);
+- the particles' kinetic energy (log scale), where there are more than one.
+
+:func:`panels` gives the data (what a test checks); :func:`plot_run` draws it.
+"""
+
+import dataclasses
+import json
+import pathlib
+
+import numpy as np
+
+from fesed.output.results import series_columns
+
+#: The name of the figure in the run's folder.
+FIGURE = "run.png"
+
+
+@dataclasses.dataclass(frozen=True)
+class Line:
+    label: str
+    x: np.ndarray
+    y: np.ndarray
+    style: str = "-"
+
+
+@dataclasses.dataclass(frozen=True)
+class Panel:
+    title: str
+    xlabel: str
+    ylabel: str
+    lines: tuple
+    log_y: bool = False
+
+
+def read_run(folder):
+    """(time-series columns, summary) of a results folder; ValueError naming what is missing."""
+    folder = pathlib.Path(folder)
+    series, summary = folder / "timeseries.csv", folder / "summary.json"
+    for path in (series, summary):
+        if not path.is_file():
+            raise ValueError(f"{folder}: no {path.name} (a results folder of `fesed run` holds timeseries.csv "
+                             "and summary.json)")
+    columns = series_columns(series.read_text())
+    if len(columns["t [s]"]) == 0:
+        raise ValueError(f"{series}: no samples yet")
+    return columns, json.loads(summary.read_text())
+
+
+def _find(tree, key):
+    """The first value of ``key`` in a nested dict (the reports nest theirs by scene)."""
+    if isinstance(tree, dict):
+        if key in tree:
+            return tree[key]
+        for value in tree.values():
+            found = _find(value, key)
+            if found is not None:
+                return found
+    return None
+
+
+def _velocity(t, s, diag):
+    v = -s["v_mean_z [m/s]"]
+    kind = (diag.get("reference") or {}).get("kind") or "analytic"
+    ref = None
+    if "v_reference_z [m/s]" in s:
+        ref = -s["v_reference_z [m/s]"]
+    elif diag.get("terminal_velocity_reference") is not None:
+        ref = np.full(len(t), abs(diag["terminal_velocity_reference"]))
+    lines = [Line("fesed", t, 1e3 * v)] + ([Line(kind, t, 1e3 * ref, "--")] if ref is not None else [])
+    out = [Panel("settling velocity", "t [s]", "settling velocity [mm/s]", tuple(lines))]
+    if ref is not None:
+        err = np.abs(s["relative_error [-]"]) if "relative_error [-]" in s else np.abs(v / ref - 1.0)
+        keep = err > 0
+        out.append(Panel("relative error against the analytic velocity", "t [s]", "|v / v_ref - 1|",
+                         (Line("fesed", t[keep], err[keep]),), log_y=True))
+    return out
+
+
+def _kynch(t, s, diag):
+    top, bed = 1e3 * s["interface_height [m]"], 1e3 * s["bed_surface_height [m]"]
+    lines = [Line("interface (suspension / clear fluid)", t, top), Line("bed surface", t, bed)]
+    sed = diag.get("sediment") or {}
+    if "interface_speed" in sed:
+        lo, hi = sed["interface_fit_window"]
+        w = (t >= lo) & (t <= hi)
+        fit = np.polyfit(t[w], top[w], 1)
+        ends = np.array([lo, hi])
+        lines.append(Line(f"fit over {lo:.3g}-{hi:.3g} s: {sed['interface_speed'] * 1e3:.3g} mm/s", ends,
+                          np.polyval(fit, ends), ":"))
+        rz = _find(diag, "richardson_zaki")
+        if rz is not None:
+            mid = 0.5 * (lo + hi)
+            lines.append(Line(f"Richardson-Zaki: {rz * 1e3:.3g} mm/s", ends, np.polyval(fit, mid) - 1e3 * rz * (ends - mid),
+                              "--"))
+    out = [Panel("Kynch picture", "t [s]", "height [mm]", tuple(lines))]
+    if "profile_edges" in sed:
+        edges, phi = np.asarray(sed["profile_edges"]), np.asarray(sed["profile_solid_fraction"])
+        mid = 0.5e3 * (edges[1:] + edges[:-1])
+        out.append(Panel("the sediment's porosity profile at the end", "porosity", "height [mm]",
+                         (Line("fesed", 1.0 - phi, mid, ".-"),)))
+    return out
+
+
+def _pressure_drop(t, s, diag):
+    lines = [Line("pressure drop", t, s["pressure_drop [Pa]"])]
+    weight = _find(diag, "buoyant_weight_per_area")
+    if weight is not None:
+        lines.append(Line("buoyant weight per area", t[[0, -1]], np.full(2, weight), "--"))
+    return [Panel("pressure drop across the bed", "t [s]", "pressure drop [Pa]", tuple(lines))]
+
+
+def panels(folder):
+    """The figure's panels for the run in ``folder`` (module docstring), in order."""
+    s, summary = read_run(folder)
+    diag, t = summary.get("diagnostics", {}), s["t [s]"]
+    out = []
+    if "v_mean_z [m/s]" in s:
+        out += _velocity(t, s, diag)
+    if "interface_height [m]" in s and "bed_surface_height [m]" in s:
+        out += _kynch(t, s, diag)
+    if "pressure_drop [Pa]" in s:
+        out += _pressure_drop(t, s, diag)
+    if "kinetic_energy [J]" in s and (diag.get("particles") or 0) > 1:     # one sphere: its velocity says it
+        ke = s["kinetic_energy [J]"]
+        keep = ke > 0
+        if keep.any():
+            out.append(Panel("kinetic energy of the particles", "t [s]", "kinetic energy [J]",
+                             (Line("fesed", t[keep], ke[keep]),), log_y=True))
+    if not out:
+        raise ValueError(f"{folder}: its time series has nothing this figure draws ({', '.join(s)})")
+    return out
+
+
+def plot_run(folder, out=None):
+    """Draw :func:`panels` of ``folder`` into ``out`` (default ``folder/run.png``); the path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    found = panels(folder)
+    out = pathlib.Path(out) if out else pathlib.Path(folder) / FIGURE
+    cols = min(2, len(found))
+    rows = (len(found) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(6.0 * cols, 4.0 * rows), squeeze=False)
+    for ax, panel in zip(axes.flat, found):
+        for line in panel.lines:
+            ax.plot(line.x, line.y, line.style, label=line.label)
+        if panel.log_y:
+            ax.set_yscale("log")
+        ax.set(title=panel.title, xlabel=panel.xlabel, ylabel=panel.ylabel)
+        ax.grid(alpha=0.3)
+        if len(panel.lines) > 1:
+            ax.legend(fontsize=8)
+    for ax in list(axes.flat)[len(found):]:
+        ax.set_visible(False)
+    fig.suptitle(str(pathlib.Path(folder)), fontsize=9)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
