@@ -61,13 +61,17 @@ def test_the_kynch_panel_draws_the_fit_and_richardson_zaki_s_slope(tmp_path):
     diag = {"particles": 1528, "sediment": {"interface_speed": 5e-4, "interface_fit_window": [0.4, 1.2],
                                             "profile_edges": [0.0, 1e-4, 2e-4], "profile_solid_fraction": [0.6, 0.5]},
             "hindered_settling": {"richardson_zaki": 6e-4}, "bed": {"buoyant_weight_per_area": 17.7}}
-    cols = {"t [s]": t, "interface_height [m]": top, "bed_surface_height [m]": bed, "pressure_drop [Pa]": np.full(21, 17.5)}
+    diag["hindered_settling"]["drag_law_mean_field"] = 6.2e-4
+    cols = {"t [s]": t, "interface_height [m]": top, "bed_surface_height [m]": bed, "pressure_drop [Pa]": np.full(21, 17.5),
+            "hindered_settling_velocity [m/s]": np.full(21, 5e-4)}
     found = by_title(panels(folder(tmp_path, cols, diag)))
     interface, surface, fit, rz = found["Kynch picture"].lines
     assert np.array_equal(interface.y, 1e3 * top) and np.array_equal(surface.y, 1e3 * bed)
     assert np.array_equal(fit.x, [0.4, 1.2]) and np.allclose(fit.y, 1e3 * (4e-3 - 5e-4 * fit.x), rtol=1e-12)
     assert np.polyfit(rz.x, rz.y, 1)[0] == pytest.approx(-0.6, rel=1e-12)
     assert 0.5 * rz.y.sum() == pytest.approx(0.5 * fit.y.sum(), rel=1e-12)          # they cross at the middle
+    measured, rz_line, mean_field = found["hindered settling velocity U_s = eps (u_f - v_p)"].lines
+    assert np.array_equal(measured.y, np.full(21, 0.5)) and np.allclose([rz_line.y, mean_field.y], [[0.6] * 2, [0.62] * 2])
     (profile,) = found["the sediment's porosity profile at the end"].lines
     assert np.allclose(profile.x, [0.4, 0.5], rtol=1e-12) and np.allclose(profile.y, [0.05, 0.15], rtol=1e-12)
     drop, weight = found["pressure drop across the bed"].lines

@@ -5,6 +5,8 @@ Panels, each where the run recorded it:
 
 - settling velocity (downward positive) against the analytic one (seed eq 18 for a sphere,
   eq 20 for a block, the drag law's force balance in general), and its relative error;
+- a suspension's hindered settling velocity against Richardson-Zaki and the drag law's mean
+  field;
 - the Kynch picture of a suspension settling into a sediment: the interface and the bed
   surface against time, the interface line fitted over the hindered phase, and the slope
   Richardson-Zaki gives, and the sediment's porosity profile at the end
@@ -88,6 +90,15 @@ def _velocity(t, s, diag):
     return out
 
 
+def _hindered(t, s, diag):
+    lines = [Line("fesed", t, 1e3 * s["hindered_settling_velocity [m/s]"])]
+    ref = diag.get("hindered_settling") or {}
+    for key, label, style in (("richardson_zaki", "Richardson-Zaki", "--"), ("drag_law_mean_field", "the drag law's mean field", ":")):
+        if ref.get(key) is not None:
+            lines.append(Line(label, t[[0, -1]], np.full(2, 1e3 * ref[key]), style))
+    return [Panel("hindered settling velocity U_s = eps (u_f - v_p)", "t [s]", "U_s [mm/s]", tuple(lines))]
+
+
 def _kynch(t, s, diag):
     top, bed = 1e3 * s["interface_height [m]"], 1e3 * s["bed_surface_height [m]"]
     lines = [Line("interface (suspension / clear fluid)", t, top), Line("bed surface", t, bed)]
@@ -128,6 +139,8 @@ def panels(folder):
     out = []
     if "v_mean_z [m/s]" in s:
         out += _velocity(t, s, diag)
+    if "hindered_settling_velocity [m/s]" in s:
+        out += _hindered(t, s, diag)
     if "interface_height [m]" in s and "bed_surface_height [m]" in s:
         out += _kynch(t, s, diag)
     if "pressure_drop [Pa]" in s:
