@@ -189,9 +189,7 @@ def _figure_text(sel):
     def pct(r):
         return "-" if r is None or r["error"] is None else f"{100 * r['error']:.3g}"
 
-    lines = ["Every run couples as the seed does: a particle reads the fluid as solved, its own disturbance "
-             "included (the main job, cases/sps_water.toml, takes that out: 0.055 % instead of 0.678 %; "
-             "docs/dem_cfd.md).", "", "![seed Fig 1](fig1_sps_velocity.png)", "",
+    lines = [SEED_COUPLING, "", "![seed Fig 1](fig1_sps_velocity.png)", "",
              "| Fig 1 run | DEM-CFD error [%] | SPH-DEM error [%] |", "|---|---|---|"]
     for scene in ("sps_air", "sps_water", "sps_water_glycerol"):
         one = next((r for r in sel["fig1"] if r["scene"] == scene and r["one_way"]), None)
