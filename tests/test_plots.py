@@ -55,17 +55,21 @@ def test_a_block_is_measured_against_its_terminal_velocity_and_shows_its_energy(
 def test_the_kynch_panel_draws_the_fit_and_richardson_zaki_s_slope(tmp_path):
     """An interface falling at 0.5 mm/s and a bed rising at 0.2 mm/s: the fitted line is the
     interface itself over its window, the Richardson-Zaki line (0.6 mm/s) crosses it at the
-    window's middle; a bed's pressure drop is drawn against its buoyant weight per area."""
+    window's middle, Kynch's bed front rises at phi0 U / (phi_bed - phi0); a bed's pressure drop
+    is drawn against its buoyant weight per area."""
     t = np.linspace(0.0, 2.0, 21)
     top, bed = 4e-3 - 5e-4 * t, 2e-4 * t
     diag = {"particles": 1528, "sediment": {"interface_speed": 5e-4, "interface_fit_window": [0.4, 1.2],
-                                            "profile_edges": [0.0, 1e-4, 2e-4], "profile_solid_fraction": [0.6, 0.5]},
-            "hindered_settling": {"richardson_zaki": 6e-4}, "bed": {"buoyant_weight_per_area": 17.7}}
+                                            "profile_edges": [0.0, 1e-4, 2e-4], "profile_solid_fraction": [0.6, 0.5],
+                                            "bed_porosity": 0.4, "bed_height": 1e-3},
+            "hindered_settling": {"richardson_zaki": 6e-4, "porosity": 0.8}, "bed": {"buoyant_weight_per_area": 17.7}}
     diag["hindered_settling"]["drag_law_mean_field"] = 6.2e-4
     cols = {"t [s]": t, "interface_height [m]": top, "bed_surface_height [m]": bed, "pressure_drop [Pa]": np.full(21, 17.5),
             "hindered_settling_velocity [m/s]": np.full(21, 5e-4)}
     found = by_title(panels(folder(tmp_path, cols, diag)))
-    interface, surface, fit, rz = found["Kynch picture"].lines
+    interface, surface, fit, rz, kynch = found["Kynch picture"].lines
+    # phi0 U / (phi_bed - phi0) = 0.2 x 0.5 / 0.4 mm/s, from the bottom to the bed's final height
+    assert np.allclose(kynch.x, [0.0, 4.0], rtol=1e-12) and np.allclose(kynch.y, [0.0, 1.0], rtol=1e-12)
     assert np.array_equal(interface.y, 1e3 * top) and np.array_equal(surface.y, 1e3 * bed)
     assert np.array_equal(fit.x, [0.4, 1.2]) and np.allclose(fit.y, 1e3 * (4e-3 - 5e-4 * fit.x), rtol=1e-12)
     assert np.polyfit(rz.x, rz.y, 1)[0] == pytest.approx(-0.6, rel=1e-12)

@@ -8,8 +8,9 @@ Panels, each where the run recorded it:
 - a suspension's hindered settling velocity against Richardson-Zaki and the drag law's mean
   field;
 - the Kynch picture of a suspension settling into a sediment: the interface and the bed
-  surface against time, the interface line fitted over the hindered phase, and the slope
-  Richardson-Zaki gives, and the sediment's porosity profile at the end
+  surface against time, the interface line fitted over the hindered phase, the slope
+  Richardson-Zaki gives and the bed surface's rise that the fitted speed gives by Kynch's
+  construction, and the sediment's porosity profile at the end
   (fesed/verification/suspensions.py);
 - a bed's pressure drop against its buoyant weight per area (fesed/verification/beds.py);
 - the particles' kinetic energy (log scale), where there are more than one.
@@ -115,6 +116,12 @@ def _kynch(t, s, diag):
             mid = 0.5 * (lo + hi)
             lines.append(Line(f"Richardson-Zaki: {rz * 1e3:.3g} mm/s", ends, np.polyval(fit, mid) - 1e3 * rz * (ends - mid),
                               "--"))
+    phi0 = 1.0 - (diag.get("hindered_settling") or {}).get("porosity", np.nan)
+    if "interface_speed" in sed and "bed_porosity" in sed and 0.0 < phi0 < 1.0 - sed["bed_porosity"]:
+        rise = phi0 * sed["interface_speed"] / (1.0 - sed["bed_porosity"] - phi0)     # Kynch: the bed's front
+        ends = np.array([0.0, sed["bed_height"] / rise])
+        lines.append(Line(f"Kynch's bed surface, phi0 U / (phi_bed - phi0): {rise * 1e3:.3g} mm/s", ends,
+                          1e3 * rise * ends, "-."))
     out = [Panel("Kynch picture", "t [s]", "height [mm]", tuple(lines))]
     if "profile_edges" in sed:
         edges, phi = np.asarray(sed["profile_edges"]), np.asarray(sed["profile_solid_fraction"])
