@@ -43,7 +43,8 @@ import dataclasses
 import math
 
 from fesed.physics import settling
-from fesed.config.schema import SPH_BLOCK_EDGE_RATIO, Block, FromFile, Single, block_edge_spacing, block_spans_z
+from fesed.config.schema import (SPH_BLOCK_EDGE_RATIO, Block, FromFile, RandomPacking, Single, block_edge_spacing,
+                                 block_spans_z)
 from fesed.dem.time_step import time_steps
 
 LEVELS = ("info", "warning", "refuse")
@@ -439,11 +440,41 @@ def _sph(case, v):
         out.append(_warn("sph_mixture_transport", 1.0, "a block under the mixture continuity with the transport "
                          "scheme went wrong (eps 0.6 at 20 ms, then 1.4-1.6 times eq 20; measured)", 0.0,
                          "numerics.sph.scheme = 'seed'"))
+    if _settles_into_a_bed(case):
+        out.append(_sph_sediment(case.numerics.t_end))
     if isinstance(p.arrangement, Block) and s.density_diffusion == 0.0:
         out.append(_refuse("density_diffusion", 0.0, "a porous block without density diffusion grew a layered "
                            "pressure mode and blew up (measured)", 0.1, "numerics.sph.density_diffusion >= 0.1",
                            "numerics.sph.density_diffusion"))
     return out
+
+
+def _settles_into_a_bed(case):
+    """A free random suspension with contacts in a column closed at the bottom: it forms a sediment."""
+    arr = case.particles.arrangement
+    return (isinstance(arr, RandomPacking) and not arr.fixed and case.has("contacts") and case.has("gravity")
+            and not case.domain.periodic[2] and case.domain.bottom != "inlet")
+
+
+#: How long the SPH-DEM sediment's hindered phase held before its bed's density mode grew,
+#: measured [s] (_sph_sediment).
+SPH_SEDIMENT_HELD = 0.18
+
+
+def _sph_sediment(t_end):
+    """SPH-DEM does not run a suspension into a sediment (cases/sediment_bed.toml, 1 x 1 x 4 mm,
+    solid fraction 0.2; docs/beds.md "By SPH-DEM"): under seed eq 5 (h = 2.1 d) the hindered
+    velocity drifted from 2.89 to 3.7 mm/s by 0.2 s and the fluid's kernel outgrew the period in
+    the forming bed; with the mixture continuity (h = 1.9 d) it held 2.90-2.94 mm/s to 0.17 s,
+    then a density mode grew with the bed (deviation 1.1e-4 to 2.2e-3, U_s to 6 mm/s by 0.35 s)."""
+    msg = ("a suspension settling into a sediment by SPH-DEM: the hindered phase held (mixture continuity) for "
+           f"{SPH_SEDIMENT_HELD:g} s, then a density mode grew with the bed (measured: U_s 2.1 times "
+           "Richardson-Zaki by 0.35 s, the bed 0.6 mm high)")
+    if t_end <= SPH_SEDIMENT_HELD:
+        return _info("sph_sediment", t_end, msg)
+    return _warn("sph_sediment", t_end, msg, SPH_SEDIMENT_HELD,
+                 f"numerics.method = 'dem-cfd' (measured to rest: docs/beds.md), or numerics.t_end <= "
+                 f"{SPH_SEDIMENT_HELD:g} s")
 
 
 def _sph_block_acoustics(case, c, need, limit):

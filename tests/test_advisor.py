@@ -221,3 +221,18 @@ def test_the_mixture_continuity_moves_the_block_step_limit():
     mixed = by(advise(case("cpb_060", "numerics.method='sph-dem'", "numerics.t_end=12e-3",
                            "numerics.sph.continuity='mixture'")))["sph_block_steps"][0]
     assert mixed.level == "info" and 2500 < mixed.value < 21000
+
+
+def test_a_sediment_by_sph_dem_is_warned_past_its_measured_hindered_phase():
+    """The SPH-DEM sediment's density mode grew once its bed formed (docs/beds.md): a run longer
+    than the measured 0.18 s is warned with DEM-CFD as the way, a shorter one is told; DEM-CFD,
+    measured to rest, is not."""
+    from fesed.advisor import SPH_SEDIMENT_HELD
+
+    sph = ("numerics.method='sph-dem'", "numerics.sph.spacing=1.25e-4")
+    (long,) = by(advise(case("sediment_bed", *sph)))["sph_sediment"]
+    assert long.level == "warning" and long.value == 1.5 and long.limit == SPH_SEDIMENT_HELD == 0.18
+    assert "numerics.method = 'dem-cfd'" in long.remedy
+    (short,) = by(advise(case("sediment_bed", *sph, "numerics.t_end=0.1")))["sph_sediment"]
+    assert short.level == "info"
+    assert "sph_sediment" not in by(advise(case("sediment_bed")))

@@ -82,6 +82,14 @@ def test_the_kynch_panel_draws_the_fit_and_richardson_zaki_s_slope(tmp_path):
     assert np.array_equal(drop.y, np.full(21, 17.5)) and np.array_equal(weight.y, [17.7, 17.7])
 
 
+def test_a_run_without_its_summary_yet_is_drawn_without_references(tmp_path):
+    t = np.linspace(0.0, 1e-2, 5)
+    folder(tmp_path, {"t [s]": t, "v_mean_z [m/s]": -t, "interface_height [m]": 4e-3 - t, "bed_surface_height [m]": t}, {})
+    (tmp_path / "summary.json").unlink()
+    found = by_title(panels(tmp_path))
+    assert [len(found[k].lines) for k in ("settling velocity", "Kynch picture")] == [1, 2]
+
+
 def test_a_folder_without_results_is_one_clear_error(tmp_path):
     with pytest.raises(ValueError, match="no timeseries.csv"):
         panels(tmp_path)

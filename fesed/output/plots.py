@@ -48,17 +48,18 @@ class Panel:
 
 
 def read_run(folder):
-    """(time-series columns, summary) of a results folder; ValueError naming what is missing."""
+    """(time-series columns, summary) of a results folder; ValueError naming what is missing. A
+    run still going (or stopped) has no summary.json yet: its samples are drawn without the
+    references the summary holds."""
     folder = pathlib.Path(folder)
     series, summary = folder / "timeseries.csv", folder / "summary.json"
-    for path in (series, summary):
-        if not path.is_file():
-            raise ValueError(f"{folder}: no {path.name} (a results folder of `fesed run` holds timeseries.csv "
-                             "and summary.json)")
+    if not series.is_file():
+        raise ValueError(f"{folder}: no timeseries.csv (a results folder of `fesed run` holds timeseries.csv "
+                         "and summary.json)")
     columns = series_columns(series.read_text())
     if len(columns["t [s]"]) == 0:
         raise ValueError(f"{series}: no samples yet")
-    return columns, json.loads(summary.read_text())
+    return columns, json.loads(summary.read_text()) if summary.is_file() else {}
 
 
 def _find(tree, key):
@@ -152,7 +153,7 @@ def panels(folder):
         out += _kynch(t, s, diag)
     if "pressure_drop [Pa]" in s:
         out += _pressure_drop(t, s, diag)
-    if "kinetic_energy [J]" in s and (diag.get("particles") or 0) > 1:     # one sphere: its velocity says it
+    if "kinetic_energy [J]" in s and diag.get("particles", 2) > 1:     # one sphere: its velocity says it
         ke = s["kinetic_energy [J]"]
         keep = ke > 0
         if keep.any():
