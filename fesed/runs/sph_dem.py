@@ -205,12 +205,20 @@ class SPHDEM(Stepper):
 
 
     # -- the driver's side (fesed/runs/driver.py) ---------------------------------------------
+    def _scheme(self):
+        """The scheme and continuity a run uses, in words (numerics.sph; docs/sph_dem.md)."""
+        s = self.case.numerics.sph
+        words = [f"{s.scheme} scheme", "continuity: seed eq 5" if s.continuity == "superficial" else "continuity: mixture"]
+        words += [w for on, w in ((s.conserve_volume, "volume held"), (s.background_on_particles, "P0 on the particles"))
+                  if on]
+        return ", ".join(words)
+
     def describe(self, n_steps):
         fl = self.fluid
         lim = ", ".join(f"{k} {v:.3e}" for k, v in sorted(self.limits.items(), key=lambda kv: kv[1]))
         return (f"SPH-DEM two-way: {self.n_particles} particle(s), {fl.n_fluid} SPH fluid + {fl.n_wall} wall particles "
                 f"(spacing {self.case.sph_spacing:g} m, h = {fl.h_wall:.3g} m), sound speed {fl.config.sound_speed:.3g} m/s, "
-                f"background pressure {fl.pbg:.3g} Pa; "
+                f"background pressure {fl.pbg:.3g} Pa; {self._scheme()}; "
                 f"dt = {self.dt:.4e} s set by {self.binding} (limits [s]: {lim}); {n_steps} steps, "
                 f"{self.substeps} DEM sub-steps of {self.dt_dem:.4e} s")
 

@@ -195,6 +195,7 @@ def test_conserved_volume_holds_the_fluid_s_volume(comm):
                                                                  f"numerics.sph.conserve_volume={str(conserve).lower()}"], c)
             sim = SPHDEM(case, c, build_effects(case))
             fl = sim.fluid
+            assert "seed scheme, continuity: mixture" + (", volume held" if conserve else ";") in sim.describe(40)
 
             def volume():
                 return c.allreduce(float((fl.m[: fl.n_own] / fl.rhoi[: fl.n_own]).sum()))
