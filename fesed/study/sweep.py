@@ -4,7 +4,9 @@ A :class:`StudyPoint` is one run: a case file, the ``--set`` overrides that make
 and the knob the point varies (for tables and plots). :func:`run_sweep` runs the points of a
 study in this MPI job, one after another, and appends each finished point's record as one
 JSON line to ``<out>/points.jsonl`` (rank 0 writes, flushed per point): a killed sweep loses
-only the point in flight, and a restarted one skips every point whose key is already there.
+only the point in flight, and a restarted one skips every point whose key is already there,
+unless its case file has changed since (each record holds a digest of the file; a record
+written before digests were kept is taken as it is).
 
 Cost is measured around the run itself: wall time between barriers (every rank has finished),
 core-seconds = wall x ranks, and the peak resident memory of each rank over the point
@@ -43,6 +45,11 @@ class StudyPoint:
     @property
     def case_path(self):
         return pathlib.Path(self.case_dir) / f"{self.scene}.toml"
+
+    @property
+    def case_digest(self):
+        """A digest of the case file's bytes: a point reruns when its scene's file changes."""
+        return hashlib.sha1(self.case_path.read_bytes()).hexdigest()[:12]
 
     @property
     def key(self):
@@ -151,9 +158,12 @@ def run_sweep(name, points, comm, out_dir, log=print, warm_up=True):
     say = log if rank == 0 else _silent
     out_dir = pathlib.Path(out_dir)
     journal = Journal(out_dir / "points.jsonl", comm)
-    todo = [p for p in points if p.key not in journal]
+    digest = {p.key: p.case_digest for p in points}
+    stale = [p for p in points if p.key in journal and journal[p.key].get("case_digest", digest[p.key]) != digest[p.key]]
+    todo = [p for p in points if p.key not in journal or p in stale]
     say(f"[study {name}] {len(points)} point(s): {len(points) - len(todo)} already done "
-        f"({out_dir / 'points.jsonl'}), {len(todo)} to run on {comm.Get_size()} rank(s)")
+        f"({out_dir / 'points.jsonl'}), {len(todo)} to run on {comm.Get_size()} rank(s)"
+        + (f", {len(stale)} of them again since their case file changed" if stale else ""))
     if warm_up and todo:
         warmed = set()
         for p in todo:
@@ -166,7 +176,7 @@ def run_sweep(name, points, comm, out_dir, log=print, warm_up=True):
     for i, p in enumerate(todo):
         say(f"[study {name}] {i + 1}/{len(todo)}: {p.scene} {p.method}"
             f"{' one-way' if p.one_way else ''} {p.knob} = {p.value:g} ...")
-        rec = run_point(p, comm, out_dir / "runs" / p.key, log=_indent(say))
+        rec = {**run_point(p, comm, out_dir / "runs" / p.key, log=_indent(say)), "case_digest": digest[p.key]}
         journal.append(rec)
         elapsed = time.perf_counter() - started
         eta = elapsed / (i + 1) * (len(todo) - i - 1)

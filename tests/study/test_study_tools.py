@@ -99,6 +99,38 @@ def test_sweep_resumes_without_rerunning_finished_points(comm, rank_tmp, monkeyp
         assert keys == [p.key for p in points]
 
 
+def test_sweep_reruns_a_point_whose_case_file_changed(comm, rank_tmp, shared_tmp, monkeypatch):
+    """The journal keeps each point's case-file digest: the same file is not run again, an
+    edited one is; a record without a digest (an older journal) is taken as it is."""
+    import fesed.study.sweep as sweep
+
+    calls = []
+    monkeypatch.setattr(sweep, "run_point", lambda p, c, out, log=print, max_steps=None: fake_record(p, calls))
+    cases = shared_tmp("digest_cases")           # one case file for every rank (its path is in the key)
+
+    def write(text):
+        if comm.Get_rank() == 0:
+            (cases / "scene.toml").write_text(text)
+        comm.Barrier()
+
+    write("# one\n")
+    point = StudyPoint("scene", "dem-cfd", "kernel_width", 1.0, case_dir=str(cases))
+    out = rank_tmp / "study"
+    first = run_sweep("t", [point], comm, out, log=lambda *a: None, warm_up=False)
+    assert calls == [point.key] and first[0]["case_digest"] == point.case_digest
+    assert run_sweep("t", [point], comm, out, log=lambda *a: None, warm_up=False) == first and len(calls) == 1
+    write("# two\n")
+    again = run_sweep("t", [point], comm, out, log=lambda *a: None, warm_up=False)
+    assert len(calls) == 2 and again[0]["case_digest"] == point.case_digest != first[0]["case_digest"]
+    older = StudyPoint("scene", "dem-cfd", "kernel_width", 2.0, ("numerics.kernel_width=2.0",), case_dir=str(cases))
+    if comm.Get_rank() == 0:
+        with open(out / "points.jsonl", "a") as f:
+            f.write(json.dumps(fake_record(older, [])) + "\n")
+    comm.Barrier()
+    run_sweep("t", [older], comm, out, log=lambda *a: None, warm_up=False)
+    assert len(calls) == 2
+
+
 def test_point_keys_depend_on_the_setting_only():
     a = StudyPoint("sps_water", "dem-cfd", "x", 1.0, ("a=1", "b=2"))
     b = StudyPoint("sps_water", "dem-cfd", "other label", 9.0, ("b=2", "a=1"))
