@@ -11,7 +11,6 @@ third: a bed's expansion curve eps(U) at its held flow levels against Richardson
 drag law's mean field, and its porosity against time.
 """
 
-import csv
 import json
 import pathlib
 import sys
@@ -22,13 +21,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from fesed.output.plots import read_run  # noqa: E402
+
 
 def load(folder):
-    folder = pathlib.Path(folder)
-    with open(folder / "timeseries.csv") as f:
-        rows = list(csv.DictReader(f))
-    series = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-    return series, json.loads((folder / "summary.json").read_text())["diagnostics"]
+    """(time-series columns, diagnostics) of a finished run (fesed/output/plots.py read_run)."""
+    series, summary = read_run(folder)
+    return series, summary["diagnostics"]
 
 
 def plot(folder, out):

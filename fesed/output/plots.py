@@ -104,25 +104,25 @@ def _hindered(t, s, diag):
 def _kynch(t, s, diag):
     top, bed = 1e3 * s["interface_height [m]"], 1e3 * s["bed_surface_height [m]"]
     lines = [Line("interface (suspension / clear fluid)", t, top), Line("bed surface", t, bed)]
-    sed = diag.get("sediment") or {}
-    if "interface_speed" in sed:
+    sed, hindered = diag.get("sediment") or {}, diag.get("hindered_settling") or {}
+    speed = sed.get("interface_speed")
+    if speed is not None:
         lo, hi = sed["interface_fit_window"]
         w = (t >= lo) & (t <= hi)
         fit = np.polyfit(t[w], top[w], 1)
         ends = np.array([lo, hi])
-        lines.append(Line(f"fit over {lo:.3g}-{hi:.3g} s: {sed['interface_speed'] * 1e3:.3g} mm/s", ends,
-                          np.polyval(fit, ends), ":"))
-        rz = _find(diag, "richardson_zaki")
+        lines.append(Line(f"fit over {lo:.3g}-{hi:.3g} s: {speed * 1e3:.3g} mm/s", ends, np.polyval(fit, ends), ":"))
+        rz = hindered.get("richardson_zaki")
         if rz is not None:
             mid = 0.5 * (lo + hi)
             lines.append(Line(f"Richardson-Zaki: {rz * 1e3:.3g} mm/s", ends, np.polyval(fit, mid) - 1e3 * rz * (ends - mid),
                               "--"))
-    phi0 = 1.0 - (diag.get("hindered_settling") or {}).get("porosity", np.nan)
-    if "interface_speed" in sed and "bed_porosity" in sed and 0.0 < phi0 < 1.0 - sed["bed_porosity"]:
-        rise = phi0 * sed["interface_speed"] / (1.0 - sed["bed_porosity"] - phi0)     # Kynch: the bed's front
-        ends = np.array([0.0, sed["bed_height"] / rise])
-        lines.append(Line(f"Kynch's bed surface, phi0 U / (phi_bed - phi0): {rise * 1e3:.3g} mm/s", ends,
-                          1e3 * rise * ends, "-."))
+        phi0 = 1.0 - hindered.get("porosity", np.nan)
+        if "bed_porosity" in sed and 0.0 < phi0 < 1.0 - sed["bed_porosity"]:
+            rise = phi0 * speed / (1.0 - sed["bed_porosity"] - phi0)     # Kynch: the bed's front
+            ends = np.array([0.0, sed["bed_height"] / rise])
+            lines.append(Line(f"Kynch's bed surface, phi0 U / (phi_bed - phi0): {rise * 1e3:.3g} mm/s", ends,
+                              1e3 * rise * ends, "-."))
     out = [Panel("Kynch picture", "t [s]", "height [mm]", tuple(lines))]
     if "profile_edges" in sed:
         edges, phi = np.asarray(sed["profile_edges"]), np.asarray(sed["profile_solid_fraction"])

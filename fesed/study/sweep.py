@@ -159,8 +159,8 @@ def run_sweep(name, points, comm, out_dir, log=print, warm_up=True):
     out_dir = pathlib.Path(out_dir)
     journal = Journal(out_dir / "points.jsonl", comm)
     digest = {p.key: p.case_digest for p in points}
-    stale = [p for p in points if p.key in journal and journal[p.key].get("case_digest", digest[p.key]) != digest[p.key]]
-    todo = [p for p in points if p.key not in journal or p in stale]
+    stale = {k for k, d in digest.items() if k in journal and journal[k].get("case_digest", d) != d}
+    todo = [p for p in points if p.key not in journal or p.key in stale]
     say(f"[study {name}] {len(points)} point(s): {len(points) - len(todo)} already done "
         f"({out_dir / 'points.jsonl'}), {len(todo)} to run on {comm.Get_size()} rank(s)"
         + (f", {len(stale)} of them again since their case file changed" if stale else ""))
