@@ -1,9 +1,10 @@
 """Constant-porosity blocks by SPH-DEM (slow): the seed's blocks (eps = 0.6-0.9, 4 mm tall, d =
 0.1 mm) in a 1 x 1 mm column (periodic in x and y, so the same 1-D flow as the seed's 4 x 4 mm),
 with the defaults of a block (SPH spacing 4 mm / 30, 2h/H = 0.1; sound speed; background
-pressure): the run's terminal velocity (the mean over the last acoustic period) and the mean
-velocity after 3 ms within 3 % of seed eq 20. Measured on 1 rank, mean after 3 ms: -0.2 / -1.4 /
--1.5 / -1.7 % (at the seed's 0.25 mm: +10.7 / +4.3 / +3.5 / +0.6 %)."""
+pressure; seed eq 5, at eps 0.9 the mixture continuity): the run's terminal velocity (the mean
+over the last acoustic period) and the mean velocity after 3 ms within 3 % of seed eq 20.
+Measured on 1 rank, mean after 3 ms: -0.2 / -1.4 / -1.5 / +0.44 % (eps 0.9 under seed eq 5:
+-1.7 %; at the seed's 0.25 mm: +10.7 / +4.3 / +3.5 / +0.6 %)."""
 
 import numpy as np
 import pytest
