@@ -43,9 +43,9 @@ import dataclasses
 import math
 
 from fesed.physics import settling
-from fesed.config.schema import (SPH_BLOCK_EDGE_RATIO, Block, FromFile, RandomPacking, Single, block_edge_spacing,
-                                 block_spans_z)
+from fesed.config.schema import SPH_BLOCK_EDGE_RATIO, Block, FromFile, Single, block_edge_spacing, block_spans_z
 from fesed.dem.time_step import time_steps
+from fesed.verification.suspensions import SuspensionSamples
 
 LEVELS = ("info", "warning", "refuse")
 #: DEM steps per collision below which restitution misses by more than 0.5 %.
@@ -450,10 +450,9 @@ def _sph(case, v):
 
 
 def _settles_into_a_bed(case):
-    """A free random suspension with contacts in a column closed at the bottom: it forms a sediment."""
-    arr = case.particles.arrangement
-    return (isinstance(arr, RandomPacking) and not arr.fixed and case.has("contacts") and case.has("gravity")
-            and not case.domain.periodic[2] and case.domain.bottom != "inlet")
+    """A free suspension (the runs' own test, fesed/verification/suspensions.py) with contacts in
+    a column closed at the bottom: it forms a sediment."""
+    return SuspensionSamples.applies(case) and case.has("contacts") and not case.domain.periodic[2]
 
 
 #: How long the SPH-DEM sediment's hindered phase held before its bed's density mode grew,
