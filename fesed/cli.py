@@ -117,6 +117,7 @@ def _fail(err, comm, verbose):
     time.sleep(min(2.0, 0.5 * rank))
     print(f"fesed: rank {rank} of {size}: {type(err).__name__}: {err}; every rank is stopped "
           f"(--verbose shows where)", file=sys.stderr, flush=True)
+    time.sleep(0.5)            # mpirun forwards the line before the abort ends its processes
     comm.Abort(EXIT_INTERNAL)
     return EXIT_INTERNAL
 
