@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+from fesed.output.results import versions
 from tests.conftest import CASES, REPO
 
 PY = sys.executable
@@ -38,6 +39,8 @@ def test_run_writes_results(rank0_only, tmp_path):
     assert summary["ranks"] == 1 and summary["diagnostics"]["simulated"] is True
     assert summary["diagnostics"]["steps"] == 25
     assert summary["case"]["fluid"]["viscosity"] == 8.9e-4
+    import dolfinx, gmsh  # noqa: F401,E401  (the one-way run loads neither: its versions are read, not imported)
+    assert summary["versions"] == versions()
     vt = summary["diagnostics"]["reference"]["terminal_velocity"]
     assert vt == pytest.approx(1500 * 9.81 * 1e-8 / (18 * 8.9e-4), rel=1e-12)
     rows = list(csv.reader(open(tmp_path / "out" / "timeseries.csv")))

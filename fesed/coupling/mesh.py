@@ -48,8 +48,9 @@ class MeshCoupling:
 
     def __init__(self, fluid, box, periodic, radius=None, porosity_floor=0.05, grid=None):
         import ufl
-        from dolfinx import fem
         import dolfinx.fem.petsc  # noqa: F401
+
+        from fesed.fem.compat import forms
 
         self.fluid, self.comm = fluid, fluid.comm
         self.box = np.asarray(box, float)
@@ -79,12 +80,13 @@ class MeshCoupling:
         lo = owned.min(axis=0) if len(owned) else np.full(3, np.inf)
         hi = owned.max(axis=0) if len(owned) else np.full(3, -np.inf)
         self.router = Router(self.comm, lo, hi, reach, self.box, self.periodic)
-        self.lumped = self.load_vector(fem.form(ufl.TestFunction(S) * ufl.dx)).reshape(-1, 1)
         psi = ufl.TestFunction(fluid.particle_momentum.function_space)
-        self._velocity_form = fem.form(ufl.inner(fluid.u, psi) * ufl.dx)
-        self._gradp_form = fem.form(ufl.inner(ufl.grad(fluid.p), psi) * ufl.dx)
-        self._exchange_forms = [fem.form((fluid.beta * fluid.u[k] - fluid.particle_momentum[k]) * ufl.dx)
-                                for k in range(3)]
+        made = forms(self.comm, {"lumped": ufl.TestFunction(S) * ufl.dx, "velocity": ufl.inner(fluid.u, psi) * ufl.dx,
+                                 "gradp": ufl.inner(ufl.grad(fluid.p), psi) * ufl.dx}
+                     | {k: (fluid.beta * fluid.u[k] - fluid.particle_momentum[k]) * ufl.dx for k in range(3)})
+        self.lumped = self.load_vector(made["lumped"]).reshape(-1, 1)
+        self._velocity_form, self._gradp_form = made["velocity"], made["gradp"]
+        self._exchange_forms = [made[k] for k in range(3)]
         self.pairs = None
         self.floored = 0
 

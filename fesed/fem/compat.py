@@ -318,3 +318,28 @@ def geometry_dofs(mesh):
     """(local cells, nodes per cell) array of the mesh geometry's nodes, owned and ghost cells."""
     imap = mesh.topology.index_map(mesh.topology.dim)
     return _array(mesh.geometry.dofmap).reshape(imap.size_local + imap.num_ghosts, -1)
+
+
+def forms(comm, ufl_forms):
+    """``fem.form`` of each UFL form of the dict (None stays None), their kernels compiled
+    spread over the ranks.
+
+    dolfinx compiles a form on rank 0 while the other ranks wait (about 0.3 s each, mostly the C
+    compiler); a solver's dozen forms then cost the sum on any rank count. Here each rank first
+    compiles its share on its own (COMM_SELF, with the options ``fem.form`` passes, so that the
+    cache entry is the one ``fem.form`` looks up), then every ``fem.form`` loads from the cache.
+    A rank whose compile fails leaves that form to ``fem.form``, which reports the error on
+    every rank."""
+    from dolfinx import fem, jit
+    from mpi4py import MPI
+
+    size = comm.Get_size()
+    todo = list({f.signature(): f for f in ufl_forms.values() if f is not None}.values())
+    if size > 1 and len(todo) > 1:
+        options = {"form_compiler_options": {"scalar_type": np.float64}} if NEW else \
+            {"form_compiler_params": {"scalar_type": "double"}, "jit_params": {}}
+        for f in todo[comm.Get_rank()::size]:
+            with contextlib.suppress(Exception):
+                jit.ffcx_jit(MPI.COMM_SELF, f, **options)
+        comm.Barrier()
+    return {k: None if f is None else fem.form(f) for k, f in ufl_forms.items()}

@@ -53,7 +53,7 @@ import time
 import numpy as np
 
 from fesed.fem.assembly import PatternAssembler
-from fesed.fem.compat import cell_dofs, petsc_vector, scalar_space, taylor_hood_space, vector_space
+from fesed.fem.compat import cell_dofs, forms, petsc_vector, scalar_space, taylor_hood_space, vector_space
 from fesed.fem.mesh import FACETS
 from fesed.fem.periodic import periodic_constraint
 
@@ -365,35 +365,43 @@ class VANSSolver:
             continuity = self._inv_dt * (c[0] * self.eps + c[1] * self.eps_n + c[2] * self.eps_nn)
         if mass_source is not None:
             continuity = continuity - mass_source
-        self._continuity = None
+        pending = {}                        # UFL forms, compiled together below
         if not isinstance(continuity, int):          # closed: the source's mean must vanish
             volume = comm.allreduce(fem.assemble_scalar(fem.form(1.0 * ufl.dx(domain=mesh))))
-            self._continuity = None if terms.open else fem.form(continuity / volume * dxs)
+            pending["continuity"] = None if terms.open else continuity / volume * dxs
             rhs.append(q * (continuity - self._source_mean) * dxs)
-        self._flux_source = None        # int q d(eps)/dt = int q div J = -int J . grad q (J.n = 0 on walls)
+        # int q d(eps)/dt = int q div J = -int J . grad q (J.n = 0 on walls)
         if terms.porosity_flux:
             flux = -ufl.inner(self.solid_flux, ufl.grad(q)) * ufl.dx
             rhs.append(flux)
-            self._flux_source = fem.form(flux)
+            pending["flux_source"] = flux
         if not rhs:
             rhs.append(ufl.inner(fem.Constant(mesh, np.zeros(3, dtype=PETSc.ScalarType)), v) * ufl.dx)
         L = sum(rhs[1:], rhs[0])
         # the discrete continuity residual of a solution: int q (div(eps u) + d(eps)/dt - g - mean)
-        self._divergence = fem.form(-minus_div(self.u, q))
-        self._mass_source = None if isinstance(continuity, int) else fem.form(q * (continuity - self._source_mean) * dxs)
+        pending["divergence"] = -minus_div(self.u, q)
+        pending["mass_source"] = None if isinstance(continuity, int) else q * (continuity - self._source_mean) * dxs
         if terms.open:
-            self._inlet_porosity = fem.form(eps * ends[0]) if terms.porosity else None
-            self._end_pressures = (fem.form(self.p * ends[0]), fem.form(self.p * ends[1]))
+            pending["inlet_porosity"] = eps * ends[0] if terms.porosity else None
+            pending["end_inlet"], pending["end_outlet"] = self.p * ends[0], self.p * ends[1]
         self.forms = {"a": a, "L": L}                       # the UFL, to see which terms are in
-        self._a = fem.form(a)
-        self._L = fem.form(L)
-        self._increment = None
+        pending["a"], pending["L"] = a, L
+        base = None
         if terms.convection in ("none", "explicit") and (terms.porosity or terms.exchange):
             one, zero = (fem.Constant(mesh, PETSc.ScalarType(v)) for v in (1.0, 0.0))
             fields = {self.eps: one} if terms.porosity else {}
             fields[self.beta] = zero
-            base = ufl.replace(a, fields)
-            self._increment = {"base_form": fem.form(base), "delta_ufl": a - base, "key": None, "cells": None}
+            pending["base"] = base = ufl.replace(a, fields)
+        made = forms(comm, pending)                         # compiled side by side on the ranks
+        self._a, self._L, self._divergence = made["a"], made["L"], made["divergence"]
+        self._continuity, self._flux_source = made.get("continuity"), made.get("flux_source")
+        self._mass_source = made["mass_source"]
+        if terms.open:
+            self._inlet_porosity = made["inlet_porosity"]
+            self._end_pressures = (made["end_inlet"], made["end_outlet"])
+        self._increment = None
+        if base is not None:
+            self._increment = {"base_form": made["base"], "delta_ufl": a - base, "key": None, "cells": None}
 
         full = dolfinx_mpc.assemble_matrix(self._a, self.mpc, bcs=self.bcs)
         self._diagval = 1.0
@@ -583,13 +591,13 @@ class VANSSolver:
             raise RuntimeError("hold_flux: needs a column periodic in z with a mean_pressure_gradient")
         if self._flux_forms is None:
             import ufl
-            from dolfinx import fem
 
             v, _ = ufl.TestFunctions(self.W)
             eps = self.eps if self.terms.porosity else 1.0
             unit = -(eps if self.terms.model == "A" else 1.0) * v[2] * ufl.dx       # the rhs of G = e_z
             flux = eps * v[2] / float(np.prod(self.box)) * ufl.dx                 # x -> mean eps u_z
-            self._flux_forms = (fem.form(unit), fem.form(flux))
+            made = forms(self.comm, {"unit": unit, "flux": flux})
+            self._flux_forms = (made["unit"], made["flux"])
             self._b1, self._c1, self._x1 = self.b.duplicate(), self.b.duplicate(), self.b.duplicate()
             self._x1.set(0.0)
         self._flux_target = float(superficial)
@@ -633,7 +641,8 @@ class VANSSolver:
 
         if getattr(self, "_mean_forms", None) is None:
             eps = self.eps if self.terms.porosity else fem.Constant(self.mesh, 1.0)
-            self._mean_forms = ([fem.form(eps * self.u[k] * ufl.dx) for k in range(3)], fem.form(eps * ufl.dx))
+            made = forms(self.comm, {k: (eps * self.u[k] if k < 3 else eps) * ufl.dx for k in range(4)})
+            self._mean_forms = ([made[k] for k in range(3)], made[3])
         flux, volume = self._mean_forms
         total = float(np.prod(self.box)) if superficial else self.comm.allreduce(fem.assemble_scalar(volume))
         return np.array([self.comm.allreduce(fem.assemble_scalar(f)) for f in flux]) / total

@@ -9,23 +9,53 @@ import json
 import math
 import pathlib
 import platform
+import re
 import sys
 import time
 import warnings
 
 
 def versions():
-    """Versions of fesed and the numerical stack it ran with."""
+    """Versions of fesed and the numerical stack it ran with, read without importing what the
+    run did not load (dolfinx and gmsh take about 1.6 s to import, most of a short run's start)."""
     out = {"python": platform.python_version()}
     for mod in ("fesed", "numpy", "scipy", "numba", "mpi4py", "petsc4py", "dolfinx", "gmsh"):
-        m = sys.modules.get(mod)
-        if m is None:
-            try:
-                m = __import__(mod)
-            except ImportError:
-                continue
-        out[mod] = getattr(m, "__version__", "unknown")
+        found = _version(mod)
+        if found is not None:
+            out[mod] = found
     return out
+
+
+#: Distributions whose name is not the module's (Debian's dolfinx is fenics-dolfinx).
+_DISTRIBUTION = {"dolfinx": "fenics-dolfinx"}
+
+
+def _version(mod):
+    """``mod.__version__`` where it is loaded; else the installed distribution's version, or for
+    gmsh (no distribution on Debian 12; on Debian 13 it names a ".dev1" its module does not) the
+    ``GMSH_API_VERSION`` line of its one-file module. None where it is not installed."""
+    import importlib.metadata
+    import importlib.util
+
+    m = sys.modules.get(mod)
+    if m is not None:
+        return getattr(m, "__version__", "unknown")
+    spec = importlib.util.find_spec(mod)
+    if spec is None:
+        return None
+    if mod == "gmsh" and spec.origin and spec.origin.endswith(".py"):
+        line = re.search(r'^GMSH_API_VERSION = "([^"]+)"', pathlib.Path(spec.origin).read_text(), re.M)
+        if line:
+            return line.group(1)
+    elif mod != "gmsh":
+        try:
+            return importlib.metadata.version(_DISTRIBUTION.get(mod, mod))
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    try:
+        return getattr(__import__(mod), "__version__", "unknown")
+    except ImportError:
+        return None
 
 
 class ResultsFolder:

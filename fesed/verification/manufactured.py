@@ -22,13 +22,6 @@ def porosity_field(X):
     return 0.7 + 0.2 * np.sin(KX * X[0]) * np.cos(KY * X[1]) * np.cos(KZ * X[2])
 
 
-def _integral(comm, expr, degree=8):
-    import ufl
-    from dolfinx import fem
-
-    return comm.allreduce(fem.assemble_scalar(fem.form(expr * ufl.dx(degree=degree))))
-
-
 def load_mesh(comm, h, directory=None):
     """The periodic column (x, y periodic) of cell size ``h``: (mesh, cell tags, facet tags)."""
     from fesed.fem.mesh import column_mesh, column_mesh_file
@@ -43,7 +36,7 @@ def manufactured(comm, mesh, facets, model="A", convection="picard", solver="ite
     import ufl
     from dolfinx import fem
 
-    from fesed.fem.compat import scalar_space, vector_space
+    from fesed.fem.compat import forms, scalar_space, vector_space
     from fesed.fem.vans import FluidTerms, VANSSolver
 
     x = ufl.SpatialCoordinate(mesh)
@@ -71,14 +64,18 @@ def manufactured(comm, mesh, facets, model="A", convection="picard", solver="ite
     s.set_particle_velocity(up.x.array)
     info = s.solve()
     vol = float(np.prod(BOX))
+    mean_p, mean_pe = fem.Constant(mesh, 0.0), fem.Constant(mesh, 0.0)   # constants: one form for any mesh
+    dp = s.p - mean_p - (pe - mean_pe)
+    integrands = {"p": s.p, "pe": pe, "u": ufl.inner(s.u - ue, s.u - ue), "u_ref": ufl.inner(ue, ue),
+                  "h1": ufl.inner(ufl.grad(s.u - ue), ufl.grad(s.u - ue)), "h1_ref": ufl.inner(ufl.grad(ue), ufl.grad(ue)),
+                  "dp": dp * dp, "p_ref": (pe - mean_pe) ** 2}
+    made = forms(comm, {k: e * ufl.dx(degree=8) for k, e in integrands.items()})
 
-    def norm(expr):
-        return np.sqrt(_integral(comm, expr))
+    def integral(key):
+        return comm.allreduce(fem.assemble_scalar(made[key]))
 
-    eu = norm(ufl.inner(s.u - ue, s.u - ue)) / norm(ufl.inner(ue, ue))
-    eh = norm(ufl.inner(ufl.grad(s.u - ue), ufl.grad(s.u - ue))) / norm(ufl.inner(ufl.grad(ue), ufl.grad(ue)))
-    dp = s.p - _integral(comm, s.p) / vol - (pe - _integral(comm, pe) / vol)
-    ep = norm(dp * dp) / norm((pe - _integral(comm, pe) / vol) ** 2)
+    mean_p.value, mean_pe.value = integral("p") / vol, integral("pe") / vol
+    eu, eh, ep = (np.sqrt(integral(k) / integral(ref)) for k, ref in (("u", "u_ref"), ("h1", "h1_ref"), ("dp", "p_ref")))
     result = dict(dofs=s.dofs, u=eu, h1=eh, p=ep, picard=info.picard, iterations=info.iterations)
     s.destroy()
     return result
