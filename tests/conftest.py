@@ -71,6 +71,18 @@ def _collect_and_barrier():
     MPI.COMM_WORLD.Barrier()
 
 
+@pytest.fixture(scope="session")
+def one_way_run(tmp_path_factory, comm):
+    """``fesed run cases/sps_water.toml --one-way --max-steps 25`` (serial), made once for the
+    tests that read it: (CompletedProcess, results folder) on rank 0, None on the others."""
+    if comm.Get_rank() != 0:
+        return None
+    from tests.test_cli import fesed
+
+    out = tmp_path_factory.mktemp("one_way") / "out"
+    return fesed("run", CASES / "sps_water.toml", "--one-way", "--out", out, "--max-steps", 25), out
+
+
 @pytest.fixture
 def rank_tmp(tmp_path, comm):
     """A temporary folder private to this rank."""

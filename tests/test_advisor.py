@@ -10,7 +10,7 @@ from fesed.advisor import advise, check, particle_count
 from fesed.config import CaseError, load_case
 
 from tests.conftest import CASES
-from tests.test_cli import fesed
+from tests.test_cli import fesed_side_by_side
 
 
 def case(name, *sets):
@@ -131,16 +131,13 @@ def test_kernel_refusal_threshold_is_where_the_porosity_reaches_the_floor():
         check(case("sps_water_glycerol", f"numerics.kernel_width={r_star * 0.999}", "numerics.cell_size=1e-4"))
 
 
-def test_check_command_and_a_refused_run_leave_no_output(tmp_path, comm):
-    if comm.Get_rank() != 0:
-        return                                            # a serial subprocess, once
-    ok = fesed("check", CASES / "sps_water.toml")
-    assert ok.returncode == 0 and "safe to run, 1 warning(s)" in ok.stdout and "WARNING  reynolds_number" in ok.stdout
-    bad = ["--set", "numerics.kernel_width=1e-4", "--set", "numerics.cell_size=1e-4"]
-    no = fesed("check", CASES / "sps_water.toml", *bad)
-    assert no.returncode == 2 and "numerics.kernel_width" in no.stderr and "Traceback" not in no.stderr
+def test_check_command_and_a_refused_run_leave_no_output(rank0_only, tmp_path):
+    bad = ("--set", "numerics.kernel_width=1e-4", "--set", "numerics.cell_size=1e-4")
     out = tmp_path / "refused"
-    run = fesed("run", CASES / "sps_water.toml", *bad, "--out", out)
+    ok, no, run = fesed_side_by_side(("check", CASES / "sps_water.toml"), ("check", CASES / "sps_water.toml", *bad),
+                                     ("run", CASES / "sps_water.toml", *bad, "--out", out))
+    assert ok.returncode == 0 and "safe to run, 1 warning(s)" in ok.stdout and "WARNING  reynolds_number" in ok.stdout
+    assert no.returncode == 2 and "numerics.kernel_width" in no.stderr and "Traceback" not in no.stderr
     assert run.returncode == 2 and "stability advisor" in run.stderr and "Traceback" not in run.stderr
     assert not out.exists()
 

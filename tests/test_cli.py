@@ -29,11 +29,28 @@ def fesed(*args, ranks=None, timeout=120):
     return subprocess.run(cmd, cwd=REPO, env=clean_env(), capture_output=True, text=True, timeout=timeout)
 
 
-def test_run_writes_results(rank0_only, tmp_path):
-    p = fesed("run", CASES / "sps_water.toml", "--one-way", "--out", tmp_path / "out", "--max-steps", 25)
+def fesed_side_by_side(*commands, ranks=None, timeout=120):
+    """Independent ``fesed`` commands (tuples of arguments) run at once, command k on
+    ``ranks[k]`` ranks (None: serial): a serial command leaves the second core idle. Their
+    CompletedProcesses, in order."""
+    running = []
+    for args, n in zip(commands, ranks or [None] * len(commands)):
+        cmd = [PY, "-m", "fesed", *map(str, args)]
+        cmd = ["mpirun", "-n", str(n), *cmd] if n else cmd
+        running.append((cmd, subprocess.Popen(cmd, cwd=REPO, env=clean_env(), stdout=subprocess.PIPE,
+                                              stderr=subprocess.PIPE, text=True)))
+    done = []
+    for cmd, p in running:
+        out, err = p.communicate(timeout=timeout)
+        done.append(subprocess.CompletedProcess(cmd, p.returncode, out, err))
+    return done
+
+
+def test_run_writes_results(rank0_only, one_way_run):
+    p, out = one_way_run
     assert p.returncode == 0, p.stderr
     assert "one-way" in p.stdout and "error" in p.stdout           # it says what it did
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
     assert summary["effects"] == ["gravity", "drag", "buoyancy"]
     assert summary["counters"]["fluid_solves"] == 0
     assert summary["ranks"] == 1 and summary["diagnostics"]["simulated"] is True
@@ -43,7 +60,7 @@ def test_run_writes_results(rank0_only, tmp_path):
     assert summary["versions"] == versions()
     vt = summary["diagnostics"]["reference"]["terminal_velocity"]
     assert vt == pytest.approx(1500 * 9.81 * 1e-8 / (18 * 8.9e-4), rel=1e-12)
-    rows = list(csv.reader(open(tmp_path / "out" / "timeseries.csv")))
+    rows = list(csv.reader(open(out / "timeseries.csv")))
     # header + t = 0 + one row per fluid step (10 DEM steps): 10, 20, 25
     assert rows[0][:2] == ["t [s]", "v_mean_z [m/s]"] and len(rows) == 1 + 4
 
@@ -70,10 +87,10 @@ def test_bad_case_is_one_clear_message(rank0_only, tmp_path, ranks):
 
 
 def test_missing_file_and_bad_flags(rank0_only, tmp_path):
-    p = fesed("run", tmp_path / "nope.toml", ranks=2, timeout=60)
+    p, q = fesed_side_by_side(("run", tmp_path / "nope.toml"), ("run", CASES / "sps_water.toml", "--max-steps", -3),
+                              ranks=[2, None], timeout=60)
     assert p.returncode == 2 and "no such file" in p.stderr and "Traceback" not in p.stderr
-    p = fesed("run", CASES / "sps_water.toml", "--max-steps", -3)
-    assert p.returncode == 2 and "--max-steps = -3" in p.stderr
+    assert q.returncode == 2 and "--max-steps = -3" in q.stderr
 
 
 def test_two_ranks_run_and_agree(rank0_only, tmp_path):

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from fesed.output.plots import panels, plot_run
-from tests.conftest import CASES
-from tests.test_cli import fesed
+from tests.test_cli import fesed_side_by_side
 
 
 def folder(tmp_path, columns, diagnostics):
@@ -97,17 +96,17 @@ def test_a_folder_without_results_is_one_clear_error(tmp_path):
         panels(folder(tmp_path, {"t [s]": np.zeros(2), "other [-]": np.zeros(2)}, {}))
 
 
-def test_plot_command_writes_the_figure_of_a_run(rank0_only, tmp_path):
+def test_plot_command_writes_the_figure_of_a_run(rank0_only, one_way_run, tmp_path):
     """On 2 ranks (rank 0 draws); in this process, into the run's folder."""
     ranks = 2
-    run = fesed("run", CASES / "sps_water.toml", "--one-way", "--out", tmp_path / "run", "--max-steps", 25)
+    run, folder = one_way_run
     assert run.returncode == 0, run.stderr
-    p = fesed("plot", tmp_path / "run", "--out", tmp_path / "v.png", ranks=ranks)
+    p, bad = fesed_side_by_side(("plot", folder, "--out", tmp_path / "v.png"), ("plot", tmp_path / "none"),
+                                ranks=[ranks, ranks])
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == f"fesed plot: wrote {tmp_path / 'v.png'}"
     assert (tmp_path / "v.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert plot_run(tmp_path / "run") == tmp_path / "run" / "run.png" and (tmp_path / "run" / "run.png").is_file()
-    bad = fesed("plot", tmp_path / "none", ranks=ranks)
+    assert plot_run(folder) == folder / "run.png" and (folder / "run.png").is_file()
     assert bad.returncode == 2 and bad.stdout == ""
     lines = [ln for ln in bad.stderr.splitlines() if ln.startswith("fesed:")]    # (mpirun adds its own lines)
     assert lines == [f"fesed: {tmp_path / 'none'}: no timeseries.csv (a results folder of `fesed run` holds "
