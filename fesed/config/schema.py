@@ -180,11 +180,16 @@ def _arrangement(raw, key, file):
     return build_dataclass(ARRANGEMENTS[kind], raw, key, file)
 
 
+#: [m] the particle diameters a case may name: below about 1e-103 m the mass rho pi d^3 / 6
+#: underflows to zero, and every time scale of the advisor with it
+PARTICLE_DIAMETERS = Interval(1e-9, 1.0, lo_closed=True, hi_closed=True)
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Particles:
     """Monodisperse spheres (seed Table 2 by default) in one arrangement."""
 
-    diameter: float = param(materials.PARTICLE_DIAMETER, unit="m", rule=POSITIVE, doc="diameter")
+    diameter: float = param(materials.PARTICLE_DIAMETER, unit="m", rule=PARTICLE_DIAMETERS, doc="diameter")
     density: float = param(materials.PARTICLE_DENSITY, unit="kg/m^3", rule=POSITIVE, doc="density")
     arrangement: Single | Block | RandomPacking | FromFile = param(convert=_arrangement,
                                                                    doc="single | block | random | file")

@@ -79,7 +79,10 @@ RULES = [
     ("fluid density negative", BASE, ["fluid.density=-1000.0"], "fluid.density", "-1000.0", "must be > 0 kg/m^3"),
     ("fluid viscosity zero", BASE, ["fluid.viscosity=0"], "fluid.viscosity", "0", "must be > 0 Pa s"),
     ("particle density non-positive", BASE, ["particles.density=-2500"], "particles.density", "-2500", "must be > 0 kg/m^3"),
-    ("particle diameter non-positive", BASE, ["particles.diameter=0.0"], "particles.diameter", "0.0", "must be > 0 m"),
+    ("particle diameter non-positive", BASE, ["particles.diameter=0.0"], "particles.diameter", "0.0",
+     "must lie in [1e-09, 1] m"),
+    ("particle diameter whose mass underflows", BASE, ["particles.diameter=3.5e-105"], "particles.diameter", "3.5e-105",
+     "must lie in [1e-09, 1] m"),                   # the advisor divided by a zero mass (found by test_fuzz)
     ("diameter larger than the box", BASE, ["particles.diameter=5e-3"], "particles.diameter", "0.005", "smaller than the box"),
     ("unknown fluid", BASE, ["fluid.name='honey'"], "fluid.name", "'honey'", "'water-glycerol'"),
     ("custom fluid needs viscosity", BASE.replace('name = "water"', "density = 900.0"), [], "fluid.viscosity", "<missing>",
