@@ -107,7 +107,8 @@ register(EffectSpec(
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class ContactParams:
-    stiffness: float = param(100.0, unit="N/m", rule=POSITIVE, doc="normal spring stiffness k_n")
+    stiffness: float = param(100.0, unit="N/m", rule=Interval(0.0, 1e12, hi_closed=True),
+                             doc="normal spring stiffness k_n (at most 1e12: the contact time stays a normal float)")
     restitution: float = param(0.9, unit="-", rule=Interval(0.0, 1.0, hi_closed=True),
                                doc="normal coefficient of restitution")
     friction: float = param(0.5, unit="-", rule=NON_NEGATIVE, doc="Coulomb friction, particle-particle")

@@ -180,17 +180,20 @@ def _arrangement(raw, key, file):
     return build_dataclass(ARRANGEMENTS[kind], raw, key, file)
 
 
-#: [m] the particle diameters a case may name: below about 1e-103 m the mass rho pi d^3 / 6
-#: underflows to zero, and every time scale of the advisor with it
-PARTICLE_DIAMETERS = Interval(1e-9, 1.0, lo_closed=True, hi_closed=True)
+#: [m] the particle diameters and SPH spacings a case may name: below about 1e-103 m a mass
+#: rho pi d^3 / 6 underflows to zero, and every time scale of the advisor with it
+PARTICLE_LENGTHS = Interval(1e-9, 1.0, lo_closed=True, hi_closed=True)
+#: [kg/m^3] particle densities from below any gas to above osmium (22.6e3): a sphere's mass and
+#: terminal velocity stay normal floats
+PARTICLE_DENSITIES = Interval(1e-3, 1e5, lo_closed=True, hi_closed=True)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Particles:
     """Monodisperse spheres (seed Table 2 by default) in one arrangement."""
 
-    diameter: float = param(materials.PARTICLE_DIAMETER, unit="m", rule=PARTICLE_DIAMETERS, doc="diameter")
-    density: float = param(materials.PARTICLE_DENSITY, unit="kg/m^3", rule=POSITIVE, doc="density")
+    diameter: float = param(materials.PARTICLE_DIAMETER, unit="m", rule=PARTICLE_LENGTHS, doc="diameter")
+    density: float = param(materials.PARTICLE_DENSITY, unit="kg/m^3", rule=PARTICLE_DENSITIES, doc="density")
     arrangement: Single | Block | RandomPacking | FromFile = param(convert=_arrangement,
                                                                    doc="single | block | random | file")
 
@@ -222,7 +225,7 @@ def _effects(raw, key, file):
 class SPHNumerics:
     """Settings of the SPH fluid (``numerics.method = "sph-dem"``); see fesed/sph/fluid.py."""
 
-    spacing: float | None = param(None, unit="m", rule=POSITIVE,
+    spacing: float | None = param(None, unit="m", rule=PARTICLE_LENGTHS,
                                   doc="initial SPH particle spacing; default numerics.cell_size, and for a block "
                                       "at most the spacing giving a kernel support 2h of 0.1 of its height")
     sound_speed: float | None = param(None, unit="m/s", rule=POSITIVE,

@@ -115,6 +115,32 @@ def test_malformed_toml_is_one_clear_error(data, tmp_path):
     load_and_check(path)
 
 
+#: the floats at the ends of the double range, where a product or a quotient underflows or overflows
+EXTREMES = (5e-324, 1e-300, 1e300, 1.7e308)
+
+
+def test_every_number_of_every_case_at_the_ends_of_the_float_range_is_one_clear_error(tmp_path):
+    """Each numeric key of each case file set, alone, to a float near either end of the double
+    range: the case loads and is checked, or fails with one CaseError (the random mutations above
+    once found a diameter of 3.5e-105 m, whose mass underflowed to 0 in the advisor)."""
+    for name, doc in sorted(ORIGINALS.items()):
+        for path in paths(doc):
+            value = _at(doc, path)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue
+            for extreme in EXTREMES:
+                changed = tomllib.loads(dumps(doc))
+                _at(changed, path[:-1])[path[-1]] = extreme
+                (tmp_path / name).write_text(dumps(changed))
+                load_and_check(tmp_path / name)
+
+
+def _at(doc, path):
+    for k in path:
+        doc = doc[k]
+    return doc
+
+
 def test_the_unmutated_cases_are_accepted_and_missing_files_refused(tmp_path, stand_in_bed):
     for p in FILES:
         if particle_file_case(p):                 # it starts from another run's bed: give it one
