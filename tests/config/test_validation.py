@@ -78,7 +78,7 @@ RULES = [
     ("fluid density zero", BASE, ["fluid.density=0.0"], "fluid.density", "0.0", "must be > 0 kg/m^3"),
     ("fluid density negative", BASE, ["fluid.density=-1000.0"], "fluid.density", "-1000.0", "must be > 0 kg/m^3"),
     ("fluid viscosity zero", BASE, ["fluid.viscosity=0"], "fluid.viscosity", "0", "must be > 0 Pa s"),
-    ("particle density non-positive", BASE, ["particles.density=-2500"], "particles.density", "-2500", "must be > 0 kg/m^3"),
+    ("particle density non-positive", BASE, ["particles.density=-2500"], "particles.density", "-2500", "must lie in [0.001, 100000] kg/m^3"),
     ("particle diameter non-positive", BASE, ["particles.diameter=0.0"], "particles.diameter", "0.0",
      "must lie in [1e-09, 1] m"),
     ("particle diameter whose mass underflows", BASE, ["particles.diameter=3.5e-105"], "particles.diameter", "3.5e-105",
