@@ -17,7 +17,7 @@ import warnings
 
 def versions():
     """Versions of fesed and the numerical stack it ran with, read without importing what the
-    run did not load (dolfinx and gmsh take about 1.6 s to import, most of a short run's start)."""
+    run did not load (dolfinx and gmsh take about 1.5 s to import, most of a short run's start)."""
     out = {"python": platform.python_version()}
     for mod in ("fesed", "numpy", "scipy", "numba", "mpi4py", "petsc4py", "dolfinx", "gmsh"):
         found = _version(mod)
