@@ -18,7 +18,7 @@ def comm():
 
 
 #: Small runs that compile the package's kernels, split between ranks 0 and 1 (see jit_warm_up) so
-#: that each rank's share takes about as long into empty caches (one process each: 28.9 / 26.8 s).
+#: that each rank's share takes about as long into empty caches (side by side: 24.5-27.5 / 19.0-21.8 s).
 WARM_UP = {
     0: [("sps_air_two_way.toml", (), 1),                                # SPH-DEM: the SPH kernels
         ("cpb_060.toml", ("domain.size=[1e-3, 1e-3, 6e-3]", "particles.arrangement.center=[5e-4, 5e-4, 3e-3]",
