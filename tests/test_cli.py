@@ -22,28 +22,34 @@ def clean_env():
     return env
 
 
-def fesed(*args, ranks=None, timeout=120):
+def fesed_command(*args, ranks=None):
+    """The command line of ``fesed args`` (under ``mpirun -n ranks`` where ranks is given)."""
     cmd = [PY, "-m", "fesed", *map(str, args)]
-    if ranks:
-        cmd = ["mpirun", "-n", str(ranks), *cmd]
-    return subprocess.run(cmd, cwd=REPO, env=clean_env(), capture_output=True, text=True, timeout=timeout)
+    return ["mpirun", "-n", str(ranks), *cmd] if ranks else cmd
 
 
-def fesed_side_by_side(*commands, ranks=None, timeout=120):
-    """Independent ``fesed`` commands (tuples of arguments) run at once, command k on
-    ``ranks[k]`` ranks (None: serial): a serial command leaves the second core idle. Their
-    CompletedProcesses, in order."""
-    running = []
-    for args, n in zip(commands, ranks or [None] * len(commands)):
-        cmd = [PY, "-m", "fesed", *map(str, args)]
-        cmd = ["mpirun", "-n", str(n), *cmd] if n else cmd
-        running.append((cmd, subprocess.Popen(cmd, cwd=REPO, env=clean_env(), stdout=subprocess.PIPE,
-                                              stderr=subprocess.PIPE, text=True)))
+def fesed(*args, ranks=None, timeout=120):
+    return subprocess.run(fesed_command(*args, ranks=ranks), cwd=REPO, env=clean_env(), capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def side_by_side(commands, timeout=120):
+    """Independent commands (argument lists) run at once, in a clean environment: a serial one
+    leaves the second core idle. Their CompletedProcesses, in order."""
+    running = [(cmd, subprocess.Popen(cmd, cwd=REPO, env=clean_env(), stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE, text=True)) for cmd in commands]
     done = []
     for cmd, p in running:
         out, err = p.communicate(timeout=timeout)
         done.append(subprocess.CompletedProcess(cmd, p.returncode, out, err))
     return done
+
+
+def fesed_side_by_side(*commands, ranks=None, timeout=120):
+    """:func:`side_by_side` of ``fesed`` commands (tuples of arguments), command k on
+    ``ranks[k]`` ranks (None: serial)."""
+    return side_by_side([fesed_command(*args, ranks=n) for args, n in zip(commands, ranks or [None] * len(commands))],
+                        timeout=timeout)
 
 
 def test_run_writes_results(rank0_only, one_way_run):

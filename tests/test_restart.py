@@ -20,7 +20,7 @@ from fesed.parallel import load_case_collective
 from fesed.runs.case import run_case
 
 from tests.conftest import CASES, REPO
-from tests.test_cli import PY, clean_env, fesed
+from tests.test_cli import clean_env, fesed, fesed_command
 from tests.test_xdmf import PV_BOTH
 
 QUIET = ["output.progress_interval=0"]
@@ -228,7 +228,7 @@ def test_killed_run_leaves_valid_output_and_resumes(rank0_only, tmp_path):
     case = load_case_collective(CASES / "sps_water.toml", overrides, MPI.COMM_SELF)
     run_case(case, MPI.COMM_SELF, out=tmp_path / "whole", log=lambda *a, **k: None)   # the same on 1 rank
     sets = [a for s in overrides for a in ("--set", s)]
-    args = [PY, "-m", "fesed", "run", str(CASES / "sps_water.toml"), *sets]
+    args = fesed_command("run", CASES / "sps_water.toml", *sets)
     out = tmp_path / "killed"
     proc = subprocess.Popen([*args, "--out", str(out)], cwd=REPO, env=clean_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -43,11 +43,12 @@ def _version(mod):
     spec = importlib.util.find_spec(mod)
     if spec is None:
         return None
-    if mod == "gmsh" and spec.origin and spec.origin.endswith(".py"):
-        line = re.search(r'^GMSH_API_VERSION = "([^"]+)"', pathlib.Path(spec.origin).read_text(), re.M)
+    if mod == "gmsh":
+        line = spec.origin and spec.origin.endswith(".py") and re.search(
+            r'^GMSH_API_VERSION = "([^"]+)"', pathlib.Path(spec.origin).read_text(), re.M)
         if line:
             return line.group(1)
-    elif mod != "gmsh":
+    else:
         try:
             return importlib.metadata.version(_DISTRIBUTION.get(mod, mod))
         except importlib.metadata.PackageNotFoundError:

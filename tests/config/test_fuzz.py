@@ -59,15 +59,20 @@ values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=
                       max_leaves=6)
 
 
+def _at(doc, path):
+    """The value at ``path`` (a tuple of keys) in a nested dict."""
+    for k in path:
+        doc = doc[k]
+    return doc
+
+
 def mutate(doc, data):
     doc = tomllib.loads(dumps(doc))                             # a deep copy
     for _ in range(data.draw(st.integers(1, 3))):
         keys = list(paths(doc))
         kind = data.draw(st.sampled_from(["set", "delete", "extra", "scale"]))
         path = data.draw(st.sampled_from(keys))
-        parent = doc
-        for k in path[:-1]:
-            parent = parent[k]
+        parent = _at(doc, path[:-1])
         if kind == "delete":
             parent.pop(path[-1], None)
         elif kind == "extra":
@@ -133,12 +138,6 @@ def test_every_number_of_every_case_at_the_ends_of_the_float_range_is_one_clear_
                 _at(changed, path[:-1])[path[-1]] = extreme
                 (tmp_path / name).write_text(dumps(changed))
                 load_and_check(tmp_path / name)
-
-
-def _at(doc, path):
-    for k in path:
-        doc = doc[k]
-    return doc
 
 
 def test_the_unmutated_cases_are_accepted_and_missing_files_refused(tmp_path, stand_in_bed):

@@ -1,26 +1,22 @@
 """The dolfinx versions fesed runs on (fesed/fem/compat.py): 0.5.x and 0.9.x, nothing else."""
 
-import subprocess
-
 import pytest
 
-from tests.test_cli import PY, clean_env
+from tests.test_cli import PY, side_by_side
 
 PRETEND = "import dolfinx; dolfinx.__version__ = {v!r}; import fesed.fem.compat as c; print('NEW', c.NEW)"
 
 
 def test_other_dolfinx_versions_are_refused_at_import(rank0_only):
     cases = (("0.7.2", False), ("0.10.0", False), ("0.5.2", True), ("0.9.0", True))
-    runs = [subprocess.Popen([PY, "-c", PRETEND.format(v=version)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True, env=clean_env()) for version, _ in cases]      # side by side: 1 s each
+    runs = side_by_side([[PY, "-c", PRETEND.format(v=version)] for version, _ in cases])     # 1 s each
     for (version, accepted), p in zip(cases, runs):
-        stdout, stderr = p.communicate(timeout=120)
         if accepted:
-            assert p.returncode == 0 and stdout.strip() == f"NEW {version.startswith('0.9')}", stderr
+            assert p.returncode == 0 and p.stdout.strip() == f"NEW {version.startswith('0.9')}", p.stderr
         else:
             assert p.returncode != 0
             assert (f"ImportError: fesed runs on dolfinx 0.5.x (Debian 12) and 0.9.x (Debian 13); this is dolfinx "
-                    f"{version}") in stderr
+                    f"{version}") in p.stderr
 
 
 def test_forms_are_compiled_once_each_spread_over_the_ranks(comm, monkeypatch):
