@@ -64,7 +64,9 @@ def _clip(src, n_src, axis, value, sign, dst, s, pts, kept, gone):
     ``pts`` (6, 3), ``kept`` and ``gone`` (4,) int: scratch, so that a clip allocates nothing.
 
     (Numba compiles a function once per value of a literal int or bool argument, so the side
-    is a float and the callers pass no literal ints.)"""
+    is a float and the callers pass no literal ints. Pieces are copied point by point
+    (:func:`_tet`): an array assignment such as ``dst[n] = tet`` made :func:`grid_overlaps`
+    twice as slow to compile, 9.5 s against 4.3 s.)"""
     n = np.int64(0)
     for t in range(n_src):
         tet = src[t]
@@ -79,7 +81,7 @@ def _clip(src, n_src, axis, value, sign, dst, s, pts, kept, gone):
                 gone[outside] = v
                 outside += 1
         if inside == 4:
-            dst[n] = tet
+            _tet(dst, n, tet[0], tet[1], tet[2], tet[3])
             n += 1
             continue
         if inside == 0:
@@ -88,10 +90,7 @@ def _clip(src, n_src, axis, value, sign, dst, s, pts, kept, gone):
             a = kept[0]
             for m in range(3):
                 _cut(tet[a], tet[gone[m]], s[a], s[gone[m]], pts[m])
-            dst[n, 0] = tet[a]
-            dst[n, 1] = pts[0]
-            dst[n, 2] = pts[1]
-            dst[n, 3] = pts[2]
+            _tet(dst, n, tet[a], pts[0], pts[1], pts[2])
             n += 1
         elif inside == 3:              # prism: the kept face and its cuts towards the lost vertex
             d = gone[0]
@@ -115,12 +114,11 @@ def tet_box_volume(tet, lo, hi, buf_a, buf_b):
     turn; buf_a, buf_b: (MAX_PIECES, 4, 3) scratch."""
     s, pts = np.empty(4), np.empty((6, 3))
     kept, gone = np.empty(4, np.int64), np.empty(4, np.int64)
-    buf_a[0] = tet
+    _tet(buf_a, 0, tet[0], tet[1], tet[2], tet[3])
     n = np.int64(1)
     src, dst = buf_a, buf_b
     for axis in range(3):
-        tmin = min(tet[0, axis], tet[1, axis], tet[2, axis], tet[3, axis])
-        tmax = max(tet[0, axis], tet[1, axis], tet[2, axis], tet[3, axis])
+        tmin, tmax = _extent(tet, axis)
         if tmin < lo[axis]:
             n = _clip(src, n, axis, lo[axis], -1.0, dst, s, pts, kept, gone)
             src, dst = dst, src
@@ -177,8 +175,17 @@ def _volume_below(t, c):
 
 
 @numba.njit(cache=True)
-def _span(planes, a, b):
-    """Indices [i0, i1] of the grid intervals planes[i]..planes[i+1] that [a, b] touches."""
+def _extent(tet, axis):
+    """(min, max) of a (4, 3) tetrahedron's coordinate ``axis``."""
+    return (min(tet[0, axis], tet[1, axis], tet[2, axis], tet[3, axis]),
+            max(tet[0, axis], tet[1, axis], tet[2, axis], tet[3, axis]))
+
+
+@numba.njit(cache=True)
+def _span(planes, tet, axis):
+    """Indices [i0, i1] of the grid intervals planes[i]..planes[i+1] that the tetrahedron's
+    extent along ``axis`` touches."""
+    a, b = _extent(tet, axis)
     i0 = np.searchsorted(planes, a, side="right") - 1
     i1 = np.searchsorted(planes, b, side="left") - 1
     return max(i0, 0), min(i1, planes.shape[0] - 2)
@@ -223,9 +230,9 @@ def grid_overlaps(tets, px, py, pz):
     n = 0
     for t in range(ntet):
         tet = tets[t]
-        ix = _span(px, tet[:, 0].min(), tet[:, 0].max())
-        iy = _span(py, tet[:, 1].min(), tet[:, 1].max())
-        iz = _span(pz, tet[:, 2].min(), tet[:, 2].max())
+        ix = _span(px, tet, x_axis)
+        iy = _span(py, tet, y_axis)
+        iz = _span(pz, tet, np.int64(2))
         for i in range(ix[0], ix[1] + 1):
             n_x = _slab(tets[t:t + 1], one, x_axis, px[i], px[i + 1], tmp, in_x, s, pts, kept, gone)
             if n_x == 0:
