@@ -195,9 +195,13 @@ class MeshCoupling:
 
         return -np.array([self.comm.allreduce(fem.assemble_scalar(form)) for form in self._exchange_forms])
 
-    def integral(self, function):
-        """integral of a scalar field over the mesh."""
+    def integrals(self, *functions):
+        """The integrals over the mesh of scalar fields (UFL expressions), their forms compiled
+        side by side on the ranks (fesed/fem/compat.py ``forms``). Collective."""
         import ufl
         from dolfinx import fem
 
-        return float(self.comm.allreduce(fem.assemble_scalar(fem.form(function * ufl.dx))))
+        from fesed.fem.compat import forms
+
+        compiled = forms(self.comm, {k: f * ufl.dx for k, f in enumerate(functions)})
+        return np.array([self.comm.allreduce(fem.assemble_scalar(compiled[k])) for k in range(len(functions))])

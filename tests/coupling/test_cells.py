@@ -182,7 +182,7 @@ def test_unaligned_grid_conserves_solid_volume(comm, mesh_dir):
     mine = share(comm, len(x))
     c.locate(x[mine])
     c.project(vol[mine], gamma[mine], v[mine])
-    assert abs(c.integral(1.0 - fluid.eps) - vol.sum()) <= 1e-10 * vol.sum()
+    assert abs(c.integrals(1.0 - fluid.eps)[0] - vol.sum()) <= 1e-10 * vol.sum()
     assert comm.allreduce(float(np.abs(c.cells.tet_coverage - 1).max(initial=0.0)), op=MPI.MAX) <= 1e-12
     fluid.destroy()
 

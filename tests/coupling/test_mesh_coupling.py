@@ -120,11 +120,12 @@ def measure(fluid, c, x, v, gamma, vol):
     smooth_fields(fluid)
     u_bar, eps_bar, gradp = c.sample()
     total = lambda a: comm.allreduce(np.asarray(a))          # noqa: E731
-    out = dict(solid=c.integral(1.0 - fluid.eps), deposited=deposited, beta=c.integral(fluid.beta),
-               momentum=np.array([c.integral(fluid.particle_momentum[k]) for k in range(3)]),
+    solid, beta, *rest = c.integrals(1.0 - fluid.eps, fluid.beta, *(fluid.particle_momentum[k] for k in range(3)),
+                                     *((1.0 - fluid.eps) * fluid.p.dx(k) for k in range(3)))
+    out = dict(solid=solid, deposited=deposited, beta=beta, momentum=np.array(rest[:3]),
                drag_particles=total(np.sum(gamma[:, None] * (u_bar - v), axis=0)), drag_fluid=c.fluid_exchange(),
                pressure_particles=total(np.sum(vol[:, None] * gradp, axis=0)),
-               pressure_fluid=np.array([c.integral((1.0 - fluid.eps) * fluid.p.dx(k)) for k in range(3)]),
+               pressure_fluid=np.array(rest[3:]),
                u_bar=in_order(comm, mine, u_bar), eps_bar=in_order(comm, mine, eps_bar),
                gradp=in_order(comm, mine, gradp), sums=sums, records=c.router.records)
     fluid.u.x.array[:] = np.tile([1e-3, -2e-3, 3e-3], len(fluid.u.x.array) // 3)

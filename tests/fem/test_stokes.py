@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fesed.fem.compat import evaluate, scalar_space
+from fesed.fem.compat import evaluate, forms, scalar_space
 from fesed.fem.mesh import column_mesh, column_mesh_file
 from fesed.fem.stokes import solve_stokes
 
@@ -19,22 +19,29 @@ def mesh_path(shared_tmp):
     return column_mesh_file(BOX, 1e-3, (True, True, False), comm, directory=d)
 
 
+def relative_l2(comm, error, exact, degree=None):
+    """||error|| / ||exact|| in L2 over the mesh, the two forms compiled side by side."""
+    import ufl
+    from dolfinx import fem
+
+    dx = ufl.dx if degree is None else ufl.dx(degree=degree)
+    f = forms(comm, {"err": ufl.inner(error, error) * dx, "ref": ufl.inner(exact, exact) * dx})
+    err, ref = (comm.allreduce(fem.assemble_scalar(f[k])) for k in ("err", "ref"))
+    return np.sqrt(err / ref)
+
+
 def channel(comm, path, force=10.0):
     mesh, _, facets = column_mesh(comm, BOX, 1e-3, path=path)
     return mesh, solve_stokes(mesh, facets, BOX, MU, (force, 0.0, 0.0))
 
 
 def test_body_force_channel_flow_is_exact_in_p2(comm, mesh_path):
-    import ufl
     from dolfinx import fem
 
     mesh, sol = channel(comm, mesh_path)
     exact = fem.Function(sol.velocity.function_space)
     exact.interpolate(lambda x: np.vstack([10.0 / (2 * MU) * x[2] * (BOX[2] - x[2]), 0 * x[0], 0 * x[0]]))
-    e = sol.velocity - exact
-    err = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(e, e) * ufl.dx)))
-    ref = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(exact, exact) * ufl.dx)))
-    assert np.sqrt(err / ref) <= 1e-8
+    assert relative_l2(comm, sol.velocity - exact, exact) <= 1e-8
 
 
 def test_velocity_is_periodic(comm, mesh_path):
@@ -80,7 +87,6 @@ def test_brinkman_channel_converges_at_third_order(comm, shared_tmp, box, kind):
     structured meshes give); the slow twin solves the whole column on unstructured meshes, its
     order against dofs^(1/3) (3.04, 3.62)."""
     import ufl
-    from dolfinx import fem
 
     eps, H, force = 0.6, box[2], 10.0
     k = 6.0 / H                                             # boundary layers of H/6
@@ -93,10 +99,7 @@ def test_brinkman_channel_converges_at_third_order(comm, shared_tmp, box, kind):
         sol = solve_stokes(mesh, facets, box, MU, (force, 0.0, 0.0), porosity=eps, beta=beta)
         x = ufl.SpatialCoordinate(mesh)
         exact = ufl.as_vector([force / beta * (1 - ufl.cosh(k * (x[2] - H / 2)) / np.cosh(k * H / 2)), 0, 0])
-        e = sol.velocity - exact
-        err = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(e, e) * ufl.dx(degree=8))))
-        ref = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(exact, exact) * ufl.dx(degree=8))))
-        errors.append(np.sqrt(err / ref))
+        errors.append(relative_l2(comm, sol.velocity - exact, exact, degree=8))
         sizes.append(round(H / h) if kind == "structured" else sol.dofs ** (1.0 / 3.0))   # ~ 1/h
     orders = [np.log(errors[i] / errors[i + 1]) / np.log(sizes[i + 1] / sizes[i]) for i in range(2)]
     if comm.Get_rank() == 0:
@@ -236,7 +239,6 @@ print('PV', len(t), n, sorted(names), umax)
 def test_momentum_exchange_drags_the_fluid_towards_the_particles(comm, shared_tmp):
     """beta (u - u_p) with a uniform u_p: u = (f/beta + U)(1 - cosh(k(z - H/2))/cosh(kH/2))."""
     import ufl
-    from dolfinx import fem
 
     eps, H, force, U = 0.7, BOX[2], 5.0, -2e-3
     k = 6.0 / H
@@ -249,10 +251,7 @@ def test_momentum_exchange_drags_the_fluid_towards_the_particles(comm, shared_tm
     x = ufl.SpatialCoordinate(mesh)
     amp = force / beta + U
     exact = ufl.as_vector([amp * (1 - ufl.cosh(k * (x[2] - H / 2)) / np.cosh(k * H / 2)), 0, 0])
-    e = sol.velocity - exact
-    err = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(e, e) * ufl.dx(degree=8))))
-    ref = comm.allreduce(fem.assemble_scalar(fem.form(ufl.inner(exact, exact) * ufl.dx(degree=8))))
     # same mesh as the finest Brinkman level: the same relative error, 5.5e-4
-    assert np.sqrt(err / ref) < 1e-3
+    assert relative_l2(comm, sol.velocity - exact, exact, degree=8) < 1e-3
     with pytest.raises(ValueError, match="needs beta"):
         solve_stokes(mesh, facets, BOX, MU, (force, 0.0, 0.0), particle_velocity=(U, 0.0, 0.0))

@@ -22,18 +22,15 @@ def load(comm, h, directory):
     return column_mesh(comm, BOX, h, path=path)
 
 
-def norm(comm, expr, degree=8):
+def norms(comm, *exprs, degree=8):
+    """sqrt of the integral of each expression, the forms compiled side by side on the ranks."""
     import ufl
     from dolfinx import fem
 
-    return np.sqrt(comm.allreduce(fem.assemble_scalar(fem.form(expr * ufl.dx(degree=degree)))))
+    from fesed.fem.compat import forms
 
-
-def mean(comm, expr, degree=8):
-    import ufl
-    from dolfinx import fem
-
-    return comm.allreduce(fem.assemble_scalar(fem.form(expr * ufl.dx(degree=degree)))) / np.prod(BOX)
+    f = forms(comm, {k: e * ufl.dx(degree=degree) for k, e in enumerate(exprs)})
+    return np.sqrt([comm.allreduce(fem.assemble_scalar(f[k])) for k in range(len(exprs))])
 
 
 # model A with Picard convection takes 27 s on 2 ranks (3.58, 2.35, 2.40): slow; the
@@ -102,7 +99,8 @@ def test_free_slip_top_gives_the_half_channel_parabola(comm, mesh_dir):
     s.solve()
     x = ufl.SpatialCoordinate(mesh)
     exact = ufl.as_vector([f / (2 * MU) * x[2] * (2 * H - x[2]), 0, 0])
-    assert norm(comm, ufl.inner(s.u - exact, s.u - exact)) <= 1e-8 * norm(comm, ufl.inner(exact, exact))
+    err, ref = norms(comm, ufl.inner(s.u - exact, s.u - exact), ufl.inner(exact, exact))
+    assert err <= 1e-8 * ref
     s.destroy()
 
 
@@ -189,8 +187,8 @@ def test_bdf2_with_convection_and_moving_porosity_is_second_order(comm, mesh_dir
         return u
 
     runs = [run(n) for n in (8, 16, 32, 64)]
-    scale = norm(comm, ufl.inner(runs[-1], runs[-1]))
-    errors = [norm(comm, ufl.inner(a - b, a - b)) / scale for a, b in zip(runs, runs[1:])]
+    scale, *diffs = norms(comm, ufl.inner(runs[-1], runs[-1]), *(ufl.inner(a - b, a - b) for a, b in zip(runs, runs[1:])))
+    errors = [d / scale for d in diffs]
     orders = [np.log2(errors[i] / errors[i + 1]) for i in range(2)]
     if comm.Get_rank() == 0:
         print(f"\nBDF2 + Oseen + d(eps)/dt: errors {['%.2e' % e for e in errors]}, orders {orders}")
@@ -350,7 +348,8 @@ def test_fully_periodic_shear_wave_and_the_mean_pressure_gradient(comm, mesh_dir
             if G[2] == 0:
                 s.destroy()
         exact = ufl.as_vector([amp * ufl.sin(k * x[2]), 0, 0])
-        errors.append(norm(comm, ufl.inner(s.u - exact, s.u - exact)) / norm(comm, ufl.inner(exact, exact)))
+        err, ref = norms(comm, ufl.inner(s.u - exact, s.u - exact), ufl.inner(exact, exact))
+        errors.append(err / ref)
         pts = np.array([[0.3e-3, 1.1e-3, 0.0], [1.7e-3, 0.4e-3, 0.0]])
         bottom, top = evaluate(s.u, pts, comm), evaluate(s.u, pts + [0, 0, box[2]], comm)
         assert np.abs(bottom - top).max() <= 1e-10 * amp
