@@ -4,7 +4,8 @@ and the largest value of every bounded quantity, with its bound.
     mpirun -n 2 .venv/bin/python scripts/stability_report.py [--all] [--only NAME ...] [--merge] [--measure]
                                                               [--out results/stability] [--docs docs/stability]
 
-Without ``--all`` the slow cases (h = d, 10^4-particle bed, long SPH, the sediment) are left out.
+Without ``--all`` the slow cases (h = d, 10^4-particle bed, long SPH, the sediment) are left out;
+``--only`` runs the cases it names, slow or not (a name that is not a hard case is an error).
 Writes ``<docs>/hard_cases.json`` (one record per case) and ``<docs>/hard_cases.md``; rank 0 prints
 the table. ``--merge``: the cases run replace their records in the existing ``hard_cases.json``,
 the others stay (records of cases no longer in the suite are dropped). ``--measure``: run nothing, measure
@@ -90,10 +91,21 @@ def _finished_run(folder, case):
     return summary
 
 
+def select(only, include_slow):
+    """The hard cases to run: those named in ``only`` (slow or not), else the fast ones and, with
+    ``include_slow``, the slow ones. A name that is not a hard case is a ValueError."""
+    unknown = sorted(set(only or ()) - {c.name for c in HARD_CASES})
+    if unknown:
+        raise ValueError(f"--only: no hard case named {', '.join(unknown)} (fesed/verification/hard_cases.py lists them)")
+    if only is not None:
+        return [c for c in HARD_CASES if c.name in only]
+    return [c for c in HARD_CASES if include_slow or not c.slow]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--all", action="store_true", help="include the slow cases")
-    ap.add_argument("--only", nargs="*", default=None, help="run only these cases")
+    ap.add_argument("--only", nargs="*", default=None, help="run only these cases (slow ones too)")
     ap.add_argument("--merge", action="store_true", help="keep the other cases' records of hard_cases.json")
     ap.add_argument("--measure", action="store_true", help="measure the finished runs in --out, run nothing")
     ap.add_argument("--out", default="results/stability", help="the runs")
@@ -102,7 +114,10 @@ def main():
     comm = world()
     rank = comm.Get_rank()
     out = pathlib.Path(args.out)
-    chosen = [c for c in HARD_CASES if (args.all or not c.slow) and (args.only is None or c.name in args.only)]
+    try:                  # on every rank, before any collective
+        chosen = select(args.only, args.all)
+    except ValueError as err:
+        ap.error(str(err))
     records = []
     for k, hc in enumerate(chosen, 1):
         if rank == 0:

@@ -37,3 +37,12 @@ def test_measure_takes_a_run_of_the_hard_case_and_refuses_another(comm, rank_tmp
         report._finished_run(rank_tmp, case)
     with pytest.raises(SystemExit, match="no summary.json"):
         report._finished_run(rank_tmp / "missing", case)
+
+
+def test_only_runs_the_cases_it_names_slow_or_not():
+    report = _report()
+    slow = hard_case("sph_block_eps_060_50ms")
+    assert slow.slow and report.select([slow.name], False) == [slow]
+    assert slow not in report.select(None, False) and slow in report.select(None, True)
+    with pytest.raises(ValueError, match="no hard case named nope"):
+        report.select(["nope", slow.name], False)
