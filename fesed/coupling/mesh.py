@@ -194,14 +194,3 @@ class MeshCoupling:
         from dolfinx import fem
 
         return -np.array([self.comm.allreduce(fem.assemble_scalar(form)) for form in self._exchange_forms])
-
-    def integrals(self, *functions):
-        """The integrals over the mesh of scalar fields (UFL expressions), their forms compiled
-        side by side on the ranks (fesed/fem/compat.py ``forms``). Collective."""
-        import ufl
-        from dolfinx import fem
-
-        from fesed.fem.compat import forms
-
-        compiled = forms(self.comm, {k: f * ufl.dx for k, f in enumerate(functions)})
-        return np.array([self.comm.allreduce(fem.assemble_scalar(compiled[k])) for k in range(len(functions))])

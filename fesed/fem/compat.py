@@ -343,3 +343,15 @@ def forms(comm, ufl_forms):
                 jit.ffcx_jit(MPI.COMM_SELF, f, **options)
         comm.Barrier()
     return {k: None if f is None else fem.form(f) for k, f in ufl_forms.items()}
+
+
+def integrals(comm, integrands, degree=None):
+    """The integrals over the mesh of scalar UFL expressions (array, in their order), the forms
+    compiled side by side on the ranks (:func:`forms`); ``degree``: the quadrature degree (None:
+    UFL's estimate). Collective."""
+    import ufl
+    from dolfinx import fem
+
+    dx = ufl.dx if degree is None else ufl.dx(degree=degree)
+    made = forms(comm, {k: e * dx for k, e in enumerate(integrands)})
+    return np.array([comm.allreduce(fem.assemble_scalar(made[k])) for k in range(len(made))])

@@ -36,7 +36,7 @@ def manufactured(comm, mesh, facets, model="A", convection="picard", solver="ite
     import ufl
     from dolfinx import fem
 
-    from fesed.fem.compat import forms, scalar_space, vector_space
+    from fesed.fem.compat import integrals, scalar_space, vector_space
     from fesed.fem.vans import FluidTerms, VANSSolver
 
     x = ufl.SpatialCoordinate(mesh)
@@ -66,16 +66,11 @@ def manufactured(comm, mesh, facets, model="A", convection="picard", solver="ite
     vol = float(np.prod(BOX))
     mean_p, mean_pe = fem.Constant(mesh, 0.0), fem.Constant(mesh, 0.0)   # constants: one form for any mesh
     dp = s.p - mean_p - (pe - mean_pe)
-    integrands = {"p": s.p, "pe": pe, "u": ufl.inner(s.u - ue, s.u - ue), "u_ref": ufl.inner(ue, ue),
-                  "h1": ufl.inner(ufl.grad(s.u - ue), ufl.grad(s.u - ue)), "h1_ref": ufl.inner(ufl.grad(ue), ufl.grad(ue)),
-                  "dp": dp * dp, "p_ref": (pe - mean_pe) ** 2}
-    made = forms(comm, {k: e * ufl.dx(degree=8) for k, e in integrands.items()})
-
-    def integral(key):
-        return comm.allreduce(fem.assemble_scalar(made[key]))
-
-    mean_p.value, mean_pe.value = integral("p") / vol, integral("pe") / vol
-    eu, eh, ep = (np.sqrt(integral(k) / integral(ref)) for k, ref in (("u", "u_ref"), ("h1", "h1_ref"), ("dp", "p_ref")))
+    mean_p.value, mean_pe.value = integrals(comm, [s.p, pe], degree=8) / vol
+    err_u, ref_u, err_h1, ref_h1, err_p, ref_p = integrals(comm, [
+        ufl.inner(s.u - ue, s.u - ue), ufl.inner(ue, ue), ufl.inner(ufl.grad(s.u - ue), ufl.grad(s.u - ue)),
+        ufl.inner(ufl.grad(ue), ufl.grad(ue)), dp * dp, (pe - mean_pe) ** 2], degree=8)
+    eu, eh, ep = np.sqrt(err_u / ref_u), np.sqrt(err_h1 / ref_h1), np.sqrt(err_p / ref_p)
     result = dict(dofs=s.dofs, u=eu, h1=eh, p=ep, picard=info.picard, iterations=info.iterations)
     s.destroy()
     return result

@@ -12,7 +12,7 @@ from mpi4py import MPI
 from fesed.coupling import clipping
 from fesed.coupling.cells import CellGrid, lattice_grid, uniform_grid
 from fesed.coupling.mesh import MeshCoupling
-from fesed.fem.compat import evaluate
+from fesed.fem.compat import evaluate, integrals
 from fesed.fem.mesh import column_mesh_file
 from fesed.fem.vans import FluidTerms, VANSSolver
 
@@ -182,7 +182,7 @@ def test_unaligned_grid_conserves_solid_volume(comm, mesh_dir):
     mine = share(comm, len(x))
     c.locate(x[mine])
     c.project(vol[mine], gamma[mine], v[mine])
-    assert abs(c.integrals(1.0 - fluid.eps)[0] - vol.sum()) <= 1e-10 * vol.sum()
+    assert abs(integrals(comm, [1.0 - fluid.eps])[0] - vol.sum()) <= 1e-10 * vol.sum()
     assert comm.allreduce(float(np.abs(c.cells.tet_coverage - 1).max(initial=0.0)), op=MPI.MAX) <= 1e-12
     fluid.destroy()
 

@@ -10,6 +10,7 @@ from mpi4py import MPI
 
 from fesed.coupling import kernel
 from fesed.coupling.mesh import MeshCoupling
+from fesed.fem.compat import integrals
 from fesed.fem.mesh import column_mesh_file
 from fesed.fem.vans import FluidTerms, VANSSolver
 
@@ -120,8 +121,8 @@ def measure(fluid, c, x, v, gamma, vol):
     smooth_fields(fluid)
     u_bar, eps_bar, gradp = c.sample()
     total = lambda a: comm.allreduce(np.asarray(a))          # noqa: E731
-    solid, beta, *rest = c.integrals(1.0 - fluid.eps, fluid.beta, *(fluid.particle_momentum[k] for k in range(3)),
-                                     *((1.0 - fluid.eps) * fluid.p.dx(k) for k in range(3)))
+    solid, beta, *rest = integrals(comm, [1.0 - fluid.eps, fluid.beta, *(fluid.particle_momentum[k] for k in range(3)),
+                                          *((1.0 - fluid.eps) * fluid.p.dx(k) for k in range(3))])
     out = dict(solid=solid, deposited=deposited, beta=beta, momentum=np.array(rest[:3]),
                drag_particles=total(np.sum(gamma[:, None] * (u_bar - v), axis=0)), drag_fluid=c.fluid_exchange(),
                pressure_particles=total(np.sum(vol[:, None] * gradp, axis=0)),

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fesed.fem.compat import evaluate, forms, scalar_space
+from fesed.fem.compat import evaluate, integrals, scalar_space
 from fesed.fem.mesh import column_mesh, column_mesh_file
 from fesed.fem.stokes import solve_stokes
 
@@ -20,13 +20,10 @@ def mesh_path(shared_tmp):
 
 
 def relative_l2(comm, error, exact, degree=None):
-    """||error|| / ||exact|| in L2 over the mesh, the two forms compiled side by side."""
+    """||error|| / ||exact|| in L2 over the mesh."""
     import ufl
-    from dolfinx import fem
 
-    dx = ufl.dx if degree is None else ufl.dx(degree=degree)
-    f = forms(comm, {"err": ufl.inner(error, error) * dx, "ref": ufl.inner(exact, exact) * dx})
-    err, ref = (comm.allreduce(fem.assemble_scalar(f[k])) for k in ("err", "ref"))
+    err, ref = integrals(comm, [ufl.inner(error, error), ufl.inner(exact, exact)], degree)
     return np.sqrt(err / ref)
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fesed.fem.compat import evaluate
+from fesed.fem.compat import evaluate, integrals
 from fesed.fem.mesh import column_mesh, column_mesh_file
 from fesed.fem.vans import FluidTerms, VANSSolver
 
@@ -20,17 +20,6 @@ def mesh_dir(shared_tmp):
 def load(comm, h, directory):
     path = column_mesh_file(BOX, h, (True, True, False), comm, directory=directory)
     return column_mesh(comm, BOX, h, path=path)
-
-
-def norms(comm, *exprs, degree=8):
-    """sqrt of the integral of each expression, the forms compiled side by side on the ranks."""
-    import ufl
-    from dolfinx import fem
-
-    from fesed.fem.compat import forms
-
-    f = forms(comm, {k: e * ufl.dx(degree=degree) for k, e in enumerate(exprs)})
-    return np.sqrt([comm.allreduce(fem.assemble_scalar(f[k])) for k in range(len(exprs))])
 
 
 # model A with Picard convection takes 27 s on 2 ranks (3.58, 2.35, 2.40): slow; the
@@ -99,7 +88,7 @@ def test_free_slip_top_gives_the_half_channel_parabola(comm, mesh_dir):
     s.solve()
     x = ufl.SpatialCoordinate(mesh)
     exact = ufl.as_vector([f / (2 * MU) * x[2] * (2 * H - x[2]), 0, 0])
-    err, ref = norms(comm, ufl.inner(s.u - exact, s.u - exact), ufl.inner(exact, exact))
+    err, ref = np.sqrt(integrals(comm, [ufl.inner(s.u - exact, s.u - exact), ufl.inner(exact, exact)], degree=8))
     assert err <= 1e-8 * ref
     s.destroy()
 
@@ -187,7 +176,8 @@ def test_bdf2_with_convection_and_moving_porosity_is_second_order(comm, mesh_dir
         return u
 
     runs = [run(n) for n in (8, 16, 32, 64)]
-    scale, *diffs = norms(comm, ufl.inner(runs[-1], runs[-1]), *(ufl.inner(a - b, a - b) for a, b in zip(runs, runs[1:])))
+    scale, *diffs = np.sqrt(integrals(comm, [ufl.inner(runs[-1], runs[-1]),
+                                             *(ufl.inner(a - b, a - b) for a, b in zip(runs, runs[1:]))], degree=8))
     errors = [d / scale for d in diffs]
     orders = [np.log2(errors[i] / errors[i + 1]) for i in range(2)]
     if comm.Get_rank() == 0:
@@ -348,7 +338,7 @@ def test_fully_periodic_shear_wave_and_the_mean_pressure_gradient(comm, mesh_dir
             if G[2] == 0:
                 s.destroy()
         exact = ufl.as_vector([amp * ufl.sin(k * x[2]), 0, 0])
-        err, ref = norms(comm, ufl.inner(s.u - exact, s.u - exact), ufl.inner(exact, exact))
+        err, ref = np.sqrt(integrals(comm, [ufl.inner(s.u - exact, s.u - exact), ufl.inner(exact, exact)], degree=8))
         errors.append(err / ref)
         pts = np.array([[0.3e-3, 1.1e-3, 0.0], [1.7e-3, 0.4e-3, 0.0]])
         bottom, top = evaluate(s.u, pts, comm), evaluate(s.u, pts + [0, 0, box[2]], comm)
