@@ -94,11 +94,12 @@ def _finished_run(folder, case):
 def select(only, include_slow):
     """The hard cases to run: those named in ``only`` (slow or not), else the fast ones and, with
     ``include_slow``, the slow ones. A name that is not a hard case is a ValueError."""
-    unknown = sorted(set(only or ()) - {c.name for c in HARD_CASES})
-    if unknown:
-        raise ValueError(f"--only: no hard case named {', '.join(unknown)} (fesed/verification/hard_cases.py lists them)")
     if only is not None:
-        return [c for c in HARD_CASES if c.name in only]
+        try:
+            named = {hard_case(name).name for name in only}
+        except KeyError as err:
+            raise ValueError(f"--only: {err.args[0]}") from None
+        return [c for c in HARD_CASES if c.name in named]
     return [c for c in HARD_CASES if include_slow or not c.slow]
 
 

@@ -44,5 +44,5 @@ def test_only_runs_the_cases_it_names_slow_or_not():
     slow = hard_case("sph_block_eps_060_50ms")
     assert slow.slow and report.select([slow.name], False) == [slow]
     assert slow not in report.select(None, False) and slow in report.select(None, True)
-    with pytest.raises(ValueError, match="no hard case named nope"):
+    with pytest.raises(ValueError, match="no hard case 'nope'"):
         report.select(["nope", slow.name], False)
